@@ -1,0 +1,157 @@
+"""ASTFTSMC: sliding surface, control law, super-twisting and gain adaptation,
+paper eqs. 7-11 (spec section 3), with the observer of eq. 6.
+
+Per axis i:
+
+    e   = x1 - x1d
+    xt2 = x2 + d1_hat - x1d'                                   observer-corrected rate
+    s   = xt2 + lam sig(e)^(1/a) + q e                         (7)
+    U   = N x2 + J Psi { -d2_hat - v11 + x1d'' - (lam/a |e|^(1/a-1) + q) xt2
+                         - K1 sig(s)^rho1 - w }                (8)
+    w'  = K2 sig(s)^rho2,  rho2 = 2 rho1 - 1                   (9)
+    K1' = om1 sqrt(l1/2) sign(|s| - mu) if K1 > Km else eta    (10)
+    K2  = 2 rho1 eps K1                                        (11)
+
+The braces are the commanded acceleration: U maps it through the controller's own
+model, so that f + g U equals it exactly (J Psi (-f) = N x2 cancels the inverse).
+"""
+
+from typing import NamedTuple
+
+from .dynamics import torque_for_acceleration
+from .observer import matched_observer_rates, mismatched_observer_rates
+from .sig import sig, sign
+
+#: Controller state of one axis, in this order; the full state is axis-major
+#: (phi, theta, psi), 21 values.
+AXIS_STATE = ("z10", "z11", "z12", "z20", "z21", "w", "K1")
+AXES = ("phi", "theta", "psi")
+STATE_NAMES = tuple(f"{n}_{ax}" for ax in AXES for n in AXIS_STATE)
+
+
+class ASTFTSMCGains(NamedTuple):
+    """Every gain of the law and of its observer (spec sections 2, 3, 5)."""
+    lam: float
+    a: float
+    q_phi: float
+    q_theta: float
+    q_psi: float
+    rho1: float
+    om1: float
+    l1: float
+    mu: float
+    Km: float
+    eta: float
+    eps: float
+    l10: float = 10.0
+    l11: float = 10.0
+    l12: float = 1.0
+    l20: float = 5.0
+    l21: float = 3.0
+    L1: float = 1.0
+    L2: float = 1.0
+
+
+def gain_problems(g: ASTFTSMCGains, Jxx: float, Jyy: float, Jzz: float) -> list[str]:
+    """Reasons the law cannot take these values, one line each; empty when fine."""
+    problems = []
+    if not 0.5 < g.rho1 < 1.0:
+        problems.append(f"rho1={g.rho1!r} must lie in (0.5, 1) so that rho2 = 2 rho1 - 1 "
+                        f"is in (0, 1)")
+    if not 0.0 < g.a < 1.0:
+        problems.append(f"a={g.a!r} must lie in (0, 1) so that the surface exponent 1/a > 1")
+    for name, value in g._asdict().items():
+        if name not in ("rho1", "a") and not value >= 0.0:
+            problems.append(f"{name}={value!r} must be a non-negative gain")
+    for name, value in (("Jxx", Jxx), ("Jyy", Jyy), ("Jzz", Jzz)):
+        if not value > 0.0:
+            problems.append(f"{name}={value!r} must be a positive inertia")
+    return problems
+
+
+def sliding_surface(e, xt2, lam, a, q):
+    """s = xt2 + lam sig(e)^(1/a) + q e, the non-singular fast terminal surface (7)."""
+    return xt2 + lam * sig(e, 1.0 / a) + q * e
+
+
+def surface_slope(e, lam, a, q):
+    """ds/de = lam/a |e|^(1/a - 1) + q.
+
+    |e|^(2/9), not sig(e)^(2/9): the derivative of an odd power is even.
+    """
+    return lam / a * abs(e) ** (1.0 / a - 1.0) + q
+
+
+def commanded_acceleration(e, xt2, s, w, K1, d2_hat, dd1_hat, dd_ref, lam, a, q, rho1):
+    """The braces of eq. 8 without -f: the acceleration the law asks of the plant."""
+    return (-d2_hat - dd1_hat + dd_ref - surface_slope(e, lam, a, q) * xt2
+            - K1 * sig(s, rho1) - w)
+
+
+def super_twisting_gain(K1, rho1, eps):
+    """K2 = 2 rho1 eps K1 (eq. 11)."""
+    return 2.0 * rho1 * eps * K1
+
+
+def super_twisting_rate(s, K1, rho1, eps):
+    """w' = K2 sig(s)^rho2 with rho2 = 2 rho1 - 1 (eq. 9)."""
+    return super_twisting_gain(K1, rho1, eps) * sig(s, 2.0 * rho1 - 1.0)
+
+
+def gain_adaptation_rate(s, K1, om1, l1, mu, Km, eta):
+    """K1' of eq. 10: grows while |s| > mu, shrinks inside, never below Km."""
+    if K1 > Km:
+        return om1 * (l1 / 2.0) ** 0.5 * sign(abs(s) - mu)
+    return eta
+
+
+def axis_law(x1, x2, ref, dref, ddref, z10, z11, z12, z20, z21, w, K1, q,
+             g: ASTFTSMCGains, observer_feedback):
+    """One axis of the observer and the law.
+
+    Returns (commanded acceleration, s, z10', z11', z12', z20', z21', w', K1').
+    With ``observer_feedback`` false the estimates still run but d1_hat, d2_hat and
+    v11 are zero inside s and U (the paper's Fig. 4 setting).
+    """
+    dz10, dz11, dz12 = mismatched_observer_rates(z10, z11, z12, x1, x2,
+                                                 g.l10, g.l11, g.l12, g.L1)
+    if observer_feedback:
+        d1_hat, dd1_hat, d2_hat = z11, dz11, z21
+    else:
+        d1_hat = dd1_hat = d2_hat = 0.0
+    e = x1 - ref
+    xt2 = x2 + d1_hat - dref
+    s = sliding_surface(e, xt2, g.lam, g.a, q)
+    acc = commanded_acceleration(e, xt2, s, w, K1, d2_hat, dd1_hat, ddref,
+                                 g.lam, g.a, q, g.rho1)
+    # f + g U equals acc by construction of U, so channel 2 gets it directly.
+    dz20, dz21 = matched_observer_rates(z20, z21, x2, acc, g.l20, g.l21, g.L2)
+    return (acc, s, dz10, dz11, dz12, dz20, dz21,
+            super_twisting_rate(s, K1, g.rho1, g.eps),
+            gain_adaptation_rate(s, K1, g.om1, g.l1, g.mu, g.Km, g.eta))
+
+
+def astftsmc_law(phi, theta, psi, dphi, dtheta, dpsi, ref, state, g: ASTFTSMCGains,
+                 Jxx, Jyy, Jzz, observer_feedback=True):
+    """The whole controller: torques, sliding variables and state derivative.
+
+    ``ref`` is (phi_ref, theta_ref, psi_ref, dphi_ref, dtheta_ref, dpsi_ref,
+    ddphi_ref, ddtheta_ref, ddpsi_ref); ``state`` the 21 values of STATE_NAMES.
+    Returns ((u_phi, u_theta, u_psi), (s_phi, s_theta, s_psi), state derivative).
+    """
+    a_phi, s_phi, *r_phi = axis_law(phi, dphi, ref[0], ref[3], ref[6], *state[0:7],
+                                    g.q_phi, g, observer_feedback)
+    a_th, s_th, *r_th = axis_law(theta, dtheta, ref[1], ref[4], ref[7], *state[7:14],
+                                 g.q_theta, g, observer_feedback)
+    a_psi, s_psi, *r_psi = axis_law(psi, dpsi, ref[2], ref[5], ref[8], *state[14:21],
+                                    g.q_psi, g, observer_feedback)
+    u = torque_for_acceleration(phi, theta, dphi, dtheta, dpsi, a_phi, a_th, a_psi,
+                                Jxx, Jyy, Jzz)
+    return u, (s_phi, s_th, s_psi), (*r_phi, *r_th, *r_psi)
+
+
+def initial_state(phi, theta, psi, dphi, dtheta, dpsi, K1_phi, K1_theta, K1_psi):
+    """Spec section 2/3 (assumed): z10 = x1(0), z20 = x2(0), w = 0, the rest 0."""
+    return (phi, 0.0, 0.0, dphi, 0.0, 0.0, K1_phi,
+            theta, 0.0, 0.0, dtheta, 0.0, 0.0, K1_theta,
+            psi, 0.0, 0.0, dpsi, 0.0, 0.0, K1_psi)

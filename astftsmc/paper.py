@@ -1,0 +1,91 @@
+"""The paper's simulation settings and published results (spec section 5).
+
+Each case is a :class:`ClosedLoopCase`: everything the closed loop needs, in the
+paper's terms. Values marked *assumed* in the spec are fields like any other, so a
+study can change them. The FMU scenarios and the monolithic reference are both built
+from these objects, so the paper's numbers are written down once.
+"""
+
+from dataclasses import dataclass, replace
+from math import pi
+
+from .control import ASTFTSMCGains
+from .signals import DisturbanceProfile, Harmonic
+
+#: Table 1: inertia of the quadrotor (kg m^2); only J enters the attitude loop.
+J_PAPER = (0.0552, 0.0552, 0.1104)
+
+_NONE = DisturbanceProfile()
+
+
+@dataclass(frozen=True)
+class ClosedLoopCase:
+    """One closed-loop experiment: plant, controller, reference and disturbances."""
+    name: str
+    gains: ASTFTSMCGains
+    K1_0: tuple                    # initial adaptive gains (phi, theta, psi)
+    x1_0: tuple                    # initial angles (rad)
+    references: tuple              # three Harmonic, one per axis
+    d1: tuple = (_NONE, _NONE, _NONE)   # mismatched disturbance per axis (rad/s)
+    d2: tuple = (_NONE, _NONE, _NONE)   # matched disturbance per axis (rad/s^2)
+    x2_0: tuple = (0.0, 0.0, 0.0)  # initial rates (assumed 0)
+    J_plant: tuple = J_PAPER
+    J_controller: tuple = J_PAPER
+    observer_feedback: bool = True
+    stop_time: float = 20.0
+
+    def replace(self, **changes):
+        return replace(self, **changes)
+
+
+def _same(profile):
+    return (profile, profile, profile)
+
+
+_CASE_GAINS = ASTFTSMCGains(lam=10.0, a=9.0 / 11.0, q_phi=5.0, q_theta=3.0, q_psi=4.0,
+                            rho1=0.8, om1=6.0, l1=2.0, mu=0.05, Km=0.8, eta=0.8,
+                            eps=0.1)
+
+#: Case 1: matched disturbance only, small sinusoidal reference.
+CASE1 = ClosedLoopCase(
+    name="case1",
+    gains=_CASE_GAINS,
+    K1_0=(3.5, 5.0, 5.5),
+    x1_0=(0.0, 0.1, 0.1),
+    references=(Harmonic(amplitude=0.1, phase=pi / 2),   # 0.1 cos t
+                Harmonic(amplitude=0.1),                 # 0.1 sin t
+                Harmonic(amplitude=0.1)),                # 0.1 sin t
+    d2=_same(DisturbanceProfile(amplitude=0.01, omega=4.0)),
+)
+
+#: Case 2: as Case 1 with d2 = 0.05 cos t and the mismatched d1 = 0.05 sin t.
+CASE2 = CASE1.replace(
+    name="case2",
+    d1=_same(DisturbanceProfile(amplitude=0.05)),
+    d2=_same(DisturbanceProfile(amplitude=0.05, phase=pi / 2)),
+)
+
+#: Robustness test: large reference, disturbance amplitude stepping 0 -> 0.1 -> 0.5.
+ROBUSTNESS = ClosedLoopCase(
+    name="robustness",
+    gains=ASTFTSMCGains(lam=8.0, a=9.0 / 11.0, q_phi=5.0, q_theta=2.0, q_psi=1.0,
+                        rho1=0.8, om1=6.0, l1=2.0, mu=0.05, Km=0.8, eta=0.8, eps=0.1),
+    K1_0=(6.0, 8.0, 8.0),
+    x1_0=(1.0, 0.5, 1.0),
+    references=(Harmonic(amplitude=1.0),                 # sin t
+                Harmonic(amplitude=1.0, phase=pi / 2),   # cos t
+                Harmonic(amplitude=1.0)),                # sin t
+    d2=_same(DisturbanceProfile(amplitude=0.0, schedule=((10.0, 0.1), (20.0, 0.5)))),
+    stop_time=30.0,
+)
+
+CASES = {c.name: c for c in (CASE1, CASE2, ROBUSTNESS)}
+
+#: Tables 2 and 3: mean over the three angles. ISE and IAE are sums over about
+#: 12,000 logged samples (ISE/MSE ~ 12,000), not time integrals (spec section 5).
+PAPER_TABLES = {
+    ("case1", "ASTNTSMC"): dict(MSE=1.715e-4, EV=1.429e-4, ISE=2.054, IAE=58.281),
+    ("case1", "ASTFTSMC"): dict(MSE=1.408e-4, EV=1.372e-4, ISE=1.685, IAE=30.494),
+    ("case2", "ASTNTSMC"): dict(MSE=3.180e-4, EV=3.082e-4, ISE=3.811, IAE=141.665),
+    ("case2", "ASTFTSMC"): dict(MSE=9.980e-5, EV=9.778e-5, ISE=1.193, IAE=20.258),
+}

@@ -1,0 +1,152 @@
+"""Build every FMU with pythonfmu, complete its model description, validate it.
+
+Shared code plan (pythonfmu issue #228: in one process the first import of a module
+name wins, so two FMUs bundling different ``astftsmc`` versions would silently share
+one): each FMU bundles the equation modules as a package named by a hash of their
+content, ``_astftsmc_<hash>``, and its script as ``<script>_<hash>.py``; the script's
+``astftsmc`` imports are rewritten to that package. FMUs with identical code share the
+module, which is then harmless; FMUs with different code cannot meet.
+"""
+
+import argparse
+import hashlib
+import importlib.util
+import re
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+from fmpy.validation import validate_fmu
+from pythonfmu.builder import FmuBuilder
+
+import astftsmc
+from astftsmc.fmu_support import UNITS
+
+from .documentation import index_html
+from .model_description import complete
+
+HERE = Path(__file__).resolve().parent
+CORE_DIR = Path(astftsmc.__file__).resolve().parent
+DEFAULT_OUTPUT = HERE.parent / "build" / "fmus"
+
+#: model name -> FMU script in fmus/
+FMUS = {
+    "QuadrotorAttitude": "quadrotor_attitude.py",
+    "ASTFTSMC": "astftsmc_controller.py",
+    "Disturbance": "disturbance.py",
+    "AttitudeReference": "attitude_reference.py",
+}
+
+#: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
+CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.py",
+                "signals.py", "paper.py", "integrate.py", "fmu_support.py")
+
+_IMPORT = re.compile(r"^(\s*(?:from|import)\s+)astftsmc\b", re.MULTILINE)
+
+
+class BuildError(Exception):
+    """An FMU could not be built or did not validate."""
+
+
+def _digest(*texts):
+    h = hashlib.sha256()
+    for text in texts:
+        h.update(text.encode())
+        h.update(b"\0")
+    return h.hexdigest()[:12]
+
+
+def core_package_name():
+    """``_astftsmc_<hash>``: the bundled package's name, a hash of its content."""
+    return "_astftsmc_" + _digest(*(m + (CORE_DIR / m).read_text() for m in CORE_MODULES))
+
+
+def stage(script: Path, work: Path):
+    """Copy the core under its hashed name and the rewritten script into ``work``."""
+    core_name = core_package_name()
+    core_dir = work / core_name
+    core_dir.mkdir()
+    for module in CORE_MODULES:
+        shutil.copy2(CORE_DIR / module, core_dir / module)
+    text = _IMPORT.sub(lambda m: m.group(1) + core_name, script.read_text())
+    staged = work / f"{script.stem}_{_digest(text)}.py"
+    staged.write_text(text)
+    return staged, core_dir, core_name
+
+
+def _instantiate(staged: Path, model: str):
+    sys.path.insert(0, str(staged.parent))
+    try:
+        spec = importlib.util.spec_from_file_location(staged.stem, staged)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(staged.parent))
+    return getattr(module, model)(instance_name="build", resources=str(staged.parent))
+
+
+def _replace_model_description(fmu: Path, xml: bytes):
+    with zipfile.ZipFile(fmu) as src:
+        entries = [(info, src.read(info)) for info in src.infolist()]
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info, data in entries:
+            if info.filename == "modelDescription.xml":
+                data = xml
+            dst.writestr(info.filename, data, zipfile.ZIP_DEFLATED)
+
+
+def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT) -> Path:
+    """Build, complete and validate one FMU; returns its path. Raises BuildError."""
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    fmu = output_dir / f"{model}.fmu"
+    with tempfile.TemporaryDirectory(prefix=f"build_{model}_") as tmp:
+        work = Path(tmp)
+        staged, core_dir, core_name = stage(HERE / FMUS[model], work)
+        slave = _instantiate(staged, model)
+        docs = work / "documentation"
+        docs.mkdir()
+        (docs / "index.html").write_text(index_html(
+            model, type(slave).description, list(slave.vars.values()), slave.declared,
+            core_name))
+        FmuBuilder.build_FMU(staged, dest=fmu, project_files=[core_dir],
+                             documentation_folder=docs)
+        with zipfile.ZipFile(fmu) as z:
+            xml = z.read("modelDescription.xml")
+        _replace_model_description(fmu, complete(xml, slave.declared, UNITS,
+                                                 astftsmc.__version__))
+    problems = validate_fmu(str(fmu))
+    if problems:
+        raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))
+    return fmu
+
+
+def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS)) -> list:
+    return [build_fmu(m, output_dir) for m in models]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        prog="build_fmus.py",
+        description="Build the project's FMUs with pythonfmu, add units and "
+                    "dependencies to their model descriptions and validate each with "
+                    "FMPy. Exits non-zero if any FMU fails to build or validate.")
+    parser.add_argument("-o", "--output-dir", type=Path, default=DEFAULT_OUTPUT,
+                        help=f"folder for the .fmu files (default: {DEFAULT_OUTPUT})")
+    parser.add_argument("models", nargs="*", metavar="MODEL", choices=[[]] + list(FMUS),
+                        help=f"build only these ({', '.join(FMUS)}); default all")
+    args = parser.parse_args(argv)
+    failed = 0
+    for model in args.models or FMUS:
+        try:
+            fmu = build_fmu(model, args.output_dir)
+        except BuildError as e:
+            print(f"error: {e}", file=sys.stderr)
+            failed += 1
+        else:
+            print(f"built and validated {fmu}")
+    if failed:
+        print(f"error: {failed} FMU(s) failed", file=sys.stderr)
+    return 1 if failed else 0

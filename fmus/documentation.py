@@ -1,0 +1,62 @@
+"""documentation/index.html of each FMU, written from the same declarations as the XML."""
+
+from html import escape
+
+HOST_REQUIREMENTS = """
+<h2>What a host needs to run this FMU</h2>
+<p>This is a <a href="https://github.com/NTNU-IHB/PythonFMU">pythonfmu</a> 0.7.0
+co-simulation FMU: its binary (<code>binaries/linux64/*.so</code>,
+<code>binaries/win64/*.dll</code>) runs the Python code in <code>resources/</code> in an
+embedded CPython 3 interpreter.</p>
+<ul>
+<li>The CPython shared library must be loaded in the host process with its symbols
+global. Python hosts (FMPy, PyFMI, this project's orchestrator) already have it; a C/C++
+host such as OMSimulator or libcosim needs, for example,
+<code>LD_PRELOAD=libpython3.11.so</code> on Linux.</li>
+<li>No Python package is needed beyond the standard library: the FMU carries its own
+copy of pythonfmu and of the model equations (package <code>{core}</code>, named by a
+hash of its content so that FMUs built from different versions share a process). The
+equations use <code>math</code> only, not numpy.</li>
+<li>All pythonfmu FMUs in one process share one interpreter and its GIL: run parallel
+simulations in separate processes, not threads.</li>
+<li>A Python exception inside the FMU becomes an fmi2Fatal status; its message reaches
+the host only through the logger callback, so turn logging on
+(<code>loggingOn=fmi2True</code>). A parameter value the law cannot take is refused in
+fmi2ExitInitializationMode with a logged reason.</li>
+<li>The FMU has <code>canHandleVariableCommunicationStepSize</code>; inside a step it
+integrates with fixed-step RK4 (see <code>internal_step</code>) with inputs held.</li>
+</ul>
+"""
+
+
+def index_html(model_name, description, variables, declared, core_package):
+    """The HTML page: what the FMU is, its ports and parameters, how a host runs it."""
+    rows = []
+    for v in variables:
+        info = declared[v.name]
+        start = repr(v.getter()) if v.causality.name in ("parameter", "input") else ""
+        deps = ", ".join(info["depends_on"]) if v.causality.name == "output" else ""
+        if v.causality.name == "output" and not deps:
+            deps = "none (a state)"
+        rows.append("<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in (
+            v.name, v.causality.name, type(v).__name__, info["unit"] or "", start, deps,
+            v.description or "")) + "</tr>")
+    return f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>{escape(model_name)}</title>
+<style>body{{font-family:sans-serif;max-width:70em}}td,th{{border:1px solid #ccc;padding:2px 6px}}
+table{{border-collapse:collapse}}</style></head><body>
+<h1>{escape(model_name)}</h1>
+<p>{escape(description)}</p>
+<p>Part of the reference open implementation of the observer-based ASTFTSMC quadrotor
+attitude controller. Port names, units and meaning follow the project's port contract;
+any FMU keeping it can replace this one.</p>
+<h2>Variables</h2>
+<p>"Same-instant dependencies" lists the inputs an output reacts to without a step
+(direct feedthrough), as declared in ModelStructure/Outputs.</p>
+<table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th>
+<th>same-instant dependencies</th><th>description</th></tr>
+{chr(10).join(rows)}
+</table>
+{HOST_REQUIREMENTS.format(core=escape(core_package))}
+</body></html>
+"""

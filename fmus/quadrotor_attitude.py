@@ -1,0 +1,111 @@
+"""QuadrotorAttitude: the attitude plant of the paper (eqs. 1-5) as an FMI 2.0 CS FMU.
+
+Integrates x1' = x2 + d1, x2' = f(x) + g(x) U + d2 between communication points with
+fixed-step RK4 at ``internal_step`` (the step is split into equal substeps no longer
+than it), inputs held over the step. Outputs are states: they depend on no input
+within an instant, so the plant breaks every algebraic loop it is part of.
+"""
+
+from math import cos
+
+from astftsmc.dynamics import body_rates, plant_rates
+from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.integrate import rk4_step, substeps
+from astftsmc.paper import CASE2
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+AXES = ("phi", "theta", "psi")
+STATES = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
+
+
+class QuadrotorAttitude(DeclaredSlave):
+    author = "astftsmc-fmi"
+    description = ("Quadrotor attitude dynamics in Z-Y-X Euler angles with matched (d2) "
+                   "and mismatched (d1) disturbances; paper eqs. 1-5, fixed-step RK4")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for name, value in zip(("Jxx", "Jyy", "Jzz"), CASE2.J_plant):
+            self.parameter(name, value, f"principal moment of inertia {name}", "kg.m2")
+        for name, value in zip(STATES, tuple(CASE2.x1_0) + tuple(CASE2.x2_0)):
+            unit = "rad" if name in AXES else "rad/s"
+            self.parameter(f"{name}0", value, f"start value of {name}", unit)
+        self.parameter("internal_step", 1e-4, "longest RK4 step inside a communication "
+                       "step", "s")
+        self.parameter("cos_theta_min", 0.05, "the plant stops (gimbal lock) when "
+                       "|cos(theta)| falls below this")
+        for ax in AXES:
+            self.declare(f"u_{ax}", "input", f"control torque about the {ax} body axis",
+                         "N.m", start=0.0)
+        for ax in AXES:
+            self.declare(f"d1_{ax}", "input", f"mismatched disturbance on {ax}' (x1' = "
+                         "x2 + d1)", "rad/s", start=0.0)
+        for ax in AXES:
+            self.declare(f"d2_{ax}", "input", f"matched disturbance on d{ax}' (x2' = f + "
+                         "g U + d2)", "rad/s2", start=0.0)
+        for i, name in enumerate(STATES):
+            self.declare(name, "output",
+                         f"Euler angle {name}" if i < 3 else f"Euler angle rate {name}",
+                         "rad" if i < 3 else "rad/s", getter=lambda i=i: self._x()[i])
+        for i, name in enumerate(("p", "q", "r")):
+            self.declare(name, "output", f"body rate {name} = (Psi x2)[{i}]", "rad/s",
+                         getter=lambda i=i: self._body_rates()[i])
+        self._state = None      # None until initialization ends: outputs follow *0
+        self._stopped = None    # the reason, once gimbal lock stopped the plant
+
+    def _x(self):
+        if self._state is None:
+            return tuple(getattr(self, f"{n}0") for n in STATES)
+        return self._state
+
+    def _body_rates(self):
+        phi, theta, _, dphi, dtheta, dpsi = self._x()
+        return body_rates(phi, theta, dphi, dtheta, dpsi)
+
+    def _gimbal_lock(self, t, theta):
+        if abs(cos(theta)) < self.cos_theta_min:
+            return (f"{self.instance_name}: gimbal lock at t={t:.9g} s: theta={theta:.9g} "
+                    f"rad, |cos(theta)|={abs(cos(theta)):.3g} < cos_theta_min="
+                    f"{self.cos_theta_min:g}; the Euler-angle model is singular there")
+        return None
+
+    def exit_initialization_mode(self):
+        problems = [f"{n}={getattr(self, n)!r} must be a positive inertia"
+                    for n in ("Jxx", "Jyy", "Jzz") if not getattr(self, n) > 0.0]
+        if not self.internal_step > 0.0:
+            problems.append(f"internal_step={self.internal_step!r} must be positive")
+        if not 0.0 <= self.cos_theta_min < 1.0:
+            problems.append(f"cos_theta_min={self.cos_theta_min!r} must be in [0, 1)")
+        lock = self._gimbal_lock(0.0, self.theta0)
+        if lock:
+            problems.append(lock)
+        if problems:
+            self.refuse(problems)
+        self._state = self._x()
+
+    def do_step(self, current_time, step_size):
+        if self._stopped:
+            self.log(self._stopped, Fmi2Status.error)
+            return False
+        n = substeps(step_size, self.internal_step)
+        h = step_size / n
+        args = (self.u_phi, self.u_theta, self.u_psi, self.d1_phi, self.d1_theta,
+                self.d1_psi, self.d2_phi, self.d2_theta, self.d2_psi,
+                self.Jxx, self.Jyy, self.Jzz)
+
+        def rates(t, x):
+            return plant_rates(*x, *args)
+
+        x = self._state
+        for k in range(n):
+            x = rk4_step(rates, 0.0, x, h)
+            lock = self._gimbal_lock(current_time + (k + 1) * h, x[1])
+            if lock:
+                # Keep the last state before the singularity; refuse every later step.
+                self._stopped = lock
+                self.log(lock, Fmi2Status.error)
+                return False
+            self._state = x
+        return True
