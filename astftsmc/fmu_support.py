@@ -23,10 +23,6 @@ UNITS = {
 }
 
 
-class ParameterError(ValueError):
-    """A parameter value the model cannot take."""
-
-
 class DeclaredSlave(Fmi2Slave):
     """An Fmi2Slave whose variables carry units, descriptions and dependencies.
 
@@ -65,4 +61,4 @@ class DeclaredSlave(Fmi2Slave):
         """Log each reason at error level, then raise: the host sees an FMI error."""
         for problem in problems:
             self.log(f"{self.instance_name}: {problem}", Fmi2Status.error)
-        raise ParameterError(f"{self.instance_name}: " + "; ".join(problems))
+        raise ValueError(f"{self.instance_name}: parameters refused (reasons logged)")

@@ -8,7 +8,11 @@ through :func:`sig`.
 
 def sign(y: float) -> float:
     """sign(y) with sign(0) = 0, as in the paper's sliding-mode laws."""
-    return (y > 0.0) - (y < 0.0)
+    if y > 0.0:
+        return 1.0
+    if y < 0.0:
+        return -1.0
+    return 0.0
 
 
 def sig(y: float, p: float) -> float:

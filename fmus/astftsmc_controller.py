@@ -13,11 +13,15 @@ from astftsmc.fmu_support import DeclaredSlave
 from astftsmc.integrate import rk4_step, substeps
 from astftsmc.paper import CASE2
 from pythonfmu.default_experiment import DefaultExperiment
-from pythonfmu.variables import Boolean
+from pythonfmu.variables import Boolean, Integer
 
 MEASURED = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 REFERENCE = tuple(f"{ax}_ref" for ax in AXES) + tuple(f"d{ax}_ref" for ax in AXES) \
     + tuple(f"dd{ax}_ref" for ax in AXES)
+
+
+#: input_interpolation values
+HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE = 0, 1, 2
 
 
 def _axis_refs(*axes):
@@ -74,6 +78,13 @@ class ASTFTSMC(DeclaredSlave):
                        kind=Boolean)
         self.parameter("internal_step", 1e-4, "longest RK4 step of the observer and "
                        "controller states inside a communication step", "s")
+        self.parameter("input_interpolation", HOLD, "inputs inside a communication "
+                       "step: 0 held (FMI default); 1 ramp from the previous "
+                       "communication point's inputs to the current ones (host sets "
+                       "the inputs of the step's end, e.g. Gauss-Seidel after the "
+                       "plant); 2 extrapolate the last two communication points' "
+                       "inputs (host sets the inputs of the step's start, e.g. Jacobi)",
+                       kind=Integer)
         for name in MEASURED:
             self.declare(name, "input", f"measured {name}",
                          "rad" if name in AXES else "rad/s", start=0.0,
@@ -108,6 +119,8 @@ class ASTFTSMC(DeclaredSlave):
         self._state = None     # None until initialization ends
         self._gains = None
         self._cache = None     # (u, s) for the current inputs and state
+        self._last_inputs = None  # (time, inputs) of the previous communication point
+        self._start_time = 0.0
 
     def _input_setter(self, name):
         def set_input(value):
@@ -149,24 +162,52 @@ class ASTFTSMC(DeclaredSlave):
                      if not v >= 0.0]
         if not self.internal_step > 0.0:
             problems.append(f"internal_step={self.internal_step!r} must be positive")
+        if self.input_interpolation not in (HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE):
+            problems.append(f"input_interpolation={self.input_interpolation!r} must be "
+                            "0, 1 or 2")
         if problems:
             self.refuse(problems)
         self._gains = self._current_gains()
         self._state = self._x()
         self._cache = None
+        self._last_inputs = (self._start_time, self._measured() + self._reference())
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = start_time
+
+    def _input_ramp(self, t, step):
+        """(inputs at t, their slope) over the step, by ``input_interpolation``.
+
+        Held inputs make the observer chase a staircase: its sig()^(2/3) and sqrt
+        terms react to the jump at every communication point, and v11 (fed back into
+        U) converges only like step^(5/9). A ramp keeps the measurement consistent
+        with the observer's model x1' = x2 + d1 to second order.
+        """
+        current = self._measured() + self._reference()
+        t_last, last = self._last_inputs
+        mode = self.input_interpolation
+        if mode == RAMP_FROM_PREVIOUS:
+            return last, tuple((c - p) / step for p, c in zip(last, current))
+        if mode == EXTRAPOLATE and t > t_last:
+            return current, tuple((c - p) / (t - t_last) for p, c in zip(last, current))
+        return current, (0.0,) * len(current)
 
     def do_step(self, current_time, step_size):
         n = substeps(step_size, self.internal_step)
         h = step_size / n
-        meas, ref, g = self._measured(), self._reference(), self._gains
-        J, feedback = (self.Jxx, self.Jyy, self.Jzz), bool(self.observer_feedback)
+        start, slope = self._input_ramp(current_time, step_size)
+        g, J = self._gains, (self.Jxx, self.Jyy, self.Jzz)
+        feedback = bool(self.observer_feedback)
+        held = not any(slope)
 
-        def rates(t, x):
-            return astftsmc_law(*meas, ref, x, g, *J, feedback)[2]
+        def rates(tau, x):
+            v = start if held else tuple(a + tau * b for a, b in zip(start, slope))
+            return astftsmc_law(*v[:6], v[6:], x, g, *J, feedback)[2]
 
         x = self._state
-        for _ in range(n):
-            x = rk4_step(rates, 0.0, x, h)
+        for k in range(n):
+            x = rk4_step(rates, k * h, x, h)   # tau: time since the step's start
         self._state = x
         self._cache = None
+        self._last_inputs = (current_time, self._measured() + self._reference())
         return True

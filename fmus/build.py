@@ -58,22 +58,22 @@ def _digest(*texts):
     return h.hexdigest()[:12]
 
 
-def core_package_name():
+def core_package_name(core_dir: Path = CORE_DIR):
     """``_astftsmc_<hash>``: the bundled package's name, a hash of its content."""
-    return "_astftsmc_" + _digest(*(m + (CORE_DIR / m).read_text() for m in CORE_MODULES))
+    return "_astftsmc_" + _digest(*(m + (core_dir / m).read_text() for m in CORE_MODULES))
 
 
-def stage(script: Path, work: Path):
+def stage(script: Path, work: Path, core_dir: Path = CORE_DIR):
     """Copy the core under its hashed name and the rewritten script into ``work``."""
-    core_name = core_package_name()
-    core_dir = work / core_name
-    core_dir.mkdir()
+    core_name = core_package_name(core_dir)
+    staged_core = work / core_name
+    staged_core.mkdir()
     for module in CORE_MODULES:
-        shutil.copy2(CORE_DIR / module, core_dir / module)
+        shutil.copy2(core_dir / module, staged_core / module)
     text = _IMPORT.sub(lambda m: m.group(1) + core_name, script.read_text())
     staged = work / f"{script.stem}_{_digest(text)}.py"
     staged.write_text(text)
-    return staged, core_dir, core_name
+    return staged, staged_core, core_name
 
 
 def _instantiate(staged: Path, model: str):
@@ -97,21 +97,25 @@ def _replace_model_description(fmu: Path, xml: bytes):
             dst.writestr(info.filename, data, zipfile.ZIP_DEFLATED)
 
 
-def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT) -> Path:
-    """Build, complete and validate one FMU; returns its path. Raises BuildError."""
+def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
+              core_dir: Path = CORE_DIR) -> Path:
+    """Build, complete and validate one FMU; returns its path. Raises BuildError.
+
+    ``core_dir`` is the equations package to bundle (another version of it, in tests).
+    """
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     fmu = output_dir / f"{model}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"build_{model}_") as tmp:
         work = Path(tmp)
-        staged, core_dir, core_name = stage(HERE / FMUS[model], work)
+        staged, staged_core, core_name = stage(HERE / FMUS[model], work, core_dir)
         slave = _instantiate(staged, model)
         docs = work / "documentation"
         docs.mkdir()
         (docs / "index.html").write_text(index_html(
             model, type(slave).description, list(slave.vars.values()), slave.declared,
             core_name))
-        FmuBuilder.build_FMU(staged, dest=fmu, project_files=[core_dir],
+        FmuBuilder.build_FMU(staged, dest=fmu, project_files=[staged_core],
                              documentation_folder=docs)
         with zipfile.ZipFile(fmu) as z:
             xml = z.read("modelDescription.xml")

@@ -26,7 +26,8 @@ _DOCS = {
     "phase": "phase of the sine (pi/2 gives a cosine)",
     "step_time": "time of the step",
     "step_height": "height of the step",
-    "noise_std": "standard deviation of the band-limited noise",
+    "noise_std": "standard deviation of the noise samples (between them the linear "
+                 "interpolation lowers it, to sqrt(2/3) of this on average)",
     "noise_sample_time": "interval between independent noise samples (linearly "
                          "interpolated)",
 }

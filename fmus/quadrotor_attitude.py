@@ -67,8 +67,8 @@ class QuadrotorAttitude(DeclaredSlave):
     def _gimbal_lock(self, t, theta):
         if abs(cos(theta)) < self.cos_theta_min:
             return (f"{self.instance_name}: gimbal lock at t={t:.9g} s: theta={theta:.9g} "
-                    f"rad, |cos(theta)|={abs(cos(theta)):.3g} < cos_theta_min="
-                    f"{self.cos_theta_min:g}; the Euler-angle model is singular there")
+                    f"rad, |cos(theta)|={abs(cos(theta)):.6g} < cos_theta_min="
+                    f"{self.cos_theta_min:.6g}; the Euler-angle model is singular there")
         return None
 
     def exit_initialization_mode(self):
@@ -103,9 +103,10 @@ class QuadrotorAttitude(DeclaredSlave):
             x = rk4_step(rates, 0.0, x, h)
             lock = self._gimbal_lock(current_time + (k + 1) * h, x[1])
             if lock:
-                # Keep the last state before the singularity; refuse every later step.
+                # Discard the step: the outputs stay those of current_time, the last
+                # time the host was told of, and every later step is refused.
                 self._stopped = lock
                 self.log(lock, Fmi2Status.error)
                 return False
-            self._state = x
+        self._state = x
         return True

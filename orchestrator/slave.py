@@ -1,0 +1,148 @@
+"""One FMU instance: load, access variables by name, and make every failed call say
+which component, which call, at what time, and what the FMU itself logged.
+
+pythonfmu FMUs report a Python exception only through the logger callback (and only
+with logging on), so a Slave always instantiates with logging on and keeps the
+messages; an FMI error then carries them instead of a bare status code.
+"""
+
+from ctypes import byref
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE)
+from fmpy import calloc, free
+from fmpy.logging import addLoggerProxy
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+FATAL = 4
+
+
+class FMUError(RuntimeError):
+    """A failed FMI call: component, call, time and the FMU's own messages."""
+
+    def __init__(self, component, call, time, status, messages):
+        self.component, self.call, self.time = component, call, time
+        self.status, self.messages = status, list(messages)
+        at = "" if time is None else f" at t={time:.9g} s"
+        detail = "; ".join(" ".join(m.split()) for _, m in self.messages) \
+            or "the FMU logged no message"
+        label = STATUS[status] if 0 <= status < len(STATUS) else f"status {status}"
+        super().__init__(f"{component}: {call}{at} returned {label}: {detail}")
+
+
+class Slave:
+    """An instantiated co-simulation FMU addressed by variable name."""
+
+    def __init__(self, path, instance_name=None, unzip_dir=None):
+        self.path = str(path)
+        self.model_description = md = read_model_description(self.path)
+        if md.coSimulation is None:
+            raise ValueError(f"{self.path}: not a co-simulation FMU")
+        self.name = instance_name or md.modelName
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.unzip_dir = extract(self.path, unzipdir=unzip_dir)
+        self.messages = []          # (status, text) as the FMU logged them
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=self.name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        # FMI's logger is variadic: FMPy's native proxy formats the message first.
+        addLoggerProxy(byref(self._callbacks))
+        self.time = None
+        self._fatal = False
+        self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
+                   loggingOn=True)
+
+    def _log(self, env, instance, status, category, message):
+        self.messages.append((status, message.decode("utf-8", "replace")))
+
+    def _call(self, call, function, *args, **kwargs):
+        seen = len(self.messages)
+        try:
+            return function(*args, **kwargs)
+        except FMICallException as e:
+            if e.status >= FATAL:
+                self._fatal = True
+            raise FMUError(self.name, call, self.time, e.status,
+                           self.messages[seen:]) from None
+
+    def _refs(self, names, kind):
+        refs = []
+        for name in names:
+            v = self.variables.get(name)
+            if v is None:
+                raise KeyError(f"{self.name}: no variable named {name!r}")
+            if v.type != kind:
+                raise TypeError(f"{self.name}.{name} is {v.type}, not {kind}")
+            refs.append(v.valueReference)
+        return refs
+
+    def set(self, values: dict):
+        """Set variables by name; the Python type of the FMI type is applied."""
+        by_type = {}
+        for name, value in values.items():
+            v = self.variables.get(name)
+            if v is None:
+                raise KeyError(f"{self.name}: no variable named {name!r}")
+            by_type.setdefault(v.type, []).append((v.valueReference, value))
+        setters = dict(Real=(self._fmu.setReal, float), Integer=(self._fmu.setInteger, int),
+                       Boolean=(self._fmu.setBoolean, bool),
+                       String=(self._fmu.setString, str))
+        for kind, pairs in by_type.items():
+            setter, cast = setters[kind]
+            self._call(f"fmi2Set{kind}", setter, [r for r, _ in pairs],
+                       [cast(x) for _, x in pairs])
+
+    def get_real(self, names):
+        return self._call("fmi2GetReal", self._fmu.getReal, self._refs(names, "Real"))
+
+    def setup(self, start_time=0.0, stop_time=None):
+        self.time = start_time
+        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=start_time,
+                   stopTime=stop_time)
+
+    def enter_initialization(self):
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
+    def exit_initialization(self):
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def initialize(self, start_time=0.0, stop_time=None, values=None):
+        """setupExperiment, parameters and start values, enter and exit initialization."""
+        self.setup(start_time, stop_time)
+        if values:
+            self.set(values)
+        self.enter_initialization()
+        self.exit_initialization()
+
+    def do_step(self, time, step):
+        self.time = time
+        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=time,
+                   communicationStepSize=step)
+        self.time = time + step
+
+    def free(self):
+        """Terminate (if possible) and free the instance; safe to call twice.
+
+        After fmi2Fatal the FMI standard allows no further call, not even
+        fmi2FreeInstance; pythonfmu 0.7.0 has by then released the Python objects
+        once, and freeing them again corrupts the interpreter."""
+        if self._fmu is None:
+            return
+        if self._fatal:
+            self._fmu = None
+            return
+        try:
+            self._fmu.terminate()
+        except FMICallException:
+            pass
+        # fmi2FreeInstance without FMPy's freeLibrary: unloading a pythonfmu binary
+        # while the shared interpreter still holds objects it made (an exception's
+        # traceback, say) crashes the process at the next garbage collection.
+        self._fmu.fmi2FreeInstance(self._fmu.component)
+        self._fmu = None
