@@ -304,9 +304,12 @@ CASE2_CONTROLLER = dict(lam=10.0, a=9.0 / 11.0, q_phi=5.0, q_theta=3.0, q_psi=4.
                         Jxx=0.0552, Jyy=0.0552, Jzz=0.1104,
                         observer_feedback=True, internal_step=1e-4)
 
-#: Non-default gains for the second and third runs.
+#: Non-default gains for the second and third runs. mu = 0.03, not 0.02: with these
+#: inputs s_theta(0) = 0.08 - 0.1 = -0.02 in real arithmetic, so with mu = 0.02 the
+#: sign of |s_theta| - mu at t = 0, and K1_theta's first direction, would be a
+#: rounding error's.
 CUSTOM_CONTROLLER = dict(CASE2_CONTROLLER, lam=8.0, q_theta=2.0, K1_theta0=4.0,
-                         K1_psi0=0.5, om1=5.0, mu=0.02, eps=0.2, l20=4.0, l11=8.0,
+                         K1_psi0=0.5, om1=5.0, mu=0.03, eps=0.2, l20=4.0, l11=8.0,
                          L1=1.5, L2=2.0, Jxx=0.05, Jzz=0.12, internal_step=2.5e-4)
 
 
@@ -315,11 +318,10 @@ def sig(y, p):
     return np.sign(y) * np.abs(y) ** p
 
 
-def controller_reference_model(P):
-    """(initial_state, advance, outputs) of the ASTFTSMC written from the spec.
-
-    State: array (7, 3), rows z10, z11, z12, z20, z21, w, K1, columns the axes.
-    """
+def controller_law(P):
+    """evaluate(X, u) -> (U, s, K2, X') of the ASTFTSMC written from the spec, for the
+    state X (array (7, 3), rows z10, z11, z12, z20, z21, w, K1, columns the axes) and
+    the 15 inputs u in CONTROLLER_INPUTS order."""
     q = np.array([P["q_phi"], P["q_theta"], P["q_psi"]])
     J = np.array([P["Jxx"], P["Jyy"], P["Jzz"]])
     lam, a, rho1 = P["lam"], P["a"], P["rho1"]
@@ -357,6 +359,16 @@ def controller_reference_model(P):
                        P["om1"] * np.sqrt(P["l1"] / 2) * np.sign(np.abs(s) - P["mu"]),
                        P["eta"])
         return U, s, K2, np.array([dz10, dz11, dz12, dz20, dz21, dw, dK1])
+
+    return evaluate
+
+
+def controller_reference_model(P):
+    """(initial_state, advance, outputs) of the ASTFTSMC written from the spec.
+
+    State: array (7, 3), rows z10, z11, z12, z20, z21, w, K1, columns the axes.
+    """
+    evaluate = controller_law(P)
 
     def initial_state(u):
         """z10 = measured angle, z20 = measured rate, w = 0, K1 = K1_<axis>0."""
@@ -490,6 +502,247 @@ def test_controller_without_observer_feedback(fmu_paths):
     assert np.max(np.abs(got_off[:, 12:18])) > 1e-3
     # At t = 0 all hats are 0, so s and u coincide in the first row.
     np.testing.assert_allclose(got_on[0, 0:6], got_off[0, 0:6], rtol=0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------------
+# 2b. Controller input_interpolation (0 held, 1 ramp from the previous point, 2 linear
+#     extrapolation), each mode against a reference that interpolates by itself
+# ----------------------------------------------------------------------------------
+
+HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE = 0, 1, 2     # the parameter's documented values
+
+
+def input_ramp(mode, t, step, t_last, last, current):
+    """(v0, slope) with v(t + tau) = v0 + tau * slope inside the step [t, t + step].
+
+    ``current``: the inputs set before this doStep; ``last``, ``t_last``: the inputs
+    and the time of the previous communication point (end of initialization and the
+    start time for the first step). Written from the parameter's definition:
+      0: v = current;
+      1: v = last + tau (current - last) / step   (from ``last`` at tau = 0 to
+         ``current`` at tau = step);
+      2: v = current + tau (current - last) / (t - t_last), held when t = t_last.
+    """
+    if mode == RAMP_FROM_PREVIOUS:
+        return last, (current - last) / step
+    if mode == EXTRAPOLATE and t > t_last:
+        return current, (current - last) / (t - t_last)
+    return current, np.zeros_like(current)
+
+
+def integrate_ramped(rates, x, v0, slope, step, internal_step):
+    """One communication step: n RK4 substeps of x' = rates(x, v(tau)), every stage
+    evaluating the inputs at its own tau (time since the step's start)."""
+    n = substep_count(step, internal_step)
+    hs = step / n
+    for j in range(n):
+        tau = j * hs
+        f = lambda y, dt, tau=tau: rates(y, v0 + (tau + dt) * slope)
+        k1 = f(x, 0.0)
+        k2 = f(x + 0.5 * hs * k1, 0.5 * hs)
+        k3 = f(x + 0.5 * hs * k2, 0.5 * hs)
+        k4 = f(x + hs * k3, hs)
+        x = x + hs / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def controller_host_reference(P, mode, times, init_inputs, step_inputs, ramp=input_ramp):
+    """The controller reference with input_interpolation = mode under any host.
+
+    The host sets ``init_inputs`` before exitInitializationMode (at ``times[0]``, the
+    start time), then ``step_inputs[k]`` before doStep(times[k], times[k+1] -
+    times[k]). Rows: the outputs after initialization, then after each doStep (state
+    there, inputs last set: step_inputs[k]). ``ramp`` replaces :func:`input_ramp`
+    to build deliberately wrong references.
+    """
+    evaluate = controller_law(P)
+    initial_state, _, outputs = controller_reference_model(P)
+    x = initial_state(init_inputs)
+    rows = [outputs(x, init_inputs)]
+    t_last, last = times[0], init_inputs        # end of initialization
+    for k, current in enumerate(step_inputs):
+        step = times[k + 1] - times[k]
+        v0, slope = ramp(mode, times[k], step, t_last, last, current)
+        x = integrate_ramped(lambda X, v: evaluate(X, v)[3], x, v0, slope, step,
+                             P["internal_step"])
+        t_last, last = times[k], current
+        rows.append(outputs(x, current))
+    return np.array(rows)
+
+
+def controller_reference_interpolated(t, P, mode, inputs=None, end_inputs=False):
+    """The controller reference under FMPy's loop with input_interpolation = mode.
+
+    FMPy sets the table at t_0 before exitInitializationMode (so the first "previous
+    communication point" is (t_0, u(t_0))) and the table at t_k before doStep(t_k):
+    in mode 1 the ramp over [t_k, t_{k+1}] therefore runs from u(t_{k-1}) to u(t_k)
+    (one step late), in mode 2 it extrapolates u(t_k) with the slope of the last two
+    points. The first step is held in both. Outputs recorded at t_{k+1} use the state
+    there and the inputs last set, u(t_k), as in :func:`emulate_fmpy`.
+
+    ``end_inputs=True`` is the timing FMPy does NOT use (the host sets u(t_{k+1})
+    before doStep(t_k), as a Gauss-Seidel master would): for mode 1 this is the
+    "intended" ramp u(t_k) -> u(t_{k+1}); the test uses it to show the comparison
+    can tell the lag.
+    """
+    u = controller_inputs_at(t) if inputs is None else inputs
+    return controller_host_reference(P, mode, t, u[0], u[1:] if end_inputs else u[:-1])
+
+
+#: Parameters of the interpolation runs: non-default gains, 4 RK4 substeps per 1 ms.
+INTERP_CONTROLLER = dict(CUSTOM_CONTROLLER, internal_step=2.5e-4)
+#: 0.35 s, not the 0.5 s of the held-input tests: with the ramped or extrapolated
+#: inputs the rounding blow-up starts earlier (see the tolerance note in the test).
+INTERP_T, INTERP_H = 0.35, 1e-3
+
+
+@pytest.fixture(scope="module")
+def interpolation_runs(fmu_paths):
+    """FMU outputs (CONTROLLER_OUTPUTS columns) for modes 0, 1, 2 on the same smooth
+    input table, parameters INTERP_CONTROLLER."""
+    t = comm_grid(INTERP_T, INTERP_H)
+    table = input_table(t, controller_inputs(t))
+    runs = {}
+    for mode in (HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE):
+        result = run(fmu_paths["ASTFTSMC"], INTERP_T, INTERP_H, table,
+                     dict(INTERP_CONTROLLER, input_interpolation=mode))
+        np.testing.assert_array_equal(result["time"], t)
+        runs[mode] = columns(result, CONTROLLER_OUTPUTS)
+    return runs
+
+
+@pytest.mark.parametrize("mode", [RAMP_FROM_PREVIOUS, EXTRAPOLATE])
+def test_controller_input_interpolation_matches_reference(mode, interpolation_runs):
+    """Modes 1 and 2 under simulate_fmu against the reference that ramps or
+    extrapolates the inputs itself (FMPy timing: see controller_reference_interpolated).
+    Same tolerance as the held-input comparisons (CONTROLLER_TOL): both sides evaluate
+    v0 + tau * slope with the same IEEE operations, the only differences are the
+    law's rounding, amplified through sign() and the fractional powers. Measured:
+      * FMU vs reference: <= 2.2e-16 (u, s), 8.7e-19 (d1_hat), 0 (K1, K2, d2_hat);
+      * reference vs itself with the inputs moved by one ulp (all up, all down, or
+        randomly +-1 per value, 12 draws): 4.3e-11 (mode 1), 1.3e-11 (mode 2) over
+        0.35 s, but 3e-9 / 4.7e-5 (mode 1) at 0.4 / 0.45 s and 1.5e-5 (mode 2) at
+        0.5 s: the ramps bring the observer into its chattering regime sooner than
+        held inputs (mode 0: 5e-11 at 0.5 s), hence INTERP_T = 0.35 s.
+    1e-7 is then > 2000x the ulp sensitivity and 5 orders below the wrong
+    references checked below (7.5e-2 .. 1.2e-1)."""
+    t = comm_grid(INTERP_T, INTERP_H)
+    got = interpolation_runs[mode]
+    ref = controller_reference_interpolated(t, INTERP_CONTROLLER, mode)
+    d = _report(f"controller input_interpolation={mode}", got, ref)
+    assert np.max(d) < CONTROLLER_TOL
+    # The comparison can tell: the held reference, the other mode's reference, and
+    # (mode 1) the ramp without FMPy's one-step lag, u(t_k) -> u(t_{k+1}), are all far
+    # outside the tolerance on the states (K1, K2, d1_hat, d2_hat: no feedthrough).
+    other = EXTRAPOLATE if mode == RAMP_FROM_PREVIOUS else RAMP_FROM_PREVIOUS
+    wrong = {"held": controller_reference_interpolated(t, INTERP_CONTROLLER, HOLD),
+             f"mode {other}": controller_reference_interpolated(t, INTERP_CONTROLLER,
+                                                                other)}
+    if mode == RAMP_FROM_PREVIOUS:
+        wrong["no lag"] = controller_reference_interpolated(t, INTERP_CONTROLLER, mode,
+                                                            end_inputs=True)
+    off = {k: np.max(np.abs(got[:, 6:] - w[:, 6:])) for k, w in wrong.items()}
+    print("  other references off by " + ", ".join(f"{k} {v:.2e}" for k, v in off.items()))
+    assert min(off.values()) > 1e3 * CONTROLLER_TOL
+
+
+def test_controller_input_interpolation_changes_the_run(interpolation_runs):
+    """Same inputs, modes 0, 1, 2: the first step is held in every mode (mode 1 ramps
+    from u(t_0) to u(t_0), mode 2 has no previous point), so rows 0 and 1 agree bit for
+    bit; afterwards the three runs differ clearly in torques and estimates."""
+    held = interpolation_runs[HOLD]
+    for mode in (RAMP_FROM_PREVIOUS, EXTRAPOLATE):
+        got = interpolation_runs[mode]
+        np.testing.assert_array_equal(got[:2], held[:2])
+        du = np.max(np.abs(got[:, 0:3] - held[:, 0:3]))
+        dhat = np.max(np.abs(got[:, 12:18] - held[:, 12:18]))
+        print(f"\nmode {mode} vs mode 0: u {du:.2e}, hats {dhat:.2e}")
+        assert du > 1e-3 and dhat > 1e-4
+        assert np.any(got[2] != held[2])
+    d12 = np.max(np.abs(interpolation_runs[1][:, 6:] - interpolation_runs[2][:, 6:]))
+    assert d12 > 1e-4
+
+
+def _slope_over_step(mode, t, step, t_last, last, current):
+    """WRONG mode 2 on purpose: slope over the step size instead of t - t_last."""
+    if t > t_last:
+        return current, (current - last) / step
+    return current, np.zeros_like(current)
+
+
+def _first_step_held(mode, t, step, t_last, last, current):
+    """WRONG mode 1 on purpose: ignores the inputs of the end of initialization."""
+    if t == t_last:                    # only the first step (start time = t_last)
+        return current, np.zeros_like(current)
+    return input_ramp(mode, t, step, t_last, last, current)
+
+
+@pytest.mark.parametrize("mode", [RAMP_FROM_PREVIOUS, EXTRAPOLATE])
+def test_controller_input_interpolation_under_a_custom_host(mode, fmu_paths):
+    """What FMPy cannot exercise, driven through orchestrator.slave.Slave: unequal
+    steps (1, 2, 0.5, 1.5 ms repeated, so t - t_last differs from the step), and the
+    end-of-step inputs set before each doStep (Gauss-Seidel timing: u(t_{k+1}) before
+    doStep(t_k)), which differ from the inputs of the end of initialization u(t_0).
+    Mode 1 must then ramp u(t_0) -> u(t_1) over the first step, mode 2 must hold
+    u(t_1) over it (no previous point) and later divide by t_k - t_{k-1}.
+    Measured: FMU vs reference <= 2.2e-16; one-ulp input moves (12 draws) change the
+    reference by <= 6.8e-11 over these 0.2 s, so CONTROLLER_TOL applies unchanged."""
+    from orchestrator.slave import Slave
+
+    steps = np.tile([1e-3, 2e-3, 5e-4, 1.5e-3], 40)               # 0.2 s
+    times = np.concatenate([[0.0], np.cumsum(steps)])
+    u = controller_inputs_at(times)
+    P = dict(INTERP_CONTROLLER, input_interpolation=mode)
+    slave = Slave(fmu_paths["ASTFTSMC"], "ctrl")
+    try:
+        slave.setup(0.0)
+        slave.set(P)
+        slave.enter_initialization()
+        slave.set(dict(zip(CONTROLLER_INPUTS, u[0])))
+        slave.exit_initialization()
+        rows = [slave.get_real(CONTROLLER_OUTPUTS)]
+        for k in range(len(steps)):
+            slave.set(dict(zip(CONTROLLER_INPUTS, u[k + 1])))
+            slave.do_step(times[k], times[k + 1] - times[k])
+            rows.append(slave.get_real(CONTROLLER_OUTPUTS))
+    finally:
+        slave.free()
+    got = np.array(rows)
+    ref = controller_host_reference(P, mode, times, u[0], u[1:])
+    d = _report(f"controller input_interpolation={mode}, custom host", got, ref)
+    assert np.max(d) < CONTROLLER_TOL
+    wrong = _first_step_held if mode == RAMP_FROM_PREVIOUS else _slope_over_step
+    off = np.max(np.abs(got[:, 6:] - controller_host_reference(
+        P, mode, times, u[0], u[1:], ramp=wrong)[:, 6:]))
+    print(f"  {wrong.__name__} reference off by {off:.2e}")
+    assert off > 1e2 * CONTROLLER_TOL
+
+
+def test_controller_refuses_invalid_input_interpolation(fmu_paths):
+    """input_interpolation = 3 is refused at exitInitializationMode: simulate_fmu
+    raises, and the FMU's logged reason names the parameter and the value.
+    (pythonfmu 0.7.0 turns the Python exception of the refusal into fmi2Fatal, not
+    fmi2Error; the reason itself is logged at error level before.)"""
+    from fmpy.fmi1 import FMICallException
+    t = comm_grid(0.01, 1e-3)
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        run(fmu_paths["ASTFTSMC"], 0.01, 1e-3, input_table(t, controller_inputs(t)),
+            {"input_interpolation": 3})
+
+    from orchestrator.slave import FMUError, Slave
+    slave = Slave(fmu_paths["ASTFTSMC"], "ctrl")
+    try:
+        slave.setup(0.0)
+        slave.set({"input_interpolation": 3})
+        slave.enter_initialization()
+        with pytest.raises(FMUError) as info:
+            slave.exit_initialization()
+    finally:
+        slave.free()
+    message = str(info.value)
+    print(f"\nrefusal: {message}")
+    assert "input_interpolation=3" in message
+    assert info.value.call == "fmi2ExitInitializationMode"
 
 
 # ----------------------------------------------------------------------------------
