@@ -28,3 +28,24 @@ def substeps(step_size, internal_step):
     if n * internal_step < step_size * (1.0 - 1e-12):
         n += 1
     return max(n, 1)
+
+
+class StepGrid:
+    """A fixed-step time grid t_k = start + k step, k = 0 .. n_steps, kept as an
+    integer count so that no time is summed and the last point is the stop time."""
+
+    def __init__(self, start, stop, step, n_steps):
+        self.start, self.stop, self.step, self.n_steps = start, stop, step, n_steps
+
+    @classmethod
+    def of(cls, start, stop, step):
+        n = round((stop - start) / step)
+        if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
+            raise ValueError(f"step {step!r} does not divide [{start!r}, {stop!r}] "
+                             f"into whole steps")
+        return cls(start, stop, step, n)
+
+    def time(self, k):
+        """t_k = start + k step; the last point is the stop time itself (3 * 0.1 is
+        not 0.3 in floating point)."""
+        return self.stop if k == self.n_steps else self.start + k * self.step

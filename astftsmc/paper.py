@@ -89,3 +89,34 @@ PAPER_TABLES = {
     ("case2", "ASTNTSMC"): dict(MSE=3.180e-4, EV=3.082e-4, ISE=3.811, IAE=141.665),
     ("case2", "ASTFTSMC"): dict(MSE=9.980e-5, EV=9.778e-5, ISE=1.193, IAE=20.258),
 }
+
+
+def fmu_parameters(case: ClosedLoopCase) -> dict:
+    """The case as parameter values of this project's four FMUs, by component role:
+    {"plant": {...}, "controller": {...}, "disturbance": {...}, "reference": {...}}.
+
+    The scenario files under ``scenarios/`` state these values; a test checks that
+    they do, so the paper's numbers have one source here."""
+    axes = ("phi", "theta", "psi")
+    plant = dict(zip(("Jxx", "Jyy", "Jzz"), case.J_plant))
+    plant.update({f"{ax}0": v for ax, v in zip(axes, case.x1_0)})
+    plant.update({f"d{ax}0": v for ax, v in zip(axes, case.x2_0)})
+    controller = dict(case.gains._asdict())
+    controller.update(zip(("Jxx", "Jyy", "Jzz"), case.J_controller))
+    controller.update({f"K1_{ax}0": v for ax, v in zip(axes, case.K1_0)})
+    controller["observer_feedback"] = case.observer_feedback
+    reference = {f"{ax}_{f}": getattr(h, f) for ax, h in zip(axes, case.references)
+                 for f in Harmonic._fields}
+    disturbance = {}
+    for kind, profiles in (("d1", case.d1), ("d2", case.d2)):
+        for ax, p in zip(axes, profiles):
+            out = f"{kind}_{ax}"
+            for f in ("offset", "amplitude", "omega", "phase", "step_time",
+                      "step_height", "noise_std", "noise_sample_time", "noise_seed"):
+                disturbance[f"{out}_{f}"] = getattr(p, f)
+            disturbance[f"{out}_schedule_n"] = len(p.schedule)
+            for k, (t_k, a_k) in enumerate(p.schedule, start=1):
+                disturbance[f"{out}_schedule_t{k}"] = t_k
+                disturbance[f"{out}_schedule_A{k}"] = a_k
+    return dict(plant=plant, controller=controller, reference=reference,
+                disturbance=disturbance)

@@ -8,13 +8,11 @@ FMUs and the co-simulation are tested against.
 Time is an integer step count: t_k = t0 + k h, so the last point is the stop time.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .control import AXES, STATE_NAMES, astftsmc_law, initial_state, super_twisting_gain
 from .dynamics import body_rates, plant_rates
-from .integrate import rk4_step
+from .integrate import StepGrid, rk4_step
 from .paper import ClosedLoopCase
 from .signals import disturbance, harmonic
 
@@ -70,25 +68,6 @@ def _row(t, x, u, s, ref, d1, d2, case):
             + tuple(super_twisting_gain(k, rho1, eps) for k in K1)
             + (x[7], x[14], x[21]) + (x[10], x[17], x[24])
             + tuple(d1) + tuple(d2) + tuple(ref) + tuple(x[6:27]))
-
-
-@dataclass
-class StepGrid:
-    """A fixed-step time grid: t_k = start + k * step, k = 0 .. n_steps."""
-    start: float
-    step: float
-    n_steps: int
-
-    @classmethod
-    def of(cls, start, stop, step):
-        n = round((stop - start) / step)
-        if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
-            raise ValueError(f"step {step!r} does not divide [{start!r}, {stop!r}] "
-                             f"into whole steps")
-        return cls(start, step, n)
-
-    def time(self, k):
-        return self.start + k * self.step
 
 
 def simulate(case: ClosedLoopCase, step=1e-4, output_interval=1e-3, stop_time=None,

@@ -1,29 +1,25 @@
 """Command line front end: ``python -m orchestrator`` (console script ``astftsmc``).
 
-``reference CASE`` runs the monolithic reference simulation of one of the paper's
-cases and writes the result CSV (readable by ``fmpy.util.read_csv``), a metadata file
-beside it, the paper's metrics against Tables 2/3, and optionally a figure.
+- ``run SCENARIO`` co-simulates a scenario file and writes the result CSV (readable
+  by ``fmpy.util.read_csv``), a metadata file beside it, and optionally a figure.
+- ``describe SCENARIO`` prints its components, ports and connections.
+- ``reference CASE`` runs the monolithic reference simulation of one of the paper's
+  cases, with the same outputs.
+
+User mistakes end in one line on stderr and exit status 1 (2 for bad options);
+an FMU failing mid-run still writes the rows before it.
 """
 
 import argparse
-import json
-import platform
+import signal
 import sys
+import time
 from pathlib import Path
 
-from astftsmc import __version__
 from astftsmc.paper import CASES, PAPER_TABLES
 
 from .metrics import AXES, paper_metrics
-
-
-def _versions():
-    import fmpy
-    import numpy
-    import pythonfmu
-    return {"astftsmc-fmi": __version__, "python": platform.python_version(),
-            "numpy": numpy.__version__, "fmpy": fmpy.__version__,
-            "pythonfmu": pythonfmu.__version__}
+from .recording import unqualified, write
 
 
 def _print_metrics(result, case_name, out):
@@ -41,9 +37,28 @@ def _print_metrics(result, case_name, out):
         print(line, file=out)
 
 
-def cmd_reference(args):
-    from fmpy.util import write_csv
+def _fail(message):
+    print(f"error: {message}", file=sys.stderr)
+    return 1
 
+
+def _report(result, name, plot, title):
+    """Metrics and figure of a closed-loop result with port-named columns."""
+    if not {"phi", "phi_ref"} <= set(result.dtype.names) or len(result) < 2:
+        return 0
+    _print_metrics(result, name, sys.stdout)
+    if plot:
+        from .plots import save_closed_loop_figure
+        Path(plot).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            save_closed_loop_figure(result, plot, title)
+        except (KeyError, ValueError) as e:
+            return _fail(f"{plot}: cannot plot this result: {e}")
+        print(f"wrote {plot}")
+    return 0
+
+
+def cmd_reference(args):
     from astftsmc.reference_sim import simulate
 
     case = CASES[args.case]
@@ -51,24 +66,119 @@ def cmd_reference(args):
         result = simulate(case, step=args.step, output_interval=args.output_interval,
                           stop_time=args.stop_time)
     except (ValueError, FloatingPointError) as e:
-        print(f"error: {args.case}: {e}", file=sys.stderr)
-        return 1
-    out = Path(args.output_file or f"results/{case.name}_reference.csv")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_csv(str(out), result)
-    meta = {"case": case.name, "simulator": "monolithic RK4 reference",
-            "step": args.step, "output_interval": args.output_interval,
-            "stop_time": float(result["time"][-1]), "case_settings": repr(case),
-            "versions": _versions()}
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=2))
-    print(f"wrote {out} ({len(result)} rows) and {out.with_suffix('.json')}")
-    _print_metrics(result, case.name, sys.stdout)
-    if args.plot:
-        from .plots import save_closed_loop_figure
-        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-        save_closed_loop_figure(result, args.plot,
-                                f"{case.name}: ASTFTSMC, monolithic reference")
-        print(f"wrote {args.plot}")
+        return _fail(f"{args.case}: {e}")
+    out, meta = write(args.output_file or f"results/{case.name}_reference.csv", result,
+                      {"case": case.name, "simulator": "monolithic RK4 reference",
+                       "step": args.step, "output_interval": args.output_interval,
+                       "stop_time": float(result["time"][-1]),
+                       "case_settings": repr(case)})
+    print(f"wrote {out} ({len(result)} rows) and {meta}")
+    return _report(result, case.name, args.plot,
+                   f"{case.name}: ASTFTSMC, monolithic reference")
+
+
+def _value(text):
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _progress():
+    """A progress bar on stderr, for terminals and runs longer than two seconds."""
+    if not sys.stderr.isatty():
+        return None
+    started = time.perf_counter()
+
+    def show(k, n):
+        if k % 200 and k != n:
+            return
+        elapsed = time.perf_counter() - started
+        if elapsed < 2.0:
+            return
+        width = 40
+        done = int(width * k / n)
+        eta = elapsed * (n - k) / max(k, 1)
+        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] {100 * k / n:5.1f} % "
+                         f"{elapsed:6.1f} s, {eta:5.1f} s left")
+        if k == n:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show
+
+
+def cmd_run(args):
+    from .api import run
+    from .master import AlgebraicLoopError
+    from .scenario import ScenarioError
+
+    values = {}
+    for item in args.set or ():
+        key, eq, text = item.partition("=")
+        if not eq:
+            return _fail(f"--set {item}: expected component.variable=value")
+        values[key.strip()] = _value(text)
+    try:
+        result = run(args.scenario, fmu_dir=args.fmu_dir, progress=_progress(),
+                     stop_time=args.stop_time, step=args.step,
+                     algorithm=args.algorithm, values=values)
+    except (ScenarioError, AlgebraicLoopError) as e:
+        return _fail(str(e))
+    name = Path(args.scenario).stem
+    rows = result.rows
+    out = args.output_file or f"results/{name}.csv"
+    if rows is not None:
+        out, meta = write(out, rows, {
+            "scenario": str(Path(args.scenario).resolve()),
+            "scenario_text": Path(args.scenario).read_text(),
+            "overrides": dict(stop_time=args.stop_time, step=args.step,
+                              algorithm=args.algorithm, set=values),
+            "order": list(result.order), "wall_time_s": result.wall_time,
+            "recorded": "one row at the start time and one per communication point, "
+                        "read after the exchange of that point",
+            "error": None if result.error is None else str(result.error)})
+        print(f"wrote {out} ({len(rows)} rows, {result.wall_time:.1f} s, order "
+              f"{' -> '.join(result.order)}) and {meta}")
+    if result.error is not None:
+        return _fail(str(result.error))
+    try:
+        ports = unqualified(rows)
+    except ValueError:
+        return 0
+    return _report(ports, name, args.plot, f"{name}: co-simulation")
+
+
+def cmd_describe(args):
+    from .scenario import ScenarioError, load
+
+    try:
+        system = load(args.scenario, args.fmu_dir)
+    except ScenarioError as e:
+        return _fail(str(e))
+    from fmpy import read_model_description
+    exp = system.experiment
+    print(f"{system.name} ({system.source})")
+    print(f"experiment: {exp.start_time:g} to {exp.stop_time:g} s, step {exp.step:g} s, "
+          f"{exp.algorithm}" + (f", order {list(exp.order)}" if exp.order else ""))
+    for name, comp in system.components.items():
+        md = read_model_description(str(comp.fmu))
+        rate = f", every {comp.step_multiple} steps" if comp.step_multiple > 1 else ""
+        print(f"\n{name}: {md.modelName} ({comp.fmu}){rate}")
+        for causality in ("input", "output"):
+            ports = [v for v in md.modelVariables if v.causality == causality]
+            if ports:
+                print(f"  {causality}s: " + ", ".join(
+                    f"{v.name}" + (f" [{v.unit}]" if v.unit else "") for v in ports))
+        for var, value in comp.values.items():
+            print(f"  set {var} = {value!r}")
+    print("\nconnections:")
+    for c in system.connections:
+        print(f"  {c}")
     return 0
 
 
@@ -94,9 +204,37 @@ def build_parser():
                                            "results/<case>_reference.csv)")
     ref.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
     ref.set_defaults(run=cmd_reference)
+
+    run = sub.add_parser("run", help="co-simulate a scenario file",
+                         description="Co-simulate a scenario (TOML) with the fixed-step "
+                                     "master; write the result CSV and metadata JSON.")
+    run.add_argument("scenario", help="scenario file (.toml)")
+    run.add_argument("--stop-time", type=float, help="override the stop time (s)")
+    run.add_argument("--step", "--output-interval", dest="step", type=float,
+                     help="override the base communication step (s)")
+    run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
+                     help="override the master algorithm")
+    run.add_argument("--set", action="append", metavar="COMP.VAR=VALUE",
+                     help="set a parameter or start value (repeatable)")
+    run.add_argument("--output-file", help="result CSV (default: results/<scenario>.csv)")
+    run.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
+    run.add_argument("--fmu-dir", default=None, help="where to look for FMUs not next "
+                                                     "to the scenario (default: build/fmus)")
+    run.set_defaults(run=cmd_run)
+
+    describe = sub.add_parser("describe", help="print a scenario's components, ports "
+                                                "and connections")
+    describe.add_argument("scenario", help="scenario file (.toml)")
+    describe.add_argument("--fmu-dir", default=None)
+    describe.set_defaults(run=cmd_describe)
     return parser
 
 
 def main(argv=None):
+    if hasattr(signal, "SIGPIPE"):      # `... | head` ends quietly, as Unix tools do
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     args = build_parser().parse_args(argv)
+    if getattr(args, "fmu_dir", None) is None:
+        from .scenario import DEFAULT_FMU_DIR
+        args.fmu_dir = DEFAULT_FMU_DIR
     return args.run(args)

@@ -6,6 +6,7 @@ with logging on), so a Slave always instantiates with logging on and keeps the
 messages; an FMI error then carries them instead of a bare status code.
 """
 
+import logging
 from ctypes import byref
 
 from fmpy import extract, read_model_description
@@ -16,7 +17,8 @@ from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-FATAL = 4
+WARNING, FATAL = 1, 4
+log = logging.getLogger("orchestrator")
 
 
 class FMUError(RuntimeError):
@@ -64,7 +66,12 @@ class Slave:
     def _call(self, call, function, *args, **kwargs):
         seen = len(self.messages)
         try:
-            return function(*args, **kwargs)
+            status = function(*args, **kwargs)
+            if status == WARNING:
+                at = "" if self.time is None else f" at t={self.time:.9g} s"
+                log.warning("%s: %s%s returned warning: %s", self.name, call, at,
+                            "; ".join(m for _, m in self.messages[seen:]) or "no message")
+            return status
         except FMICallException as e:
             if e.status >= FATAL:
                 self._fatal = True
@@ -100,6 +107,32 @@ class Slave:
 
     def get_real(self, names):
         return self._call("fmi2GetReal", self._fmu.getReal, self._refs(names, "Real"))
+
+    def accessor(self, names):
+        """(get, set) functions for a fixed list of variables of one or more types,
+        resolved once: the master's per-step exchange goes through these."""
+        groups = {}
+        for i, name in enumerate(names):
+            v = self.variables.get(name)
+            if v is None:
+                raise KeyError(f"{self.name}: no variable named {name!r}")
+            groups.setdefault(v.type, []).append((i, v.valueReference))
+        casts = dict(Real=float, Integer=int, Boolean=bool, String=str)
+        plan = [(kind, [i for i, _ in members], [r for _, r in members],
+                 getattr(self._fmu, f"get{kind}"), getattr(self._fmu, f"set{kind}"),
+                 casts[kind]) for kind, members in groups.items()]
+
+        def get():
+            values = [None] * len(names)
+            for kind, index, refs, getter, _, _ in plan:
+                for i, value in zip(index, self._call(f"fmi2Get{kind}", getter, refs)):
+                    values[i] = value
+            return values
+
+        def set_(values):
+            for kind, index, refs, _, setter, cast in plan:
+                self._call(f"fmi2Set{kind}", setter, refs, [cast(values[i]) for i in index])
+        return get, set_
 
     def setup(self, start_time=0.0, stop_time=None):
         self.time = start_time

@@ -6,7 +6,8 @@ import pytest
 
 from astftsmc.control import STATE_NAMES, astftsmc_law
 from astftsmc.paper import CASE1, CASE2, PAPER_TABLES
-from astftsmc.reference_sim import ClosedLoop, PLANT_STATES, StepGrid, simulate
+from astftsmc.integrate import StepGrid
+from astftsmc.reference_sim import ClosedLoop, PLANT_STATES, simulate
 
 AXES = ("phi", "theta", "psi")
 

@@ -1,0 +1,59 @@
+"""The system description: what is connected to what, and how the run is set up.
+
+A plain data model, free of any file format: the TOML scenario loader
+(:mod:`orchestrator.scenario`) builds it, and so can SSP or Python code; the master
+(:mod:`orchestrator.master`) takes it.
+"""
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+@dataclass
+class Component:
+    """One FMU instance: its file, the values set before initialization, its rate."""
+    name: str
+    fmu: Path
+    values: dict = field(default_factory=dict)   # parameters and start values by name
+    step_multiple: int = 1                       # steps every k base steps
+
+
+@dataclass(frozen=True)
+class Connection:
+    """target = factor * source + offset, as SSP's linear transformation."""
+    source: str            # component name
+    source_variable: str
+    target: str
+    target_variable: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+    def __str__(self):
+        text = f"{self.source}.{self.source_variable} -> {self.target}.{self.target_variable}"
+        if self.factor != 1.0 or self.offset != 0.0:
+            text += f" (x {self.factor:g} + {self.offset:g})"
+        return text
+
+
+@dataclass
+class Experiment:
+    start_time: float = 0.0
+    stop_time: float = 1.0
+    step: float = 1e-3                 # base communication step
+    algorithm: str = "gauss-seidel"
+    order: tuple | None = None         # Gauss-Seidel order, overriding the derived one
+
+
+@dataclass
+class System:
+    name: str
+    components: dict                   # name -> Component, in declaration order
+    connections: list
+    experiment: Experiment = field(default_factory=Experiment)
+    record: tuple | None = None        # "component.variable"; None: every output
+    source: str = "<python>"           # where the description came from, for messages
+
+    def with_experiment(self, **changes):
+        return replace(self, experiment=replace(self.experiment, **changes))
