@@ -111,8 +111,11 @@ def fmu_parameters(case: ClosedLoopCase) -> dict:
     for kind, profiles in (("d1", case.d1), ("d2", case.d2)):
         for ax, p in zip(axes, profiles):
             out = f"{kind}_{ax}"
-            for f in ("offset", "amplitude", "omega", "phase", "step_time",
-                      "step_height", "noise_std", "noise_sample_time", "noise_seed"):
+            fields = ["offset", "amplitude", "omega", "phase", "step_time",
+                      "step_height", "noise_std"]
+            if p.noise_std:     # seed and sample time matter only with noise
+                fields += ["noise_sample_time", "noise_seed"]
+            for f in fields:
                 disturbance[f"{out}_{f}"] = getattr(p, f)
             disturbance[f"{out}_schedule_n"] = len(p.schedule)
             for k, (t_k, a_k) in enumerate(p.schedule, start=1):

@@ -98,17 +98,19 @@ def _replace_model_description(fmu: Path, xml: bytes):
 
 
 def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
-              core_dir: Path = CORE_DIR) -> Path:
+              core_dir: Path = CORE_DIR, script: Path | None = None) -> Path:
     """Build, complete and validate one FMU; returns its path. Raises BuildError.
 
-    ``core_dir`` is the equations package to bundle (another version of it, in tests).
+    ``core_dir`` is the equations package to bundle (another version of it, in tests);
+    ``script`` an FMU script other than ours (test FMUs), whose class is ``model``.
     """
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     fmu = output_dir / f"{model}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"build_{model}_") as tmp:
         work = Path(tmp)
-        staged, staged_core, core_name = stage(HERE / FMUS[model], work, core_dir)
+        staged, staged_core, core_name = stage(Path(script or HERE / FMUS[model]), work,
+                                               core_dir)
         slave = _instantiate(staged, model)
         docs = work / "documentation"
         docs.mkdir()

@@ -64,25 +64,76 @@ def _output_dependencies(md):
     return deps
 
 
-def exchange_order(system: System, descriptions: dict):
-    """Components in an order where every feedthrough input is set before its outputs
-    are read; raises AlgebraicLoopError naming a loop of ports if there is none."""
-    deps = {n: _output_dependencies(md) for n, md in descriptions.items()}
-    feedthrough = {n: set().union(*d.values()) if d else set() for n, d in deps.items()}
-    after = {n: set() for n in system.components}      # n must come after these
-    for c in system.connections:
-        if c.target_variable in feedthrough[c.target] and c.source != c.target:
-            after[c.target].add(c.source)
-    order, placed = [], set()
+def exchange_plan(system: System, descriptions: dict, outputs=None):
+    """How to exchange values at an instant, and the Gauss-Seidel stepping order.
+
+    Ports are ordered so that every input is set before the outputs that depend on it
+    are read (declared dependencies; undeclared means all inputs), which works at
+    port level: a loop between components through a state output is no loop. Returns
+    (plan, order): plan is a list of ("set" | "get", component, [variables]), order the
+    components by their first read. Raises AlgebraicLoopError naming a loop of ports.
+    ``outputs`` ({component: [outputs to read]}) defaults to the connected ones.
+    """
+    import heapq
+
     names = list(system.components)
-    while len(order) < len(names):
-        ready = [n for n in names if n not in placed and after[n] <= placed]
-        if not ready:
-            raise AlgebraicLoopError(f"{system.source}: algebraic loop: "
-                                     + _describe_loop(system, deps))
-        order.append(ready[0])
-        placed.add(ready[0])
-    return tuple(order)
+    rank = {n: i for i, n in enumerate(names)}
+    deps = {n: _output_dependencies(md) for n, md in descriptions.items()}
+    if outputs is None:
+        outputs = {n: [] for n in names}
+        for c in system.connections:
+            if c.source_variable not in outputs[c.source]:
+                outputs[c.source].append(c.source_variable)
+    nodes = [("get", n, v) for n in names for v in outputs[n]]
+    nodes += [("set", c.target, c.target_variable) for c in system.connections]
+    edges = {node: [] for node in nodes}
+    indegree = dict.fromkeys(nodes, 0)
+    for c in system.connections:
+        src, dst = ("get", c.source, c.source_variable), ("set", c.target,
+                                                          c.target_variable)
+        edges[src].append(dst)
+        indegree[dst] += 1
+    for n in names:
+        for out in outputs[n]:
+            for c in system.connections:
+                if c.target == n and c.target_variable in deps[n].get(out, ()):
+                    edges[("set", n, c.target_variable)].append(("get", n, out))
+                    indegree[("get", n, out)] += 1
+
+    def key(node):
+        kind, comp, _ = node
+        return (rank[comp], kind == "get", nodes.index(node))
+
+    ready = [key(n) + (n,) for n in nodes if indegree[n] == 0]
+    heapq.heapify(ready)
+    sequence = []
+    while ready:
+        node = heapq.heappop(ready)[-1]
+        sequence.append(node)
+        for nxt in edges[node]:
+            indegree[nxt] -= 1
+            if indegree[nxt] == 0:
+                heapq.heappush(ready, key(nxt) + (nxt,))
+    if len(sequence) < len(nodes):
+        raise AlgebraicLoopError(f"{system.source}: algebraic loop: "
+                                 + _describe_loop(system, deps))
+    plan = []
+    for kind, comp, var in sequence:
+        if plan and plan[-1][0] == kind and plan[-1][1] == comp:
+            plan[-1][2].append(var)
+        else:
+            plan.append((kind, comp, [var]))
+    order = []
+    for kind, comp, _ in plan:
+        if kind == "get" and comp not in order:
+            order.append(comp)
+    order += [n for n in names if n not in order]      # components nobody reads
+    return plan, tuple(order)
+
+
+def exchange_order(system: System, descriptions: dict):
+    """The Gauss-Seidel stepping order derived from dependencies and connections."""
+    return exchange_plan(system, descriptions)[1]
 
 
 def _describe_loop(system, deps):
@@ -165,63 +216,82 @@ class Master:
 
     def _order(self):
         descriptions = {n: s.model_description for n, s in self.slaves.items()}
-        derived = exchange_order(self.system, descriptions)
+        self.exchange, derived = exchange_plan(self.system, descriptions)
         return tuple(self.system.experiment.order or derived)
 
     def _plan(self):
         """Resolve every port to value references once."""
         sys_ = self.system
         self.multiple = {n: c.step_multiple for n, c in sys_.components.items()}
-        self.inputs_of = {n: [] for n in sys_.components}     # connections into n
+        into = {n: [] for n in sys_.components}                # connections into n
         for c in sys_.connections:
-            self.inputs_of[c.target].append(c)
+            into[c.target].append(c)
         outputs = {n: [v.name for v in s.model_description.modelVariables
                        if v.causality == "output"] for n, s in self.slaves.items()}
         record = sys_.record or tuple(f"{n}.{v}" for n in sys_.components
                                       for v in outputs[n])
         self.recorder = Recorder(("time",) + tuple(record))
+        self.record_index = [tuple(item.split(".", 1)) for item in record]
         read = {n: list(outputs[n]) for n in sys_.components}
-        for item in record:
-            comp, _, var = item.partition(".")
+        for comp, var in self.record_index:
             if var not in read[comp]:
                 read[comp].append(var)
-        self.read_names = read
-        self.readers = {n: self.slaves[n].accessor(read[n])[0] for n in sys_.components}
-        self.writers = {n: self.slaves[n].accessor(
-            [c.target_variable for c in self.inputs_of[n]])[1]
-            for n in sys_.components if self.inputs_of[n]}
-        self.values = {n: {} for n in sys_.components}        # last read, per component
-        self.last_set = {n: None for n in sys_.components}
-        self.record_index = [(item.partition(".")[0], item.partition(".")[2])
-                             for item in record]
+
+        def reader(name, variables):
+            return name, variables, self.slaves[name].accessor(variables)[0]
+
+        def writer(name, conns):
+            return name, conns, self.slaves[name].accessor(
+                [c.target_variable for c in conns])[1]
+
+        self.steps = []            # the exchange plan with its accessors
+        planned = {n: set() for n in sys_.components}
+        for kind, name, variables in self.exchange:
+            if kind == "set":
+                self.steps.append(("set", writer(name, [c for c in into[name]
+                                                        if c.target_variable in variables])))
+            else:
+                self.steps.append(("get", reader(name, variables)))
+                planned[name].update(variables)
+        self.unplanned = [reader(n, [v for v in read[n] if v not in planned[n]])
+                          for n in sys_.components
+                          if any(v not in planned[n] for v in read[n])]
+        self.all_inputs = {n: writer(n, into[n]) for n in sys_.components if into[n]}
+        self.all_outputs = {n: reader(n, read[n]) for n in sys_.components}
+        self.values = {n: {} for n in sys_.components}         # outputs last read
+        self.current = {}          # (component, input) -> the value last set
 
     # -- exchange ----------------------------------------------------------------
 
-    def _set_inputs(self, name):
-        """Set ``name``'s connected inputs from the outputs last read; True if any
-        value changed."""
-        conns = self.inputs_of[name]
-        if not conns:
-            return False
+    def _set(self, block):
+        """Set a block of inputs from the outputs last read; True if a value changed."""
+        name, conns, write = block
         values = [c.factor * self.values[c.source][c.source_variable] + c.offset
                   for c in conns]
-        if values == self.last_set[name]:
+        if all(self.current.get((name, c.target_variable)) == v
+               for c, v in zip(conns, values)):
             return False
-        self.writers[name](values)
-        self.last_set[name] = values
+        write(values)
+        for c, v in zip(conns, values):
+            self.current[(name, c.target_variable)] = v
         return True
 
-    def _read_outputs(self, name):
-        self.values[name] = dict(zip(self.read_names[name], self.readers[name]()))
+    def _get(self, block):
+        name, variables, read = block
+        self.values[name].update(zip(variables, read()))
 
     def _exchange(self, accepting):
-        """Walk the order: inputs of accepting components, then outputs. True if an
-        input changed."""
+        """Walk the exchange plan: set the inputs of the components that accept
+        inputs at this point, read each output once the inputs it depends on are set;
+        then read what is recorded but not connected. True if an input changed."""
         changed = False
-        for name in self.order:
-            if name in accepting:
-                changed |= self._set_inputs(name)
-            self._read_outputs(name)
+        for kind, block in self.steps:
+            if kind == "get":
+                self._get(block)
+            elif block[0] in accepting:
+                changed |= self._set(block)
+        for block in self.unplanned:
+            self._get(block)
         return changed
 
     # -- initialization and steps -------------------------------------------------
@@ -236,8 +306,6 @@ class Master:
         for slave in self.slaves.values():
             slave.enter_initialization()
         everyone = set(self.slaves)
-        for name in self.order:
-            self._read_outputs(name)
         for _ in range(len(self.slaves) + 2):
             if not self._exchange(everyone):
                 break
@@ -261,13 +329,13 @@ class Master:
                 m = self.multiple[name]
                 if (k + 1) % m:
                     continue
-                if gauss_seidel:
-                    self._set_inputs(name)
+                if gauss_seidel and name in self.all_inputs:
+                    self._set(self.all_inputs[name])
                 start = k + 1 - m
                 self.time = grid.time(start)
                 self.slaves[name].do_step(grid.time(start), m * grid.step)
                 if gauss_seidel:
-                    self._read_outputs(name)
+                    self._get(self.all_outputs[name])
             self.time = grid.time(k + 1)
             self._exchange({n for n, m in self.multiple.items() if (k + 1) % m == 0})
             self._record()

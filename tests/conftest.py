@@ -17,3 +17,13 @@ def fmu_dir(tmp_path_factory):
 def fmu_paths(fmu_dir):
     """model name -> path of the built .fmu"""
     return {m: fmu_dir / f"{m}.fmu" for m in FMUS}
+
+
+@pytest.fixture(scope="session")
+def probe_fmu(tmp_path_factory):
+    """tests/fmus/astftsmc_test_probe.py built like our FMUs."""
+    from pathlib import Path
+
+    from fmus.build import build_fmu
+    script = Path(__file__).parent / "fmus" / "astftsmc_test_probe.py"
+    return build_fmu("Probe", tmp_path_factory.mktemp("probe"), script=script)

@@ -1,0 +1,259 @@
+"""The co-simulation master against the monolithic reference, and its contract: time
+grid, initialization, multi-rate, order, loops, failures, and the scenario files."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from astftsmc.paper import CASE1, CASE2, ROBUSTNESS, fmu_parameters
+from astftsmc.reference_sim import simulate
+from orchestrator.api import run
+from orchestrator.master import AlgebraicLoopError, exchange_order
+from orchestrator.scenario import ScenarioError, load
+from orchestrator.system import Component, Connection, Experiment, System
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+AXES = ("phi", "theta", "psi")
+
+
+@pytest.fixture(scope="module")
+def mono():
+    """Case 2, monolithic RK4 at 1e-4, rows every 1 ms (20 s)."""
+    return simulate(CASE2, step=1e-4, output_interval=1e-3)
+
+
+def angle_error(rows, mono, every=1):
+    return max(np.max(np.abs(rows[f"plant.{ax}"][::every] - mono[ax])) for ax in AXES)
+
+
+@pytest.fixture(scope="module")
+def case2_gs(fmu_dir):
+    return run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir)
+
+
+def test_time_grid_is_exact(case2_gs):
+    rows = case2_gs.rows
+    assert case2_gs.error is None
+    assert len(rows) == 20001 and rows["time"][-1] == 20.0
+    assert np.all(rows["time"] == np.array([k * 1e-3 for k in range(20000)] + [20.0]))
+
+
+def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, fmu_dir):
+    """1 ms: below 1e-3 rad over 20 s; 0.5 ms: smaller (measured order printed)."""
+    assert case2_gs.order == ("reference", "disturbance", "plant", "controller")
+    e1 = angle_error(case2_gs.rows, mono)
+    half = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, step=5e-4)
+    e2 = angle_error(half.rows, mono, every=2)
+    print(f"Gauss-Seidel: max angle error {e1:.3e} rad at 1 ms, {e2:.3e} at 0.5 ms, "
+          f"order {np.log2(e1 / e2):.2f}")
+    assert e1 < 1e-3
+    assert e2 < 0.75 * e1
+
+
+def test_jacobi_case2_converges(mono, fmu_dir):
+    """Jacobi with the controller extrapolating its inputs (they are those of the
+    step's start): the error shrinks with the step."""
+    errors = []
+    for step, every in ((1e-3, 1), (5e-4, 2)):
+        r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, step=step,
+                algorithm="jacobi", values={"controller.input_interpolation": 2})
+        assert r.error is None
+        errors.append(angle_error(r.rows, mono, every))
+    print(f"Jacobi: max angle error {errors[0]:.3e} rad at 1 ms, {errors[1]:.3e} at "
+          f"0.5 ms, order {np.log2(errors[0] / errors[1]):.2f}")
+    assert errors[1] < 0.6 * errors[0]
+    assert errors[0] < 5e-3
+
+
+def test_first_row_holds_the_initial_outputs_on_every_connected_input(fmu_dir):
+    system = load(SCENARIOS / "case2.toml", fmu_dir)
+    inputs = [f"{c.target}.{c.target_variable}" for c in system.connections]
+    system.record = tuple(inputs)
+    r = run(system, stop_time=0.01)
+    first = r.rows[0]
+    mono0 = simulate(CASE2, stop_time=0.001)[0]
+    for c in system.connections:
+        value = first[f"{c.target}.{c.target_variable}"]
+        assert value == pytest.approx(mono0[c.source_variable], abs=1e-15), str(c)
+    # not trivially zero: the torques, references and angles of t = 0 arrived
+    assert first["controller.theta"] == 0.1 and first["plant.u_psi"] != 0.0
+    assert first["controller.phi_ref"] == pytest.approx(0.1)
+
+
+def _probe_system(probe, reference, multiple=5, **probe_values):
+    return System(
+        name="probe", source="<test>",
+        components={"ref": Component("ref", reference),
+                    "probe": Component("probe", probe, probe_values, multiple)},
+        connections=[Connection("ref", "phi_ref", "probe", "x")],
+        experiment=Experiment(stop_time=0.05, step=1e-3))
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_multi_rate_component_sees_held_inputs_and_updates_every_k_rows(
+        probe_fmu, fmu_paths, algorithm):
+    """A probe stepping every 5 base steps: one step of 5 ms per 5 rows, its input set
+    once per own step and held (Jacobi: the value of its step's start; Gauss-Seidel:
+    of its step's end, like any component after its source), outputs that change only
+    every 5 rows."""
+    system = _probe_system(probe_fmu, fmu_paths["AttitudeReference"], multiple=5)
+    r = run(system.with_experiment(algorithm=algorithm))
+    rows = r.rows
+    assert r.error is None and len(rows) == 51
+    steps = rows["probe.steps"]
+    assert np.all(steps == np.floor(np.arange(51) / 5))        # a step every 5 rows
+    assert np.all(rows["probe.h_last"][5:] == 5e-3)
+    assert rows["probe.t_end"][5:] == pytest.approx(
+        np.floor(rows["time"][5:] / 5e-3 + 1e-9) * 5e-3, abs=1e-15)
+    assert np.all(rows["probe.input_changes"][10:] == 1)       # once per own step
+    lag = 5 if algorithm == "jacobi" else 0
+    for k in (10, 25, 50):
+        assert rows["probe.seen"][k] == pytest.approx(0.1 * np.cos((k - lag) * 1e-3),
+                                                      abs=1e-15)
+    # its feedthrough output follows its held input, not the base rate
+    y = rows["probe.y"]
+    for k in range(5, 50, 5):
+        assert np.all(y[k:k + 5] == y[k]) and y[k] != y[k - 1]
+
+
+def test_fmu_failure_mid_run_names_it_and_keeps_the_rows(probe_fmu, fmu_paths,
+                                                         tmp_path):
+    scenario = tmp_path / "failing.toml"
+    scenario.write_text(f'''
+connections = ["ref.phi_ref -> probe.x"]
+[experiment]
+stop_time = 0.05
+step = 0.001
+[components.ref]
+fmu = "{fmu_paths["AttitudeReference"]}"
+[components.probe]
+fmu = "{probe_fmu}"
+parameters = {{ fail_at_step = 21 }}
+''')
+    out = tmp_path / "out.csv"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
+                        "--output-file", str(out)], capture_output=True, text=True)
+    assert p.returncode == 1
+    assert "Traceback" not in p.stderr
+    message = p.stderr.strip().splitlines()[-1]
+    assert message.startswith("error: probe: fmi2DoStep at t=0.02 s returned discard")
+    assert "refusing doStep 21 at t=0.02 s" in message
+    rows = read_csv(str(out))
+    assert len(rows) == 21 and rows["time"][-1] == 0.02      # t = 0 .. 0.02 kept
+
+
+def test_gauss_seidel_order_follows_feedthrough_and_can_be_overridden(fmu_dir):
+    system = load(SCENARIOS / "case2.toml", fmu_dir)
+    from fmpy import read_model_description
+    mds = {n: read_model_description(str(c.fmu)) for n, c in system.components.items()}
+    order = exchange_order(system, mds)
+    assert order.index("plant") < order.index("controller")
+    assert order.index("reference") < order.index("controller")
+    forced = system.with_experiment(order=("controller", "plant", "reference",
+                                           "disturbance"))
+    r = run(forced, stop_time=0.01)
+    assert r.order == ("controller", "plant", "reference", "disturbance")
+
+
+def test_a_real_algebraic_loop_is_refused_with_its_ports(probe_fmu):
+    system = System(
+        name="loop", source="<test>",
+        components={"a": Component("a", probe_fmu), "b": Component("b", probe_fmu)},
+        connections=[Connection("a", "y", "b", "x"), Connection("b", "y", "a", "x")],
+        experiment=Experiment(stop_time=0.01, step=1e-3))
+    with pytest.raises(AlgebraicLoopError) as info:
+        run(system)
+    text = str(info.value)
+    assert "algebraic loop" in text and "a.y -> b.x -> b.y -> a.x -> a.y" in text
+
+
+def test_a_loop_through_a_state_output_is_not_a_loop(probe_fmu):
+    """b's 'seen' is a state: a -> b -> a through it breaks the instant."""
+    system = System(
+        name="noloop", source="<test>",
+        components={"a": Component("a", probe_fmu), "b": Component("b", probe_fmu)},
+        connections=[Connection("a", "y", "b", "x"), Connection("b", "seen", "a", "x")],
+        experiment=Experiment(stop_time=0.003, step=1e-3))
+    r = run(system)
+    assert r.error is None and r.order == ("b", "a")
+
+
+@pytest.mark.parametrize("case", [CASE1, CASE2, ROBUSTNESS])
+def test_scenario_files_state_the_papers_values(case, fmu_dir):
+    """Each scenario's parameters, over the FMU defaults, are astftsmc.paper's case."""
+    from fmpy import read_model_description
+    system = load(SCENARIOS / f"{case.name}.toml", fmu_dir)
+    expected = fmu_parameters(case)
+    for role, values in expected.items():
+        comp = system.components[role]
+        md = read_model_description(str(comp.fmu))
+        defaults = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+        for name, value in values.items():
+            actual = comp.values.get(name, defaults[name])
+            if isinstance(value, bool):
+                assert str(actual).lower() == str(value).lower(), (role, name)
+            else:
+                assert float(actual) == pytest.approx(value, rel=1e-15), (role, name)
+    assert system.experiment.stop_time == case.stop_time
+
+
+@pytest.mark.parametrize("text, words", [
+    ('[experiment]\nstop_time = 1\nstep = 0.3\n[components.p]\nfmu = "QuadrotorAttitude.fmu"',
+     ["step=0.3", "whole steps"]),
+    ('connections = ["p.phi -> q.x"]\n[experiment]\nstop_time = 1\nstep = 0.001\n'
+     '[components.p]\nfmu = "QuadrotorAttitude.fmu"', ["no component 'q'"]),
+    ('connections = ["p.u_phi -> c.phi"]\n[experiment]\nstop_time = 1\nstep = 0.001\n'
+     '[components.p]\nfmu = "QuadrotorAttitude.fmu"\n[components.c]\nfmu = "ASTFTSMC.fmu"',
+     ["p.u_phi is input, must be output"]),
+    ('[experiment]\nstop_time = 1\nstep = 0.001\n[components.p]\nfmu = "Nope.fmu"',
+     ["[components.p]", "'Nope.fmu' not found"]),
+    ('[experiment]\nstop_time = 1\nstep = 0.001\n[components.p]\nfmu = "QuadrotorAttitude.fmu"\n'
+     'parameters = { Jxx = "heavy" }', ["Jxx is Real"]),
+    ('[experiment]\nstop_time = 1\nstep = 0.001\nalgorithm = "euler"\n[components.p]\n'
+     'fmu = "QuadrotorAttitude.fmu"', ["algorithm 'euler'"]),
+    ('[experiment\nstop_time = 1', ["not valid TOML"]),
+])
+def test_scenario_mistakes_are_one_line_naming_file_and_key(text, words, tmp_path,
+                                                            fmu_dir):
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(text)
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
+                        "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
+    assert p.returncode == 1 and "Traceback" not in p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(scenario) in lines[0]
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def test_set_overrides_reach_the_fmu_and_are_checked(fmu_dir):
+    r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=0.002,
+            values={"controller.K1_phi0": 7.25})
+    assert r.rows["controller.K1_phi"][0] == 7.25
+    with pytest.raises(ScenarioError, match="has no variable 'nonsense'"):
+        run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, values={"plant.nonsense": 1.0})
+
+
+def test_cli_run_writes_csv_metadata_and_plot(tmp_path, fmu_dir):
+    out, png = tmp_path / "c2.csv", tmp_path / "c2.png"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run",
+                        str(SCENARIOS / "case2.toml"), "--stop-time", "0.5", "--set",
+                        "controller.lam=9.5", "--fmu-dir", str(fmu_dir), "--output-file",
+                        str(out), "--plot", str(png)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    rows = read_csv(str(out))
+    assert len(rows) == 501 and "plant.phi" in rows.dtype.names
+    import json
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["overrides"]["set"] == {"controller.lam": 9.5}
+    assert meta["order"][-1] == "controller" and "pythonfmu" in meta["versions"]
+    assert png.stat().st_size > 20_000
+    d = subprocess.run([sys.executable, "-m", "orchestrator", "describe",
+                        str(SCENARIOS / "case2.toml"), "--fmu-dir", str(fmu_dir)],
+                       capture_output=True, text=True)
+    assert d.returncode == 0 and "plant.phi -> controller.phi" in d.stdout
+    assert "u_phi [N.m]" in d.stdout
