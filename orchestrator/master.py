@@ -5,15 +5,16 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
 
 - Time is an integer count of base steps: t_k = start + k H, so the last point is the
   stop time exactly and nothing drifts.
+- The exchange at a communication point walks the ports in dependency order: an
+  input is set before any output that depends on it within the instant is read
+  (declared ModelStructure/Outputs dependencies; none declared means all inputs),
+  so direct feedthrough is consistent at that point. A cycle of such dependencies
+  through the connections is a real algebraic loop and is refused, naming its ports;
+  a loop through a state output is none. Initialization repeats the walk in
+  initialization mode until no input changes.
 - Jacobi steps every due component from the values of t_k; Gauss-Seidel steps them
-  one after another, each seeing the outputs that components earlier in the order
-  already produced for t_k+1. The order puts a component after every component that
-  feeds an input its outputs depend on within the instant (declared
-  ModelStructure/Outputs dependencies; none declared means all inputs); a cycle of
-  such dependencies is a real algebraic loop and is refused, naming its ports.
-- The exchange at a communication point walks the same order: set a component's
-  inputs, then read its outputs, so direct feedthrough is consistent at that point.
-  Initialization repeats this walk in initialization mode until no input changes.
+  one after another in the order of the walk's first reads (or the user's), each
+  seeing the outputs that components before it already produced for t_k+1.
 - A component with step multiple m steps every m base steps over m H, from t_k with
   k a multiple of m; its inputs are set only at its own communication points (held in
   between) and its outputs change only when it steps.
@@ -38,6 +39,10 @@ from .system import System
 
 class AlgebraicLoopError(ValueError):
     """Outputs that depend on themselves within one instant through the connections."""
+
+
+class MasterError(RuntimeError):
+    """A run the master itself had to stop (not an FMU's failure)."""
 
 
 @dataclass
@@ -168,7 +173,7 @@ def _describe_loop(system, deps):
             loop = visit(node)
             if loop:
                 return " -> ".join(f"{c}.{v}" for c, v in loop)
-    return "the components depend on each other (no port-level cycle found)"
+    return "no cycle of ports found"
 
 
 class Master:
@@ -194,11 +199,11 @@ class Master:
             self._plan()
             self._initialize()
             self._loop()
-        except FMUError as e:
+        except (FMUError, MasterError) as e:
             error = e
         except KeyboardInterrupt:
-            error = FMUError("master", "run", self.time, -1,
-                             [(0, "interrupted by the user")])
+            at = "" if self.time is None else f" at t={self.time:.9g} s"
+            error = MasterError(f"interrupted by the user{at}")
         finally:
             for slave in self.slaves.values():
                 slave.free()
@@ -310,8 +315,8 @@ class Master:
             if not self._exchange(everyone):
                 break
         else:
-            raise FMUError("master", "initialization", exp.start_time, -1,
-                           [(0, "connected values did not settle")])
+            raise MasterError(f"{self.system.source}: initialization: the connected "
+                              f"values did not settle in {len(self.slaves) + 2} exchanges")
         for slave in self.slaves.values():
             slave.exit_initialization()
         self._exchange(everyone)

@@ -78,35 +78,13 @@ class Slave:
             raise FMUError(self.name, call, self.time, e.status,
                            self.messages[seen:]) from None
 
-    def _refs(self, names, kind):
-        refs = []
-        for name in names:
-            v = self.variables.get(name)
-            if v is None:
-                raise KeyError(f"{self.name}: no variable named {name!r}")
-            if v.type != kind:
-                raise TypeError(f"{self.name}.{name} is {v.type}, not {kind}")
-            refs.append(v.valueReference)
-        return refs
-
     def set(self, values: dict):
-        """Set variables by name; the Python type of the FMI type is applied."""
-        by_type = {}
-        for name, value in values.items():
-            v = self.variables.get(name)
-            if v is None:
-                raise KeyError(f"{self.name}: no variable named {name!r}")
-            by_type.setdefault(v.type, []).append((v.valueReference, value))
-        setters = dict(Real=(self._fmu.setReal, float), Integer=(self._fmu.setInteger, int),
-                       Boolean=(self._fmu.setBoolean, bool),
-                       String=(self._fmu.setString, str))
-        for kind, pairs in by_type.items():
-            setter, cast = setters[kind]
-            self._call(f"fmi2Set{kind}", setter, [r for r, _ in pairs],
-                       [cast(x) for _, x in pairs])
+        """Set variables by name, each cast to its FMI type."""
+        self.accessor(list(values))[1](list(values.values()))
 
-    def get_real(self, names):
-        return self._call("fmi2GetReal", self._fmu.getReal, self._refs(names, "Real"))
+    def get(self, names):
+        """Values of variables by name, of any FMI type."""
+        return self.accessor(names)[0]()
 
     def accessor(self, names):
         """(get, set) functions for a fixed list of variables of one or more types,

@@ -700,11 +700,11 @@ def test_controller_input_interpolation_under_a_custom_host(mode, fmu_paths):
         slave.enter_initialization()
         slave.set(dict(zip(CONTROLLER_INPUTS, u[0])))
         slave.exit_initialization()
-        rows = [slave.get_real(CONTROLLER_OUTPUTS)]
+        rows = [slave.get(CONTROLLER_OUTPUTS)]
         for k in range(len(steps)):
             slave.set(dict(zip(CONTROLLER_INPUTS, u[k + 1])))
             slave.do_step(times[k], times[k + 1] - times[k])
-            rows.append(slave.get_real(CONTROLLER_OUTPUTS))
+            rows.append(slave.get(CONTROLLER_OUTPUTS))
     finally:
         slave.free()
     got = np.array(rows)

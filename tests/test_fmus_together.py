@@ -58,14 +58,14 @@ def _same_instant_reactions(path, inputs, outputs, base, parameters):
     try:
         s.initialize(0.0, values={**base, **parameters})
         s.do_step(0.0, 1e-3)     # leave the initial state so every state is generic
-        before = dict(zip(outputs, s.get_real(outputs)))
+        before = dict(zip(outputs, s.get(outputs)))
         reacts = {}
         for name in inputs:
             s.set({name: base[name] + 0.0123})
-            after = dict(zip(outputs, s.get_real(outputs)))
+            after = dict(zip(outputs, s.get(outputs)))
             reacts[name] = {o for o in outputs if after[o] != before[o]}
             s.set({name: base[name]})
-            assert s.get_real(outputs) == [before[o] for o in outputs]
+            assert s.get(outputs) == [before[o] for o in outputs]
         return reacts
     finally:
         s.free()
@@ -104,12 +104,12 @@ def gauss_seidel_by_hand(fmu_paths, stop_time, h, input_interpolation):
     u_out = [f"u_{ax}" for ax in AXES]
 
     def feed_controller():
-        s["ctrl"].set(dict(zip(plant_out, s["plant"].get_real(plant_out))))
-        s["ctrl"].set(dict(zip(ref_out, s["ref"].get_real(ref_out))))
+        s["ctrl"].set(dict(zip(plant_out, s["plant"].get(plant_out))))
+        s["ctrl"].set(dict(zip(ref_out, s["ref"].get(ref_out))))
 
     def feed_plant():
-        s["plant"].set(dict(zip(u_out, s["ctrl"].get_real(u_out))))
-        s["plant"].set(dict(zip(dist_out, s["dist"].get_real(dist_out))))
+        s["plant"].set(dict(zip(u_out, s["ctrl"].get(u_out))))
+        s["plant"].set(dict(zip(dist_out, s["dist"].get(dist_out))))
 
     try:
         for slave in s.values():
@@ -120,7 +120,7 @@ def gauss_seidel_by_hand(fmu_paths, stop_time, h, input_interpolation):
         feed_plant()
         for slave in s.values():
             slave.exit_initialization()
-        angles = [s["plant"].get_real(["phi", "theta", "psi"])]
+        angles = [s["plant"].get(["phi", "theta", "psi"])]
         for k in range(round(stop_time / h)):
             t = k * h
             for key in ("plant", "dist", "ref"):
@@ -128,7 +128,7 @@ def gauss_seidel_by_hand(fmu_paths, stop_time, h, input_interpolation):
             feed_controller()
             s["ctrl"].do_step(t, h)
             feed_plant()
-            angles.append(s["plant"].get_real(["phi", "theta", "psi"]))
+            angles.append(s["plant"].get(["phi", "theta", "psi"]))
         return np.array(angles)
     finally:
         for slave in s.values():
@@ -165,7 +165,7 @@ def test_two_instances_of_one_fmu_keep_their_own_state(fmu_paths):
             a.do_step(k * 1e-3, 1e-3)
             b.do_step(k * 1e-3, 1e-3)
         # phi'' = u/Jxx (theta = 0 and all rates start at 0 on the other axes)
-        pa, pb = a.get_real(["phi"])[0], b.get_real(["phi"])[0]
+        pa, pb = a.get(["phi"])[0], b.get(["phi"])[0]
         assert pa == pytest.approx(0.3 + 0.5 * 0.05 / 0.0552 * 0.1 ** 2, rel=1e-9)
         assert pb == pytest.approx(-0.2 - 0.5 * 0.02 / 0.1 * 0.1 ** 2, rel=1e-9)
     finally:
@@ -195,8 +195,8 @@ def test_fmus_built_from_different_equation_versions_share_a_process(fmu_paths,
             s.initialize(0.0, values={"u_phi": 0.0552, "theta0": 0.0, "psi0": 0.0})
             s.do_step(0.0, 0.1)
         # phi'' = u / Jxx = 1 rad/s^2 for ours, 0.5 for the changed copy
-        assert a.get_real(["dphi"])[0] == pytest.approx(0.1, rel=1e-12)
-        assert b.get_real(["dphi"])[0] == pytest.approx(0.05, rel=1e-12)
+        assert a.get(["dphi"])[0] == pytest.approx(0.1, rel=1e-12)
+        assert b.get(["dphi"])[0] == pytest.approx(0.05, rel=1e-12)
     finally:
         a.free()
         b.free()
@@ -236,9 +236,9 @@ def test_plant_stops_at_gimbal_lock_naming_time_and_angle(fmu_paths):
         theta_before = None
         with pytest.raises(FMUError) as info:
             for k in range(1000):
-                theta_before = s.get_real(["theta"])[0]
+                theta_before = s.get(["theta"])[0]
                 s.do_step(k * 1e-3, 1e-3)
-        theta = s.get_real(["theta"])[0]
+        theta = s.get(["theta"])[0]
         with pytest.raises(FMUError):          # and it keeps refusing
             s.do_step(s.time, 1e-3)
     finally:
