@@ -63,11 +63,13 @@ def test_closed_loop_identity_eq13_along_the_vector_field():
 
     x(t +- delta) = x +- delta F(t, x) is the flow to first order, so the difference
     quotient is ds/dt to O(delta^2); s is C1 in the state even where the observer's
-    sign() terms switch, which a difference of RK4 samples would straddle."""
+    sign() terms switch, which a difference of RK4 samples would straddle. Where e
+    crosses 0 the surface's third derivative is singular (|e|^(-7/9)), hence the small
+    delta: measured worst 5.5e-8 (rounding), against 1.7e-4 with delta = 1e-6."""
     r = simulate(CASE2, step=1e-4, output_interval=1e-3, stop_time=3.0)
     loop = ClosedLoop(CASE2)
     g = CASE2.gains
-    delta = 1e-7
+    delta = 1e-9
     fd = {ax: [] for ax in AXES}
     for row in r:
         t = row["time"]
