@@ -2,10 +2,13 @@
 
 Shared code plan (pythonfmu issue #228: in one process the first import of a module
 name wins, so two FMUs bundling different ``astftsmc`` versions would silently share
-one): each FMU bundles the equation modules as a package named by a hash of their
-content, ``_astftsmc_<hash>``, and its script as ``<script>_<hash>.py``; the script's
-``astftsmc`` imports are rewritten to that package. FMUs with identical code share the
-module, which is then harmless; FMUs with different code cannot meet.
+one): each FMU bundles the equation modules as a package named by a hash of the
+equations' and its own script's content, ``_astftsmc_<hash>``, and its script as
+``<script>_<hash>.py``; the script's ``astftsmc`` imports are rewritten to that
+package. So no two kinds of FMU share a module: not even identical equations, since a
+package imported from one FMU's folder would look for the submodules another FMU needs
+in that folder, which hosts such as ``fmpy.simulate_fmu`` delete after the run.
+Instances of one FMU share its modules, which are the same code.
 """
 
 import argparse
@@ -41,7 +44,8 @@ FMUS = {
 
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
 CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.py",
-                "signals.py", "paper.py", "integrate.py", "fmu_support.py")
+                "signals.py", "paper.py", "integrate.py", "fmu_support.py",
+                "fmu_controller.py", "baselines.py")
 
 _IMPORT = re.compile(r"^(\s*(?:from|import)\s+)astftsmc\b", re.MULTILINE)
 
@@ -58,14 +62,16 @@ def _digest(*texts):
     return h.hexdigest()[:12]
 
 
-def core_package_name(core_dir: Path = CORE_DIR):
-    """``_astftsmc_<hash>``: the bundled package's name, a hash of its content."""
-    return "_astftsmc_" + _digest(*(m + (core_dir / m).read_text() for m in CORE_MODULES))
+def core_package_name(script: Path, core_dir: Path = CORE_DIR):
+    """``_astftsmc_<hash>``: the bundled package's name, a hash of the equations'
+    content and of the FMU script that uses them."""
+    return "_astftsmc_" + _digest(script.read_text(),
+                                  *(m + (core_dir / m).read_text() for m in CORE_MODULES))
 
 
 def stage(script: Path, work: Path, core_dir: Path = CORE_DIR):
     """Copy the core under its hashed name and the rewritten script into ``work``."""
-    core_name = core_package_name(core_dir)
+    core_name = core_package_name(script, core_dir)
     staged_core = work / core_name
     staged_core.mkdir()
     for module in CORE_MODULES:
@@ -74,6 +80,14 @@ def stage(script: Path, work: Path, core_dir: Path = CORE_DIR):
     staged = work / f"{script.stem}_{_digest(text)}.py"
     staged.write_text(text)
     return staged, staged_core, core_name
+
+
+def _forget(*names):
+    """Drop staged modules from this process: their folder is about to be deleted, and
+    a host loading the FMU here later must import them from the FMU itself."""
+    for name in list(sys.modules):
+        if name.split(".")[0] in names:
+            del sys.modules[name]
 
 
 def _instantiate(staged: Path, model: str):
@@ -111,14 +125,18 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
         work = Path(tmp)
         staged, staged_core, core_name = stage(Path(script or HERE / FMUS[model]), work,
                                                core_dir)
+        _forget(staged.stem, core_name)
         slave = _instantiate(staged, model)
         docs = work / "documentation"
         docs.mkdir()
         (docs / "index.html").write_text(index_html(
             model, type(slave).description, list(slave.vars.values()), slave.declared,
             core_name))
-        FmuBuilder.build_FMU(staged, dest=fmu, project_files=[staged_core],
-                             documentation_folder=docs)
+        try:
+            FmuBuilder.build_FMU(staged, dest=fmu, project_files=[staged_core],
+                                 documentation_folder=docs)
+        finally:
+            _forget(staged.stem, core_name)
         with zipfile.ZipFile(fmu) as z:
             xml = z.read("modelDescription.xml")
         _replace_model_description(fmu, complete(xml, slave.declared, UNITS,

@@ -15,8 +15,9 @@ host such as OMSimulator or libcosim needs, for example,
 <code>LD_PRELOAD=libpython3.11.so</code> on Linux.</li>
 <li>No Python package is needed beyond the standard library: the FMU carries its own
 copy of pythonfmu and of the model equations (package <code>{core}</code>, named by a
-hash of its content so that FMUs built from different versions share a process). The
-equations use <code>math</code> only, not numpy.</li>
+hash of its content and of this FMU's script, so that FMUs built from different
+versions, or different FMUs, never share a module in one process). The equations use
+<code>math</code> only, not numpy.</li>
 <li>All pythonfmu FMUs in one process share one interpreter and its GIL: run parallel
 simulations in separate processes, not threads.</li>
 <li>A Python exception inside the FMU becomes an fmi2Fatal status; its message reaches

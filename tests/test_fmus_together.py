@@ -151,8 +151,8 @@ def test_all_four_fmus_in_one_process_close_the_loop_like_the_reference(fmu_path
     error_ramped = np.max(np.abs(ramped - mono))
     assert error_ramped < 1e-3, error_ramped
     assert np.max(np.abs(held - mono)) > 3 * error_ramped
-    bundled = [m for m in sys.modules if m.startswith("_astftsmc_")]
-    assert bundled, "the FMUs run the bundled, hash-named equations"
+    bundled = {m.split(".")[0] for m in sys.modules if m.startswith("_astftsmc_")}
+    assert len(bundled) >= 4, "each FMU runs its own bundled, hash-named equations"
 
 
 def test_two_instances_of_one_fmu_keep_their_own_state(fmu_paths):
@@ -186,7 +186,8 @@ def test_fmus_built_from_different_equation_versions_share_a_process(fmu_paths,
     dyn = core / "dynamics.py"
     dyn.write_text(dyn.read_text().replace("b0 = (u_phi - n0) / Jxx",
                                            "b0 = (u_phi - n0) / (2.0 * Jxx)"))
-    assert core_package_name(core) != core_package_name()
+    plant_script = Path(__file__).resolve().parent.parent / "fmus" / "quadrotor_attitude.py"
+    assert core_package_name(plant_script, core) != core_package_name(plant_script)
     other = build_fmu("QuadrotorAttitude", tmp_path / "out", core_dir=core)
     a = Slave(str(fmu_paths["QuadrotorAttitude"]), "ours")
     b = Slave(str(other), "changed")
@@ -248,3 +249,16 @@ def test_plant_stops_at_gimbal_lock_naming_time_and_angle(fmu_paths):
     assert "theta=1.5208" in message
     assert theta == theta_before               # the refused step is discarded whole
     assert abs(np.cos(theta)) >= 0.05
+
+
+def test_each_fmu_loads_after_another_fmus_folder_is_gone(fmu_paths):
+    """fmpy.simulate_fmu deletes its extraction after the run; an FMU simulated after
+    it must not look for its bundled modules there (each FMU bundles its own)."""
+    from fmpy import simulate_fmu
+    for first in FMUS:
+        for second in FMUS:
+            if second != first:
+                simulate_fmu(str(fmu_paths[first]), stop_time=0.002, output_interval=1e-3)
+                result = simulate_fmu(str(fmu_paths[second]), stop_time=0.002,
+                                      output_interval=1e-3)
+                assert len(result) == 3, (first, second)
