@@ -9,6 +9,7 @@ from these objects, so the paper's numbers are written down once.
 from dataclasses import dataclass, replace
 from math import pi
 
+from .baselines import ASTNTSMCGains, ASTSMCGains, astntsmc_beta, pid_gains
 from .control import ASTFTSMCGains
 from .signals import DisturbanceProfile, Harmonic
 
@@ -80,6 +81,28 @@ ROBUSTNESS = ClosedLoopCase(
 )
 
 CASES = {c.name: c for c in (CASE1, CASE2, ROBUSTNESS)}
+
+#: Robustness test, ASTSMC: the ASTFTSMC settings with eps = 1, K1(0) = (3, 2, 3) and
+#: c = q (assumed: the paper gives no c).
+ASTSMC_ROBUSTNESS = (ASTSMCGains(c_phi=5.0, c_theta=2.0, c_psi=1.0, rho1=0.8, om1=6.0,
+                                 l1=2.0, mu=0.05, Km=0.8, eta=0.8, eps=1.0),
+                     (3.0, 2.0, 3.0))
+
+
+def astntsmc_settings(case: ClosedLoopCase):
+    """ASTNTSMC gains and alpha(0) for a case: the adaptation of the case's ASTFTSMC
+    (om1, l1, mu, Km, eta, eps, K1(0) as alpha(0)), p/q = 5/3 and beta from
+    :func:`astftsmc.baselines.astntsmc_beta` (same surface error rate at 0.1 rad)."""
+    g = case.gains
+    betas = [astntsmc_beta(g.lam, g.a, q) for q in (g.q_phi, g.q_theta, g.q_psi)]
+    return (ASTNTSMCGains(*betas, p_over_q=5.0 / 3.0, om1=g.om1, l1=g.l1, mu=g.mu,
+                          Km=g.Km, eta=g.eta, eps=g.eps), tuple(case.K1_0))
+
+
+def pid_settings(case: ClosedLoopCase):
+    """The cascaded PID's gains for a case (:func:`astftsmc.baselines.pid_gains`)."""
+    g = case.gains
+    return pid_gains(g.q_phi, g.q_theta, g.q_psi)
 
 #: Tables 2 and 3: mean over the three angles. ISE and IAE are sums over about
 #: 12,000 logged samples (ISE/MSE ~ 12,000), not time integrals (spec section 5).

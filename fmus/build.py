@@ -40,6 +40,9 @@ FMUS = {
     "ASTFTSMC": "astftsmc_controller.py",
     "Disturbance": "disturbance.py",
     "AttitudeReference": "attitude_reference.py",
+    "ASTSMC": "astsmc_controller.py",
+    "ASTNTSMC": "astntsmc_controller.py",
+    "CascadedPID": "pid_controller.py",
 }
 
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.

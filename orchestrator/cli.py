@@ -182,6 +182,64 @@ def cmd_describe(args):
     return 0
 
 
+def cmd_reproduce(args):
+    from .study import reproduce
+
+    result = reproduce(args.output_dir, args.fmu_dir, args.workers)
+    out = Path(args.output_dir)
+    print(f"wrote {out / 'report.md'} and its figures ({result['wall_time']:.0f} s)")
+    for text, holds in result["claims"]:
+        print(f"  {'holds' if holds else 'DOES NOT HOLD'}: {text}")
+    return 0
+
+
+def cmd_compare(args):
+    from . import plots
+    from .metrics import control_metrics
+    from .scenario import ScenarioError, load
+    from .study import RunSpec, run_campaign
+
+    try:
+        system = load(args.scenario, args.fmu_dir)
+    except ScenarioError as e:
+        return _fail(str(e))
+    base = {c.name: c for c in system.components.values()}
+    labels = [x.strip() for x in args.controllers.split(",") if x.strip()]
+    specs = []
+    for label in labels:
+        if label in system.variants:
+            specs.append(RunSpec(str(args.scenario), label, label))
+        elif any(c.fmu.stem == label for c in base.values()):
+            specs.append(RunSpec(str(args.scenario), None, label))
+        else:
+            return _fail(f"{args.scenario}: no controller {label!r}: the scenario's own "
+                         f"FMUs are {', '.join(c.fmu.stem for c in base.values())}, its "
+                         f"variants {', '.join(system.variants) or 'none'}")
+    overrides = {k: v for k, v in dict(stop_time=args.stop_time).items() if v}
+    specs = [RunSpec(s.scenario, s.variant, s.label, overrides) for s in specs]
+    outcomes = run_campaign(specs, args.fmu_dir, args.workers)
+    out = Path(args.output_dir or f"results/compare-{system.name}")
+    out.mkdir(parents=True, exist_ok=True)
+    names = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
+             "effort", "chattering")
+    table = ["| controller | " + " | ".join(names) + " |",
+             "|---|" + "---|" * len(names)]
+    for o in outcomes:
+        if o.error:
+            print(f"error: {o.spec.label}: {o.error}", file=sys.stderr)
+        m = control_metrics(o.rows)
+        table.append(f"| {o.spec.label} | " + " | ".join(
+            f"{m[n][1]:.4g}" if n in m else "n/a" for n in names) + " |")
+    (out / "metrics.md").write_text("\n".join(table) + "\n")
+    print("\n".join(table))
+    rows = {o.spec.label: o.rows for o in outcomes}
+    for quantity in ("angle", "error", "torque"):
+        plots.save(plots.overlay_figure(rows, quantity, f"{system.name}: {quantity}"),
+                   out / f"{quantity}.png")
+    print(f"wrote {out}/metrics.md and angle.png, error.png, torque.png")
+    return 1 if any(o.error for o in outcomes) else 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog="python -m orchestrator",
@@ -221,6 +279,34 @@ def build_parser():
     run.add_argument("--fmu-dir", default=None, help="where to look for FMUs not next "
                                                      "to the scenario (default: build/fmus)")
     run.set_defaults(run=cmd_run)
+
+    compare = sub.add_parser("compare", help="run a scenario with several controllers",
+                             description="Run the same experiment with each controller "
+                                         "(the scenario's own, or its [variants.*]) and "
+                                         "write one metrics table and overlaid figures.")
+    compare.add_argument("scenario", help="scenario file (.toml)")
+    compare.add_argument("--controllers", required=True,
+                         help="comma-separated: the scenario's controller FMU name "
+                              "(e.g. ASTFTSMC) and/or variant labels")
+    compare.add_argument("--stop-time", type=float, help="override the stop time (s)")
+    compare.add_argument("--output-dir", help="default: results/compare-<scenario>")
+    compare.add_argument("--workers", type=int, default=2,
+                         help="parallel worker processes (default 2; 1: in process)")
+    compare.add_argument("--fmu-dir", default=None)
+    compare.set_defaults(run=cmd_compare)
+
+    repro = sub.add_parser("reproduce", help="the paper's simulation section: every "
+                                             "experiment, tables, figures, report",
+                           description="Run the robustness test, Case 1 and Case 2 with "
+                                       "ASTFTSMC and the baselines on Dask worker "
+                                       "processes; write report.md with Tables 2 and 3 "
+                                       "side by side with the paper, figures 3 to 7, "
+                                       "the settings and the assumptions.")
+    repro.add_argument("--output-dir", default="results/reproduce")
+    repro.add_argument("--workers", type=int, default=2,
+                       help="parallel worker processes (default 2; 1: in process)")
+    repro.add_argument("--fmu-dir", default=None)
+    repro.set_defaults(run=cmd_reproduce)
 
     describe = sub.add_parser("describe", help="print a scenario's components, ports "
                                                 "and connections")

@@ -36,3 +36,43 @@ def paper_metrics(result, horizon=None, sample_time=None):
         out[name] = (per_axis, float(np.mean(per_axis)))
     out["samples"] = int(rows.sum())
     return out
+
+
+def control_metrics(result, start=None, stop=None, band=0.01):
+    """{metric: (per-axis tuple, mean)} over start <= t <= stop:
+
+    - MSE, EV: mean of e^2 and population variance of e over the samples;
+    - ISE_sum, IAE_sum: the paper's sums of e^2 and |e| over the samples;
+    - ISE, IAE: time integrals of e^2 and |e| (trapezoidal rule);
+    - peak: max |e|;
+    - settling: the first time after which |e| stays within ``band`` rad (nan if never);
+    - effort: time integral of u^2 (N^2 m^2 s), if torques are recorded;
+    - chattering: total variation of u per second (N m / s), if torques are recorded.
+    """
+    t = result["time"]
+    rows = np.ones(len(t), bool)
+    if start is not None:
+        rows &= t >= start - 1e-12
+    if stop is not None:
+        rows &= t <= stop + 1e-12
+    t = t[rows]
+    duration = t[-1] - t[0]
+    per = {k: [] for k in ("MSE", "EV", "ISE_sum", "IAE_sum", "ISE", "IAE", "peak",
+                           "settling", "effort", "chattering")}
+    for ax in AXES:
+        e = tracking_error(result, ax)[rows]
+        per["MSE"].append(np.mean(e ** 2))
+        per["EV"].append(np.var(e))
+        per["ISE_sum"].append(np.sum(e ** 2))
+        per["IAE_sum"].append(np.sum(np.abs(e)))
+        per["ISE"].append(np.trapezoid(e ** 2, t))
+        per["IAE"].append(np.trapezoid(np.abs(e), t))
+        per["peak"].append(np.max(np.abs(e)))
+        outside = np.nonzero(np.abs(e) > band)[0]
+        per["settling"].append(t[0] if len(outside) == 0 else
+                               (t[outside[-1] + 1] if outside[-1] + 1 < len(t) else np.nan))
+        if f"u_{ax}" in result.dtype.names:
+            u = result[f"u_{ax}"][rows]
+            per["effort"].append(np.trapezoid(u ** 2, t))
+            per["chattering"].append(np.sum(np.abs(np.diff(u))) / duration)
+    return {k: (tuple(float(x) for x in v), float(np.mean(v))) for k, v in per.items() if v}

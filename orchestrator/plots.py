@@ -53,3 +53,40 @@ def save_closed_loop_figure(result, path, title=""):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def overlay_figure(results, quantity, title="", reference=True, t_range=None):
+    """One panel per axis overlaying several runs ({label: result}) of one quantity:
+    "angle" (with the reference dashed), "error", "torque" or "gain" (K1)."""
+    column, unit = {"angle": ("{ax}", "angle (rad)"), "error": (None, "e (rad)"),
+                    "torque": ("u_{ax}", "U (N m)"), "gain": ("K1_{ax}", "$K_1$ (-)"),
+                    }[quantity]
+    fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True, constrained_layout=True)
+    for panel, a in zip(ax, AXES):
+        drawn_reference = False
+        for label, r in results.items():
+            t = r["time"]
+            mask = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
+            if quantity == "error":
+                y = r[a] - r[f"{a}_ref"]
+            elif column.format(ax=a) in r.dtype.names:
+                y = r[column.format(ax=a)]
+            else:
+                continue
+            panel.plot(t[mask], y[mask], lw=0.9, label=label)
+            if quantity == "angle" and reference and not drawn_reference:
+                panel.plot(t[mask], r[f"{a}_ref"][mask], "k--", lw=0.8, label="reference")
+                drawn_reference = True
+        panel.set_ylabel(f"{SYMBOL[a]}: {unit}")
+        panel.grid(True, alpha=0.3)
+        panel.legend(fontsize=8, loc="best")
+    ax[-1].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def save(fig, path):
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -19,6 +19,10 @@
     theta0 = 0.1
     [recording]
     variables = ["plant.phi"]          # default: every output of every component
+    [variants.ASTSMC]                  # for comparisons (compare, reproduce)
+    component = "controller"           # the component it replaces
+    fmu = "ASTSMC.fmu"                 # another FMU: its parameters replace the base's
+    parameters = { eps = 1.0 }         # (without fmu: merged over the base's)
 
 Every mistake is reported as a :class:`ScenarioError` naming the file and the key.
 """
@@ -28,7 +32,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .system import ALGORITHMS, Component, Connection, Experiment, System
+from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
 
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
 
@@ -100,7 +104,7 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{source}: not valid TOML: {e}") from None
     known = {"name", "description", "experiment", "components", "connections",
-             "recording"}
+             "recording", "variants"}
     if set(data) - known:
         raise ScenarioError(f"{source}: unknown keys {sorted(set(data) - known)}")
 
@@ -155,11 +159,26 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
         else:
             connections.append(Connection(sc, sv, tc, tv, factor, offset))
 
+    variants = {}
+    for label, spec in data.get("variants", {}).items():
+        where = f"{source}: [variants.{label}]"
+        if not isinstance(spec, dict) or spec.get("component") not in components:
+            raise ScenarioError(f"{where} needs 'component', one of {list(components)}")
+        unknown = set(spec) - {"component", "fmu", "parameters"}
+        if unknown:
+            raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
+        fmu = _find_fmu(spec["fmu"], path.parent, fmu_dir, where) if "fmu" in spec else None
+        variants[label] = Variant(label, spec["component"], fmu,
+                                  dict(spec.get("parameters", {})))
+
     record = data.get("recording", {}).get("variables")
     system = System(name=str(data.get("name", path.stem)), components=components,
                     connections=connections, experiment=experiment,
-                    record=tuple(record) if record is not None else None, source=source)
+                    record=tuple(record) if record is not None else None, source=source,
+                    variants=variants)
     check(system, descriptions)
+    for label in variants:
+        check(system.with_variant(label))
     return system
 
 

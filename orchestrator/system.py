@@ -46,6 +46,16 @@ class Experiment:
     order: tuple | None = None         # Gauss-Seidel order, overriding the derived one
 
 
+@dataclass(frozen=True)
+class Variant:
+    """Another component in one place of the system, for comparisons: the controller
+    swapped for a baseline, or the same FMU with some values changed."""
+    label: str
+    component: str                     # which component it replaces
+    fmu: Path | None = None            # None: the same FMU, values merged over its own
+    values: dict = field(default_factory=dict)
+
+
 @dataclass
 class System:
     name: str
@@ -54,6 +64,19 @@ class System:
     experiment: Experiment = field(default_factory=Experiment)
     record: tuple | None = None        # "component.variable"; None: every output
     source: str = "<python>"           # where the description came from, for messages
+    variants: dict = field(default_factory=dict)   # label -> Variant
 
     def with_experiment(self, **changes):
         return replace(self, experiment=replace(self.experiment, **changes))
+
+    def with_variant(self, label):
+        """This system with variant ``label`` in place (KeyError naming the known)."""
+        if label not in self.variants:
+            raise KeyError(f"{self.source}: no variant {label!r} (variants: "
+                           f"{', '.join(self.variants) or 'none'})")
+        v = self.variants[label]
+        base = self.components[v.component]
+        comp = replace(base, fmu=v.fmu or base.fmu,
+                       values=dict(v.values) if v.fmu else {**base.values, **v.values})
+        return replace(self, name=f"{self.name}-{label}",
+                       components={**self.components, v.component: comp})

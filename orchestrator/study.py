@@ -1,0 +1,280 @@
+"""Campaigns: many runs of scenario variants, in parallel processes on Dask.
+
+All pythonfmu FMUs of a process share one interpreter and its GIL, so parallel runs
+need processes: a local Dask cluster of single-threaded worker processes (or, with
+``workers=1``, this process). Each run's rows come back to the caller.
+
+:func:`reproduce` is the paper's simulation section as one campaign: the
+experiments, the metrics against Tables 2 and 3, the figures 3 to 7, written as a
+Markdown report with PNG figures.
+"""
+
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .api import run
+from .metrics import AXES, control_metrics, paper_metrics
+from .recording import unqualified, versions
+from .scenario import DEFAULT_FMU_DIR, load
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: a scenario, optionally one of its variants."""
+    scenario: str
+    variant: str | None = None
+    label: str = ""
+    overrides: dict = field(default_factory=dict)
+
+
+@dataclass
+class Outcome:
+    spec: RunSpec
+    rows: object          # port-named structured array (see recording.unqualified)
+    error: str | None
+    wall_time: float
+
+
+def run_spec(spec: RunSpec, fmu_dir=DEFAULT_FMU_DIR) -> Outcome:
+    """Run one spec here (also what each Dask worker executes)."""
+    system = load(spec.scenario, fmu_dir)
+    if spec.variant:
+        system = system.with_variant(spec.variant)
+    result = run(system, **spec.overrides)
+    return Outcome(spec, unqualified(result.rows), None if result.error is None
+                   else str(result.error), result.wall_time)
+
+
+def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2):
+    """Outcomes of all specs, in their order; ``workers`` processes (1: this one)."""
+    specs = list(specs)
+    if workers <= 1:
+        return [run_spec(s, fmu_dir) for s in specs]
+    from dask.distributed import Client, LocalCluster
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        futures = client.map(run_spec, specs, fmu_dir=str(fmu_dir), pure=False)
+        return client.gather(futures)
+
+
+# -- the paper's simulation section --------------------------------------------------
+
+#: (scenario, variant, label) of every experiment, longest first for the workers
+EXPERIMENTS = (
+    ("robustness", None, "ASTFTSMC"),
+    ("robustness", "ASTFTSMC-no-feedback", "ASTFTSMC, observer not fed back"),
+    ("robustness", "ASTSMC", "ASTSMC"),
+    ("robustness", "CascadedPID", "cascaded PID"),
+    ("case1", None, "ASTFTSMC"),
+    ("case1", "ASTNTSMC", "ASTNTSMC"),
+    ("case1", "CascadedPID", "cascaded PID"),
+    ("case2", None, "ASTFTSMC"),
+    ("case2", "ASTNTSMC", "ASTNTSMC"),
+    ("case2", "CascadedPID", "cascaded PID"),
+)
+
+#: The logging of the paper's sums (ISE/MSE ~ 12,000: 12 s at 1 ms, spec section 5).
+PAPER_TS, PAPER_HORIZON = 1e-3, 12.0
+
+ASSUMPTIONS = (
+    "Initial rates x2(0) = 0; observer states z10 = x1(0), z20 = x2(0), the rest 0; "
+    "super-twisting w(0) = 0 (spec sections 2-3).",
+    "Robustness test: horizon 30 s, initial angles (1, 0.5, 1), observer gains as in "
+    "Case 1 (spec section 5).",
+    "ASTSMC's linear surface gain c = q (the paper gives none).",
+    "ASTNTSMC in the standard literature form (the original authors' exact law was not "
+    "available): p/q = 5/3; beta gives the terminal surface the ASTFTSMC surface's "
+    "error rate at 0.1 rad (astftsmc.baselines.astntsmc_beta); adaptation and alpha(0) "
+    "are the case's ASTFTSMC ones. Chosen before any comparison was run.",
+    "Cascaded PID: angle P, rate PI with reference feed-forward, torque J a per axis; "
+    "critically damped at the ASTFTSMC surface's q (astftsmc.baselines.pid_gains).",
+    "MSE and EV are means over all samples of the run at 1 ms (20 s for Cases 1 and "
+    "2); ISE and IAE, like the paper's, are sums over the samples of the first 12 s "
+    "at 1 ms, since the paper's ISE/MSE ~ 12,000 in every row.",
+    "Every experiment is a co-simulation of the FMUs: Gauss-Seidel at 1 ms, RK4 at "
+    "1e-4 s inside the plant and the controller, the controller ramping its inputs "
+    "over each step (input_interpolation = 1). The paper used MATLAB/Simulink with "
+    "unstated solver settings.",
+)
+
+
+def _fmt(x):
+    return "n/a" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.4g}"
+
+
+def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
+    """Run every experiment, write ``out_dir``/report.md with figures; returns a dict
+    with the outcomes, metrics and the wall time."""
+    from astftsmc.paper import PAPER_TABLES
+
+    from . import plots
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    specs = [RunSpec(str(SCENARIOS / f"{s}.toml"), v, label) for s, v, label in EXPERIMENTS]
+    outcomes = run_campaign(specs, fmu_dir, workers)
+    wall = time.perf_counter() - started
+    failed = [o for o in outcomes if o.error]
+    runs = {}
+    for (scenario, _, label), o in zip(EXPERIMENTS, outcomes):
+        runs.setdefault(scenario, {})[label] = o
+    metrics = {s: {label: control_metrics(o.rows) for label, o in group.items()}
+               for s, group in runs.items()}
+    paper_style = {s: {label: paper_metrics(o.rows, PAPER_HORIZON, PAPER_TS)
+                       for label, o in group.items()} for s, group in runs.items()}
+
+    rows = lambda s: {label: o.rows for label, o in runs[s].items()}  # noqa: E731
+    figures = {
+        "fig3_robustness_tracking.png": plots.overlay_figure(
+            {k: v for k, v in rows("robustness").items() if k in ("ASTFTSMC", "ASTSMC")},
+            "angle", "Fig. 3: robustness test, attitude tracking"),
+        "fig4_robustness_K1.png": plots.overlay_figure(
+            {k: v for k, v in rows("robustness").items() if k.startswith("ASTFTSMC")},
+            "gain", "Fig. 4: robustness test, adaptive gain K1 of ASTFTSMC"),
+        "fig5_case1_tracking.png": plots.overlay_figure(
+            rows("case1"), "angle", "Fig. 5: Case 1, attitude tracking"),
+        "fig6_case1_torques.png": plots.overlay_figure(
+            {k: v for k, v in rows("case1").items() if k != "cascaded PID"}, "torque",
+            "Fig. 6: Case 1, control signals"),
+        "fig7_case2_tracking.png": plots.overlay_figure(
+            rows("case2"), "error", "Fig. 7: Case 2 (mismatched disturbance), "
+            "tracking errors"),
+    }
+    for name, fig in figures.items():
+        plots.save(fig, out / name)
+
+    k1 = {}
+    for label in ("ASTFTSMC", "ASTFTSMC, observer not fed back"):
+        r = runs["robustness"][label].rows
+        t = r["time"]
+        k1[label] = {ax: (float(np.mean(r[f"K1_{ax}"][(t >= 10) & (t < 20)])),
+                          float(np.mean(r[f"K1_{ax}"][t >= 20])),
+                          float(np.max(r[f"K1_{ax}"][t >= 20]))) for ax in AXES}
+
+    lines = [
+        "# The paper's simulation section, reproduced",
+        "",
+        f"`python -m orchestrator reproduce` ran {len(outcomes)} co-simulations on "
+        f"{workers} worker processes (Dask) in **{wall:.0f} s** of wall time on a "
+        f"{os.cpu_count()}-core machine ({platform.platform()}).",
+        "",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
+        "",
+    ]
+    if failed:
+        lines += ["**Runs that failed:** " + "; ".join(f"{o.spec.scenario} "
+                                                        f"{o.spec.label}: {o.error}"
+                                                        for o in failed), ""]
+    for case, table in (("case1", "Table 2"), ("case2", "Table 3")):
+        lines += [f"## {table}: {case.replace('case', 'Case ')}, mean of the three angles",
+                  "",
+                  "| controller | metric | paper | ours | ours / paper |",
+                  "|---|---|---|---|---|"]
+        for label in runs[case]:
+            paper = PAPER_TABLES.get((case, label))
+            for name in ("MSE", "EV", "ISE", "IAE"):
+                ours = (metrics[case][label][name][1] if name in ("MSE", "EV")
+                        else paper_style[case][label][name][1])
+                p = paper[name] if paper else None
+                lines.append(f"| {label} | {name} | {_fmt(p)} | {_fmt(ours)} | "
+                             f"{_fmt(ours / p) if p else 'n/a'} |")
+        lines.append("")
+        for label in runs[case]:
+            paper = PAPER_TABLES.get((case, label))
+            if paper:
+                n = paper["ISE"] / paper["MSE"]
+                lines.append(f"- {label}: the paper's ISE/MSE = {n:.0f} samples, i.e. "
+                             f"a logging step of {20.0 / n * 1e3:.3g} ms over 20 s or "
+                             f"{12.0 / n * 1e3:.3g} ms over 12 s.")
+        lines.append("")
+    lines += ["## All metrics, every run", "",
+              "Over each run's whole horizon: MSE, EV; ISE and IAE as time integrals "
+              "and as the paper's sums over 1 ms samples; peak |e|; settling time into "
+              "|e| < 0.01 rad; control effort (integral of u^2); chattering index "
+              "(total variation of u per second). Mean of the three angles.", "",
+              "| experiment | controller | MSE | EV | ISE (integral) | IAE (integral) | "
+              "ISE (sum) | IAE (sum) | peak (rad) | settling (s) | effort | chattering |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for case, group in metrics.items():
+        for label, m in group.items():
+            cells = [m[k][1] if k in m else None for k in (
+                "MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
+                "effort", "chattering")]
+            lines.append(f"| {case} | {label} | " + " | ".join(_fmt(c) for c in cells)
+                         + " |")
+    lines += ["", "## Figures", ""]
+    for name in figures:
+        lines += [f"![{name}]({name})", ""]
+    lines += ["## The paper's claims, checked", ""]
+
+    def beats(case, a, b, names=("MSE", "EV", "ISE", "IAE")):
+        src = lambda lab, n: (metrics[case][lab][n][1] if n in ("MSE", "EV")  # noqa: E731
+                              else paper_style[case][lab][n][1])
+        return all(src(a, n) < src(b, n) for n in names)
+
+    claims = [
+        ("Case 1: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE and IAE",
+         beats("case1", "ASTFTSMC", "ASTNTSMC")),
+        ("Case 2: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE and IAE",
+         beats("case2", "ASTFTSMC", "ASTNTSMC")),
+        ("Robustness: ASTFTSMC beats ASTSMC on MSE, EV, ISE and IAE",
+         beats("robustness", "ASTFTSMC", "ASTSMC")),
+        ("Fig. 6: ASTFTSMC's torque chatters less than ASTNTSMC's in Case 1 "
+         f"(chattering index {_fmt(metrics['case1']['ASTFTSMC']['chattering'][1])} vs "
+         f"{_fmt(metrics['case1']['ASTNTSMC']['chattering'][1])} N m/s)",
+         metrics["case1"]["ASTFTSMC"]["chattering"][1]
+         < metrics["case1"]["ASTNTSMC"]["chattering"][1]),
+    ]
+    for text, holds in claims:
+        lines.append(f"- {'holds' if holds else 'DOES NOT HOLD'}: {text}")
+    lines += ["", "Fig. 4, K1 in the robustness test (mean over 10-20 s, mean and max "
+              "after 20 s):", ""]
+    for label, per_axis in k1.items():
+        lines.append(f"- {label}: " + "; ".join(
+            f"{ax} {a:.3g} -> {b:.3g} (max {c:.3g})" for ax, (a, b, c) in per_axis.items()))
+    lines += ["", "With the observer not fed back the disturbance of 0.5 after 20 s must be "
+              "rejected by the super-twisting terms alone, so K1 rises, as in the "
+              "paper's Fig. 4; with it fed back the observer cancels the disturbance and "
+              "K1 stays at its floor.", "",
+              "## Where we differ from the paper", "",
+              "- The ASTNTSMC numbers are ours for the literature-form law with "
+              "rule-based gains; the paper's own ASTNTSMC law and gains are not "
+              "published, so its rows compare a different controller. The ratio column "
+              "says how far apart they are; the ranking, not the value, is the claim "
+              "tested.",
+              "- ISE and IAE depend on the paper's unstated logging; MSE and EV do not, "
+              "and those are the ones held to the paper (factor 1.5).",
+              f"- ASTFTSMC's Case 1 and Case 2 errors are nearly the same (MSE "
+              f"{_fmt(metrics['case1']['ASTFTSMC']['MSE'][1])} and "
+              f"{_fmt(metrics['case2']['ASTFTSMC']['MSE'][1])}): the observer cancels "
+              f"either disturbance and the initial transient dominates. The paper's "
+              f"Table 2 MSE is {_fmt(PAPER_TABLES[('case1', 'ASTFTSMC')]['MSE'])}, "
+              f"its Table 3 {_fmt(PAPER_TABLES[('case2', 'ASTFTSMC')]['MSE'])}.",
+              f"- The everyday cascaded PID, which the paper does not show, has MSE "
+              f"{_fmt(metrics['case1']['cascaded PID']['MSE'][1])} in Case 1 and "
+              f"{_fmt(metrics['case2']['cascaded PID']['MSE'][1])} in Case 2 (ASTNTSMC: "
+              f"{_fmt(metrics['case1']['ASTNTSMC']['MSE'][1])}, "
+              f"{_fmt(metrics['case2']['ASTNTSMC']['MSE'][1])}), with the smoothest "
+              f"torque of all (chattering "
+              f"{_fmt(metrics['case1']['cascaded PID']['chattering'][1])} N m/s in Case "
+              f"1); the mismatched disturbance of Case 2 is where the observer pays.",
+              "", "## Settings and assumptions", ""]
+    lines += [f"- {a}" for a in ASSUMPTIONS]
+    lines += ["", "Scenario files: " + ", ".join(f"`scenarios/{s}.toml`" for s in runs)
+              + " (variants in their `[variants.*]` tables).", ""]
+    (out / "report.md").write_text("\n".join(lines))
+    summary = {"wall_time_s": wall, "workers": workers, "claims": {t: h for t, h in claims},
+               "metrics": metrics, "paper_style": paper_style, "K1": k1,
+               "failed": [f"{o.spec.label}: {o.error}" for o in failed]}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    return {"outcomes": runs, "metrics": metrics, "paper_style": paper_style,
+            "wall_time": wall, "claims": claims, "K1": k1}
