@@ -135,3 +135,22 @@ def test_gain_problems_name_each_refused_value():
     for word in ("rho1=1.2", "a=1.5", "lam=-1.0", "Jyy=0.0"):
         assert word in text
     assert len(problems) == 4
+
+
+def test_astntsmc_beta_matches_the_astftsmc_surface_rate_at_e0():
+    """The documented gain rule: on s = 0 both surfaces give the same ed/e at e0."""
+    from astftsmc.baselines import astntsmc_beta
+    lam, a, q, e0, pq = 10.0, 9 / 11, 3.0, 0.1, 5 / 3
+    beta = astntsmc_beta(lam, a, q, e0, pq)
+    # ASTFTSMC surface: ed = -(lam e^(11/9) + q e); terminal: ed = -(beta e)^(q/p)
+    rate_ft = (lam * e0 ** (1 / a) + q * e0) / e0
+    rate_nt = (beta * e0) ** (1 / pq) / e0
+    assert rate_nt == pytest.approx(rate_ft, rel=1e-12)
+
+
+def test_pid_gains_are_critically_damped_at_q():
+    from astftsmc.baselines import pid_gains
+    g = pid_gains(5.0, 3.0, 4.0)
+    for w, Ka, Kr in zip((5.0, 3.0, 4.0), g[0:3], g[3:6]):
+        # e'' + Kr e' + Kr Ka e = 0: natural frequency w, damping 1
+        assert Kr * Ka == pytest.approx(w * w) and Kr == pytest.approx(2 * w)

@@ -201,6 +201,43 @@ def test_scenario_files_state_the_papers_values(case, fmu_dir):
     assert system.experiment.stop_time == case.stop_time
 
 
+@pytest.mark.parametrize("scenario, label, expected", [
+    ("case1", "ASTNTSMC", lambda: _astntsmc_values("case1")),
+    ("case2", "ASTNTSMC", lambda: _astntsmc_values("case2")),
+    ("case1", "CascadedPID", lambda: _pid_values("case1")),
+    ("case2", "CascadedPID", lambda: _pid_values("case2")),
+    ("robustness", "CascadedPID", lambda: _pid_values("robustness")),
+    ("robustness", "ASTSMC", lambda: _astsmc_values()),
+    ("robustness", "ASTFTSMC-no-feedback", lambda: {"observer_feedback": False}),
+])
+def test_scenario_variants_state_the_papers_and_the_rules_values(scenario, label,
+                                                                 expected, fmu_dir):
+    system = load(SCENARIOS / f"{scenario}.toml", fmu_dir)
+    variant = system.variants[label]
+    values = expected()
+    assert {k: v for k, v in variant.values.items() if k != "input_interpolation"} \
+        == pytest.approx(values, rel=1e-15)
+    if variant.fmu is not None:
+        assert variant.values["input_interpolation"] == 1
+
+
+def _astntsmc_values(case):
+    from astftsmc.paper import CASES, astntsmc_settings
+    g, a0 = astntsmc_settings(CASES[case])
+    return {**g._asdict(), **{f"alpha_{ax}0": v for ax, v in zip(AXES, a0)}}
+
+
+def _pid_values(case):
+    from astftsmc.paper import CASES, pid_settings
+    return dict(pid_settings(CASES[case])._asdict())
+
+
+def _astsmc_values():
+    from astftsmc.paper import ASTSMC_ROBUSTNESS
+    g, k = ASTSMC_ROBUSTNESS
+    return {**g._asdict(), **{f"K1_{ax}0": v for ax, v in zip(AXES, k)}}
+
+
 @pytest.mark.parametrize("text, words", [
     ('[experiment]\nstop_time = 1\nstep = 0.3\n[components.p]\nfmu = "QuadrotorAttitude.fmu"',
      ["step=0.3", "whole steps"]),

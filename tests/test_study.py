@@ -1,0 +1,125 @@
+"""The paper's simulation section reproduced (issue: baselines and comparative study):
+the claims of Figs. 4 and 6 and Tables 2 and 3, the report, and the compare command.
+One reproduce campaign (10 co-simulations on 2 Dask worker processes, about 100 s)
+feeds every test here."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from astftsmc.paper import PAPER_TABLES
+from orchestrator.metrics import control_metrics
+from orchestrator.study import SCENARIOS, reproduce
+
+AXES = ("phi", "theta", "psi")
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, fmu_dir):
+    out = tmp_path_factory.mktemp("reproduce")
+    return out, reproduce(out, fmu_dir, workers=2)
+
+
+def mean(study, case, label, name, paper_style=False):
+    table = study[1]["paper_style" if paper_style else "metrics"]
+    return table[case][label][name][1]
+
+
+def test_every_run_completed_the_horizon(study):
+    for case, runs in study[1]["outcomes"].items():
+        for label, o in runs.items():
+            assert o.error is None, (case, label, o.error)
+            assert o.rows["time"][-1] == (30.0 if case == "robustness" else 20.0)
+
+
+@pytest.mark.parametrize("case, ours, theirs", [("case1", "ASTFTSMC", "ASTNTSMC"),
+                                                ("case2", "ASTFTSMC", "ASTNTSMC"),
+                                                ("robustness", "ASTFTSMC", "ASTSMC")])
+def test_the_proposed_controller_wins_on_all_four_paper_metrics(study, case, ours,
+                                                                theirs):
+    for name in ("MSE", "EV"):
+        assert mean(study, case, ours, name) < mean(study, case, theirs, name), name
+    for name in ("ISE", "IAE"):
+        assert mean(study, case, ours, name, True) < mean(study, case, theirs, name, True)
+
+
+def test_fig6_proposed_torque_chatters_less_than_astntsmc_in_case1(study):
+    assert mean(study, "case1", "ASTFTSMC", "chattering") < \
+        mean(study, "case1", "ASTNTSMC", "chattering")
+
+
+def test_fig4_K1_rises_after_20s_only_without_observer_feedback(study):
+    runs = study[1]["outcomes"]["robustness"]
+    for label, rises in (("ASTFTSMC, observer not fed back", True), ("ASTFTSMC", False)):
+        r = runs[label].rows
+        t = r["time"]
+        for ax in AXES:
+            before = np.mean(r[f"K1_{ax}"][(t >= 10) & (t < 20)])
+            after = np.mean(r[f"K1_{ax}"][t >= 20])
+            if rises:
+                assert after > 1.5 * before, (label, ax, before, after)
+            else:        # fed back: the observer cancels the 0.5 disturbance
+                assert np.max(r[f"K1_{ax}"][t >= 20]) < 0.8 + 0.05, (label, ax)
+
+
+def test_case2_mse_and_ev_within_a_factor_1_5_of_table_3(study):
+    for name in ("MSE", "EV"):
+        ratio = mean(study, "case2", "ASTFTSMC", name) / \
+            PAPER_TABLES[("case2", "ASTFTSMC")][name]
+        assert 1 / 1.5 < ratio < 1.5, (name, ratio)
+
+
+def test_report_has_tables_figures_claims_and_time(study):
+    out, result = study
+    text = (out / "report.md").read_text()
+    for needle in ("## Table 2", "## Table 3", "| ASTFTSMC | MSE | 9.98e-05 |",
+                   "logging step", "## Settings and assumptions", "literature form",
+                   "of wall time", "holds: Case 1", "Fig. 4"):
+        assert needle in text, needle
+    assert "DOES NOT HOLD" not in text
+    for n in (3, 4, 5, 6, 7):
+        png = next(out.glob(f"fig{n}_*.png"))
+        assert png.stat().st_size > 30_000 and f"]({png.name})" in text
+    assert result["wall_time"] > 0
+
+
+def test_control_metrics_by_hand():
+    t = np.array([0.0, 0.5, 1.0, 1.5, 2.0])
+    r = np.zeros(5, dtype=[(n, float) for n in ("time", "phi", "theta", "psi", "phi_ref",
+                                                  "theta_ref", "psi_ref", "u_phi",
+                                                  "u_theta", "u_psi")])
+    r["time"] = t
+    r["phi"] = [0.2, 0.05, 0.0, 0.005, 0.0]
+    r["u_phi"] = [1.0, -1.0, 1.0, 1.0, 0.0]
+    m = control_metrics(r, band=0.01)
+    assert m["peak"][0][0] == 0.2
+    assert m["settling"][0][0] == 1.0          # last |e| > 0.01 at t = 0.5
+    assert m["settling"][0][1] == 0.0          # never outside the band
+    assert m["ISE"][0][0] == pytest.approx(0.5 * (0.04 / 2 + 0.0025 + 0 + 0.000025))
+    assert m["IAE"][0][0] == pytest.approx(0.5 * (0.2 / 2 + 0.05 + 0 + 0.005))
+    assert m["ISE_sum"][0][0] == pytest.approx(0.04 + 0.0025 + 0.000025)
+    assert m["chattering"][0][0] == pytest.approx((2 + 2 + 0 + 1) / 2.0)
+    assert m["effort"][0][0] == pytest.approx(0.5 * (0.5 + 1 + 1 + 1 + 0))
+    sub = control_metrics(r, start=1.0)
+    assert sub["peak"][0][0] == 0.005
+
+
+def test_compare_command_writes_table_and_figures(tmp_path, fmu_dir):
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "compare",
+                        str(SCENARIOS / "case1.toml"), "--controllers",
+                        "ASTFTSMC,ASTNTSMC,CascadedPID", "--stop-time", "0.3",
+                        "--workers", "1", "--fmu-dir", str(fmu_dir), "--output-dir",
+                        str(tmp_path)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    table = (tmp_path / "metrics.md").read_text()
+    for label in ("ASTFTSMC", "ASTNTSMC", "CascadedPID"):
+        assert f"| {label} |" in table
+    for name in ("angle", "error", "torque"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 20_000
+    bad = subprocess.run([sys.executable, "-m", "orchestrator", "compare",
+                          str(SCENARIOS / "case1.toml"), "--controllers", "LQR",
+                          "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
+    assert bad.returncode == 1 and "no controller 'LQR'" in bad.stderr
+    assert "Traceback" not in bad.stderr
