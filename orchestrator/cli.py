@@ -217,7 +217,10 @@ def cmd_compare(args):
                          f"variants {', '.join(system.variants) or 'none'}")
     overrides = {k: v for k, v in dict(stop_time=args.stop_time).items() if v}
     specs = [RunSpec(s.scenario, s.variant, s.label, overrides) for s in specs]
-    outcomes = run_campaign(specs, args.fmu_dir, args.workers)
+    try:
+        outcomes = run_campaign(specs, args.fmu_dir, args.workers)
+    except (ScenarioError, ValueError, KeyError) as e:
+        return _fail(f"{args.scenario}: {e}")
     out = Path(args.output_dir or f"results/compare-{system.name}")
     out.mkdir(parents=True, exist_ok=True)
     names = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",

@@ -27,6 +27,7 @@
 Every mistake is reported as a :class:`ScenarioError` naming the file and the key.
 """
 
+import logging
 import tomllib
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from fmpy import read_model_description
 
 from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
 
+log = logging.getLogger("orchestrator")
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
 
 
@@ -65,13 +67,14 @@ def _endpoint(text, where):
 
 
 def _parse_connections(entries, source):
-    """[(source, source_var or None, target, target_var or None, factor, offset)]"""
+    """[(where, source, source_var or None, target, target_var or None, factor, offset,
+    transform declared)]"""
     parsed = []
     if not isinstance(entries, list):
         raise ScenarioError(f"{source}: 'connections' must be a list")
     for i, entry in enumerate(entries):
         where = f"{source}: connections[{i}]"
-        factor, offset = 1.0, 0.0
+        factor, offset, transform = 1.0, 0.0, False
         if isinstance(entry, str):
             left, arrow, right = entry.partition("->")
             if not arrow:
@@ -83,13 +86,14 @@ def _parse_connections(entries, source):
                                     f"have 'factor', 'offset'); got {sorted(entry)}")
             left, right = entry["from"], entry["to"]
             factor, offset = float(entry.get("factor", 1.0)), float(entry.get("offset", 0.0))
+            transform = "factor" in entry or "offset" in entry
         else:
             raise ScenarioError(f"{where}: expected 'a.y -> b.u' or a table")
         (sc, sv), (tc, tv) = _endpoint(left, where), _endpoint(right, where)
         if (sv is None) != (tv is None):
             raise ScenarioError(f"{where}: connect component to component or variable "
                                 f"to variable, not {left.strip()!r} to {right.strip()!r}")
-        parsed.append((where, sc, sv, tc, tv, factor, offset))
+        parsed.append((where, sc, sv, tc, tv, factor, offset, transform))
     return parsed
 
 
@@ -141,7 +145,7 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
         raise ScenarioError(f"{source}: no [components.*]")
 
     connections = []
-    for where, sc, sv, tc, tv, factor, offset in _parse_connections(
+    for where, sc, sv, tc, tv, factor, offset, transform in _parse_connections(
             data.get("connections", []), source):
         for comp in (sc, tc):
             if comp not in components:
@@ -155,9 +159,10 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
             if not matched:
                 raise ScenarioError(f"{where}: no output of {sc} has the name of an "
                                     f"input of {tc}")
-            connections += [Connection(sc, n, tc, n, factor, offset) for n in matched]
+            connections += [Connection(sc, n, tc, n, factor, offset, transform)
+                            for n in matched]
         else:
-            connections.append(Connection(sc, sv, tc, tv, factor, offset))
+            connections.append(Connection(sc, sv, tc, tv, factor, offset, transform))
 
     variants = {}
     for label, spec in data.get("variants", {}).items():
@@ -180,6 +185,51 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     for label in variants:
         check(system.with_variant(label))
     return system
+
+
+def _unit(variable):
+    if variable.unit is not None:
+        return variable.unit
+    return variable.declaredType.unit if variable.declaredType is not None else None
+
+
+def _unit_definition(md, name):
+    """(SI base-unit exponents, factor, offset) of a unit, or None if not defined."""
+    for u in md.unitDefinitions:
+        if u.name == name and u.baseUnit is not None:
+            b = u.baseUnit
+            exps = tuple(getattr(b, k, 0) or 0 for k in
+                         ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
+            return exps, b.factor or 1.0, b.offset or 0.0
+    return None
+
+
+def _check_types_and_units(src, c, out, inp, out_md, in_md):
+    """Refuse a connection of different types or units (unless it declares a
+    factor/offset); warn when a unit is missing on one side."""
+    if out.type != inp.type:
+        raise ScenarioError(f"{src}: connection {c}: {c.source}.{c.source_variable} is "
+                            f"{out.type} but {c.target}.{c.target_variable} is {inp.type}")
+    if out.type != "Real":
+        if c.transform:
+            raise ScenarioError(f"{src}: connection {c}: a factor/offset needs Real "
+                                f"variables, not {out.type}")
+        return
+    u_out, u_in = _unit(out), _unit(inp)
+    if u_out is None or u_in is None:
+        if u_out != u_in:
+            missing = (f"{c.source}.{c.source_variable}" if u_out is None
+                       else f"{c.target}.{c.target_variable}")
+            log.warning("%s: connection %s: %s declares no unit (the other end is in "
+                        "%s)", src, c, missing, u_in or u_out)
+        return
+    same = u_out == u_in or (
+        _unit_definition(out_md, u_out) is not None
+        and _unit_definition(out_md, u_out) == _unit_definition(in_md, u_in))
+    if not same and not c.transform:
+        raise ScenarioError(f"{src}: connection {c}: {c.source}.{c.source_variable} is "
+                            f"in {u_out} but {c.target}.{c.target_variable} is in {u_in}; "
+                            "declare the conversion as a factor/offset")
 
 
 def check(system: System, descriptions=None):
@@ -234,6 +284,9 @@ def check(system: System, descriptions=None):
             if v.causality != causality:
                 raise ScenarioError(f"{src}: connection {c}: {comp}.{var} is "
                                     f"{v.causality}, must be {causality}")
+        _check_types_and_units(src, c, variables[c.source][c.source_variable],
+                               variables[c.target][c.target_variable],
+                               descriptions[c.source], descriptions[c.target])
         key = (c.target, c.target_variable)
         if key in targets:
             raise ScenarioError(f"{src}: {c.target}.{c.target_variable} is connected "

@@ -29,10 +29,11 @@ class Connection:
     target_variable: str
     factor: float = 1.0
     offset: float = 0.0
+    transform: bool = False    # a factor or offset was declared (a unit conversion)
 
     def __str__(self):
         text = f"{self.source}.{self.source_variable} -> {self.target}.{self.target_variable}"
-        if self.factor != 1.0 or self.offset != 0.0:
+        if self.transform:
             text += f" (x {self.factor:g} + {self.offset:g})"
         return text
 

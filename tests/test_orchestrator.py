@@ -294,3 +294,56 @@ def test_cli_run_writes_csv_metadata_and_plot(tmp_path, fmu_dir):
                        capture_output=True, text=True)
     assert d.returncode == 0 and "plant.phi -> controller.phi" in d.stdout
     assert "u_phi [N.m]" in d.stdout
+
+
+def _pair(fmu_a, fmu_b, connection):
+    return System(name="pair", source="<test>",
+                  components={"a": Component("a", fmu_a), "b": Component("b", fmu_b)},
+                  connections=[connection], experiment=Experiment(stop_time=0.002,
+                                                                  step=1e-3))
+
+
+def test_connections_with_different_units_are_refused_naming_both_ends(fmu_paths):
+    from orchestrator.scenario import check
+    plant, ctrl = fmu_paths["QuadrotorAttitude"], fmu_paths["ASTFTSMC"]
+    with pytest.raises(ScenarioError) as info:
+        check(_pair(plant, ctrl, Connection("a", "phi", "b", "dphi")))
+    assert "a.phi is in rad but b.dphi is in rad/s" in str(info.value)
+    # a declared conversion is the user's statement that the units are handled
+    check(_pair(plant, ctrl, Connection("a", "phi", "b", "dphi", 1.0, 0.0, True)))
+    check(_pair(plant, ctrl, Connection("a", "phi", "b", "phi")))
+
+
+def test_connections_of_different_types_are_refused(probe_fmu):
+    from orchestrator.scenario import check
+    with pytest.raises(ScenarioError) as info:
+        check(_pair(probe_fmu, probe_fmu, Connection("a", "count", "b", "x")))
+    assert "a.count is Integer but b.x is Real" in str(info.value)
+
+
+def test_a_unit_missing_on_one_side_is_a_warning(probe_fmu, fmu_paths, caplog):
+    from orchestrator.scenario import check
+    with caplog.at_level("WARNING", logger="orchestrator"):
+        check(_pair(fmu_paths["QuadrotorAttitude"], probe_fmu,
+                    Connection("a", "phi", "b", "x")))
+    assert "b.x declares no unit (the other end is in rad)" in caplog.text
+
+
+def test_a_scenario_table_with_factor_converts_degrees(tmp_path, fmu_paths, probe_fmu):
+    """x = 180/pi * phi: the probe sees the plant's angle in degrees."""
+    scenario = tmp_path / "deg.toml"
+    scenario.write_text(f'''
+connections = [{{ from = "plant.phi", to = "probe.x", factor = 57.29577951308232 }}]
+[experiment]
+stop_time = 0.002
+step = 0.001
+[components.plant]
+fmu = "{fmu_paths["QuadrotorAttitude"]}"
+parameters = {{ phi0 = 0.5 }}
+[components.probe]
+fmu = "{probe_fmu}"
+''')
+    system = load(scenario)
+    assert system.connections[0].transform
+    r = run(system)
+    assert r.rows["probe.y"][0] == pytest.approx(0.5 * 57.29577951308232, rel=1e-15)

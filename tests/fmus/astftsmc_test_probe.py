@@ -33,6 +33,8 @@ class Probe(DeclaredSlave):
                      getter=lambda: self._h_last)
         self.declare("input_changes", "output", "changes of x between the last two "
                      "doSteps", getter=lambda: self._last_changes)
+        self.declare("count", "output", "doSteps so far, as an Integer", kind=Integer,
+                     getter=lambda: int(self._steps))
         self._seen = self._t_end = self._h_last = 0.0
         self._steps = 0.0
         self._changes = 0
