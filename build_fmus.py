@@ -1,8 +1,35 @@
-"""Build every FMU of the project into build/fmus/ (see ``python build_fmus.py -h``)."""
+"""Build every FMU of the project into build/fmus/, and an SSP of each paper scenario
+into build/ssp/ (see ``python build_fmus.py -h``)."""
 
 import sys
+from pathlib import Path
 
-from fmus.build import main
+from fmus.build import build_from_args, make_parser
+
+HERE = Path(__file__).resolve().parent
+
+
+def export_paper_ssps(fmu_dir, ssp_dir):
+    """scenarios/*.toml as SSP archives, each validated against the SSP 1.0 schema."""
+    from orchestrator import scenario, ssp
+    from orchestrator.scenario import ScenarioError
+    for toml in sorted((HERE / "scenarios").glob("*.toml")):
+        try:
+            path = ssp.export(scenario.load(toml, fmu_dir), Path(ssp_dir) / f"{toml.stem}.ssp")
+        except ScenarioError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 1
+        print(f"wrote and validated {path}")
+    return 0
+
 
 if __name__ == "__main__":
-    sys.exit(main())
+    parser = make_parser()
+    parser.add_argument("--ssp-dir", type=Path, default=HERE / "build" / "ssp",
+                        help="folder for the paper scenarios as SSP archives (default: "
+                             "build/ssp; written when every FMU is built)")
+    args = parser.parse_args()
+    status = build_from_args(args)
+    if status == 0 and not args.models:
+        status = export_paper_ssps(args.output_dir, args.ssp_dir)
+    sys.exit(status)

@@ -154,7 +154,7 @@ def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS)) -> list:
     return [build_fmu(m, output_dir) for m in models]
 
 
-def main(argv=None):
+def make_parser():
     parser = argparse.ArgumentParser(
         prog="build_fmus.py",
         description="Build the project's FMUs with pythonfmu, add units and "
@@ -164,7 +164,11 @@ def main(argv=None):
                         help=f"folder for the .fmu files (default: {DEFAULT_OUTPUT})")
     parser.add_argument("models", nargs="*", metavar="MODEL", choices=[[]] + list(FMUS),
                         help=f"build only these ({', '.join(FMUS)}); default all")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def build_from_args(args):
+    """Build what ``args`` asks for; 0 if everything built and validated."""
     failed = 0
     for model in args.models or FMUS:
         try:
@@ -177,3 +181,7 @@ def main(argv=None):
     if failed:
         print(f"error: {failed} FMU(s) failed", file=sys.stderr)
     return 1 if failed else 0
+
+
+def main(argv=None):
+    return build_from_args(make_parser().parse_args(argv))

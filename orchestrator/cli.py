@@ -135,7 +135,8 @@ def cmd_run(args):
     if rows is not None:
         out, meta = write(out, rows, {
             "scenario": str(Path(args.scenario).resolve()),
-            "scenario_text": Path(args.scenario).read_text(),
+            "scenario_text": (Path(args.scenario).read_text()
+                              if Path(args.scenario).suffix == ".toml" else None),
             "overrides": dict(stop_time=args.stop_time, step=args.step,
                               algorithm=args.algorithm, set=values),
             "order": list(result.order), "wall_time_s": result.wall_time,
@@ -153,11 +154,25 @@ def cmd_run(args):
     return _report(ports, name, args.plot, f"{name}: co-simulation")
 
 
-def cmd_describe(args):
-    from .scenario import ScenarioError, load
+def cmd_export_ssp(args):
+    from . import ssp
+    from .api import load_system
+    from .scenario import ScenarioError
 
     try:
-        system = load(args.scenario, args.fmu_dir)
+        path = ssp.export(load_system(args.scenario, args.fmu_dir), args.output)
+    except ScenarioError as e:
+        return _fail(str(e))
+    print(f"wrote {path} (validated against the SSP 1.0 schema)")
+    return 0
+
+
+def cmd_describe(args):
+    from .api import load_system
+    from .scenario import ScenarioError
+
+    try:
+        system = load_system(args.scenario, args.fmu_dir)
     except ScenarioError as e:
         return _fail(str(e))
     from fmpy import read_model_description
@@ -266,10 +281,12 @@ def build_parser():
     ref.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
     ref.set_defaults(run=cmd_reference)
 
-    run = sub.add_parser("run", help="co-simulate a scenario file",
-                         description="Co-simulate a scenario (TOML) with the fixed-step "
-                                     "master; write the result CSV and metadata JSON.")
-    run.add_argument("scenario", help="scenario file (.toml)")
+    run = sub.add_parser("run", help="co-simulate a scenario file or an SSP",
+                         description="Co-simulate a scenario (.toml) or an SSP (.ssp, or "
+                                     "a SystemStructure.ssd in its folder) with the "
+                                     "fixed-step master; write the result CSV and "
+                                     "metadata JSON.")
+    run.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
     run.add_argument("--stop-time", type=float, help="override the stop time (s)")
     run.add_argument("--step", "--output-interval", dest="step", type=float,
                      help="override the base communication step (s)")
@@ -311,9 +328,17 @@ def build_parser():
     repro.add_argument("--fmu-dir", default=None)
     repro.set_defaults(run=cmd_reproduce)
 
+    export = sub.add_parser("export-ssp", help="write a scenario as an SSP archive",
+                            description="Write SystemStructure.ssd (validated against the "
+                                        "SSP 1.0 schema) and the FMUs as an .ssp file.")
+    export.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
+    export.add_argument("-o", "--output", required=True, help="the .ssp file to write")
+    export.add_argument("--fmu-dir", default=None)
+    export.set_defaults(run=cmd_export_ssp)
+
     describe = sub.add_parser("describe", help="print a scenario's components, ports "
                                                 "and connections")
-    describe.add_argument("scenario", help="scenario file (.toml)")
+    describe.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
     describe.add_argument("--fmu-dir", default=None)
     describe.set_defaults(run=cmd_describe)
     return parser

@@ -3,8 +3,9 @@
 Fixed-step co-simulation of a :class:`~orchestrator.system.System` on FMPy's
 FMU2Slave (through :class:`~orchestrator.slave.Slave`).
 
-- Time is an integer count of base steps: t_k = start + k H, so the last point is the
-  stop time exactly and nothing drifts.
+- Time is an integer count of base steps in integer nanoseconds: t_k = start + k H is
+  the double nearest the true time, the last point is the stop time, nothing drifts;
+  a step goes to the FMU as t_(k+1) - t_k, as FMPy and libcosim pass it.
 - The exchange at a communication point walks the ports in dependency order: an
   input is set before any output that depends on it within the instant is read
   (declared ModelStructure/Outputs dependencies; none declared means all inputs),
@@ -12,6 +13,9 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
   through the connections is a real algebraic loop and is refused, naming its ports;
   a loop through a state output is none. Initialization repeats the walk in
   initialization mode until no input changes.
+- With ``feedthrough = false`` the exchange after a step reads every output, then sets
+  every input (as libcosim and FMPy's SSP runner do): an output that depends on an
+  input then reflects the previous point's input. Initialization always resolves.
 - Jacobi steps every due component from the values of t_k; Gauss-Seidel steps them
   one after another in the order of the walk's first reads (or the user's), each
   seeing the outputs that components before it already produced for t_k+1.
@@ -186,6 +190,7 @@ class Master:
         self.slaves = {}
         self.recorder = None
         self.time = None
+        self.initializing = False
 
     def run(self) -> RunResult:
         """Load, initialize and step to the stop time. An FMU failure (or Ctrl-C)
@@ -290,11 +295,19 @@ class Master:
         inputs at this point, read each output once the inputs it depends on are set;
         then read what is recorded but not connected. True if an input changed."""
         changed = False
-        for kind, block in self.steps:
-            if kind == "get":
-                self._get(block)
-            elif block[0] in accepting:
-                changed |= self._set(block)
+        if self.system.experiment.feedthrough or self.initializing:
+            for kind, block in self.steps:
+                if kind == "get":
+                    self._get(block)
+                elif block[0] in accepting:
+                    changed |= self._set(block)
+        else:               # every output first, then every input: no feedthrough
+            for kind, block in self.steps:
+                if kind == "get":
+                    self._get(block)
+            for kind, block in self.steps:
+                if kind == "set" and block[0] in accepting:
+                    changed |= self._set(block)
         for block in self.unplanned:
             self._get(block)
         return changed
@@ -311,6 +324,7 @@ class Master:
         for slave in self.slaves.values():
             slave.enter_initialization()
         everyone = set(self.slaves)
+        self.initializing = True
         for _ in range(len(self.slaves) + 2):
             if not self._exchange(everyone):
                 break
@@ -320,6 +334,7 @@ class Master:
         for slave in self.slaves.values():
             slave.exit_initialization()
         self._exchange(everyone)
+        self.initializing = False
         self._record()
 
     def _record(self):
@@ -338,7 +353,7 @@ class Master:
                     self._set(self.all_inputs[name])
                 start = k + 1 - m
                 self.time = grid.time(start)
-                self.slaves[name].do_step(grid.time(start), m * grid.step)
+                self.slaves[name].do_step(grid.time(start), grid.span(start, m))
                 if gauss_seidel:
                     self._get(self.all_outputs[name])
             self.time = grid.time(k + 1)

@@ -12,6 +12,7 @@
     step = 1e-3                        # base communication step (s)
     algorithm = "gauss-seidel"         # or "jacobi"
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
+    # feedthrough = false              # exchange without resolving direct feedthrough
     [components.plant]
     fmu = "QuadrotorAttitude.fmu"      # relative to this file, else to the FMU folder
     step_multiple = 1                  # steps every k base steps
@@ -32,6 +33,8 @@ import tomllib
 from pathlib import Path
 
 from fmpy import read_model_description
+
+from astftsmc.integrate import StepGrid
 
 from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
 
@@ -113,7 +116,8 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
         raise ScenarioError(f"{source}: unknown keys {sorted(set(data) - known)}")
 
     exp = dict(data.get("experiment", {}))
-    unknown = set(exp) - {"start_time", "stop_time", "step", "algorithm", "order"}
+    unknown = set(exp) - {"start_time", "stop_time", "step", "algorithm", "order",
+                          "feedthrough"}
     if unknown:
         raise ScenarioError(f"{source}: [experiment] unknown keys {sorted(unknown)}")
     try:
@@ -121,7 +125,8 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                                 stop_time=float(exp["stop_time"]),
                                 step=float(exp["step"]),
                                 algorithm=str(exp.get("algorithm", "gauss-seidel")),
-                                order=tuple(exp["order"]) if "order" in exp else None)
+                                order=tuple(exp["order"]) if "order" in exp else None,
+                                feedthrough=bool(exp.get("feedthrough", True)))
     except KeyError as e:
         raise ScenarioError(f"{source}: [experiment] needs {e.args[0]!r}") from None
 
@@ -248,10 +253,10 @@ def check(system: System, descriptions=None):
         raise ScenarioError(f"{src}: [experiment] needs step > 0 and stop_time > "
                             f"start_time (step={exp.step!r}, start_time="
                             f"{exp.start_time!r}, stop_time={exp.stop_time!r})")
-    n = round((exp.stop_time - exp.start_time) / exp.step)
-    if abs(exp.start_time + n * exp.step - exp.stop_time) > 1e-9 * max(1, abs(exp.stop_time)):
-        raise ScenarioError(f"{src}: [experiment] step={exp.step!r} does not divide "
-                            f"[{exp.start_time!r}, {exp.stop_time!r}] into whole steps")
+    try:
+        StepGrid.of(exp.start_time, exp.stop_time, exp.step)
+    except ValueError as e:
+        raise ScenarioError(f"{src}: [experiment] {e}") from None
     if exp.order is not None and sorted(exp.order) != sorted(system.components):
         raise ScenarioError(f"{src}: [experiment] order {list(exp.order)} must name every "
                             f"component once: {list(system.components)}")

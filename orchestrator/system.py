@@ -45,6 +45,10 @@ class Experiment:
     step: float = 1e-3                 # base communication step
     algorithm: str = "gauss-seidel"
     order: tuple | None = None         # Gauss-Seidel order, overriding the derived one
+    # True: at each communication point an input is set before the outputs that
+    # depend on it are read (direct feedthrough resolved). False: every output is
+    # read, then every input set, as libcosim and FMPy's SSP runner exchange.
+    feedthrough: bool = True
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,8 @@ def test_time_grid_is_exact(case2_gs):
     rows = case2_gs.rows
     assert case2_gs.error is None
     assert len(rows) == 20001 and rows["time"][-1] == 20.0
-    assert np.all(rows["time"] == np.array([k * 1e-3 for k in range(20000)] + [20.0]))
+    # the double nearest k/1000 (k * 0.001 misses it for 4 % of k)
+    assert np.all(rows["time"] == np.arange(20001) / 1000)
 
 
 def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, fmu_dir):
@@ -106,7 +107,8 @@ def test_multi_rate_component_sees_held_inputs_and_updates_every_k_rows(
     assert r.error is None and len(rows) == 51
     steps = rows["probe.steps"]
     assert np.all(steps == np.floor(np.arange(51) / 5))        # a step every 5 rows
-    assert np.all(rows["probe.h_last"][5:] == 5e-3)
+    # steps go to the FMU as t_(k+5) - t_k, within rounding of 5 ms
+    assert rows["probe.h_last"][5:] == pytest.approx(5e-3, rel=1e-12)
     assert rows["probe.t_end"][5:] == pytest.approx(
         np.floor(rows["time"][5:] / 5e-3 + 1e-9) * 5e-3, abs=1e-15)
     assert np.all(rows["probe.input_changes"][10:] == 1)       # once per own step
@@ -240,7 +242,7 @@ def _astsmc_values():
 
 @pytest.mark.parametrize("text, words", [
     ('[experiment]\nstop_time = 1\nstep = 0.3\n[components.p]\nfmu = "QuadrotorAttitude.fmu"',
-     ["step=0.3", "whole steps"]),
+     ["step 0.3", "whole steps"]),
     ('connections = ["p.phi -> q.x"]\n[experiment]\nstop_time = 1\nstep = 0.001\n'
      '[components.p]\nfmu = "QuadrotorAttitude.fmu"', ["no component 'q'"]),
     ('connections = ["p.u_phi -> c.phi"]\n[experiment]\nstop_time = 1\nstep = 0.001\n'

@@ -115,6 +115,9 @@ def test_case1_channel_one_stays_idle():
 def test_step_grid_is_integer_and_refuses_a_step_that_does_not_fit():
     grid = StepGrid.of(0.0, 20.0, 1e-3)
     assert grid.n_steps == 20000 and grid.time(grid.n_steps) == 20.0
+    assert [grid.time(k) for k in range(1000)] == [k / 1000 for k in range(1000)]
+    with pytest.raises(ValueError, match="nanoseconds"):
+        StepGrid.of(0.0, 1.0, 1e-10)
     with pytest.raises(ValueError, match="does not divide"):
         StepGrid.of(0.0, 1.0, 0.3)
     with pytest.raises(ValueError, match="whole multiple"):
