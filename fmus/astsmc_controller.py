@@ -39,7 +39,8 @@ class ASTSMC(ControllerSlave):
         for i, ax in enumerate(AXES):
             self.state_output(f"K2_{ax}", 2 * i + 1, f"super-twisting gain K2 = 2 rho1 "
                               f"eps K1 for {ax}", transform=lambda K1:
-                              super_twisting_gain(K1, self.rho1, self.eps))
+                              super_twisting_gain(K1, self.frozen[0].rho1,
+                                                  self.frozen[0].eps))
 
     def freeze(self):
         return (ASTSMCGains(**{n: getattr(self, n) for n in ASTSMCGains._fields}),

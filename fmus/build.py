@@ -142,8 +142,10 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             _forget(staged.stem, core_name)
         with zipfile.ZipFile(fmu) as z:
             xml = z.read("modelDescription.xml")
+        starts = {v.name: v.getter() for v in slave.vars.values()
+                  if v.causality.name in ("parameter", "input")}
         _replace_model_description(fmu, complete(xml, slave.declared, UNITS,
-                                                 astftsmc.__version__))
+                                                 astftsmc.__version__, starts))
     problems = validate_fmu(str(fmu))
     if problems:
         raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))

@@ -21,11 +21,14 @@ _CHILD_ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinit
                 "ModelVariables", "ModelStructure")
 
 
-def complete(xml_bytes: bytes, declared: dict, units: dict, version: str) -> bytes:
+def complete(xml_bytes: bytes, declared: dict, units: dict, version: str,
+             starts: dict = None) -> bytes:
     """The modelDescription.xml text with units, initial and model structure added.
 
     ``declared`` maps variable names to ``dict(unit=..., depends_on=(...))``;
-    ``units`` maps unit names to their SI base-unit exponents.
+    ``units`` maps unit names to their SI base-unit exponents; ``starts`` the true
+    start values of Real variables, written with repr() because pythonfmu's 16
+    significant digits do not read back as the same double (5/3, say).
     """
     root = ET.fromstring(xml_bytes)
     root.set("version", version)
@@ -46,6 +49,9 @@ def complete(xml_bytes: bytes, declared: dict, units: dict, version: str) -> byt
             real.set("unit", unit)
             if unit not in used_units:
                 used_units.append(unit)
+        if real is not None and real.get("start") is not None and starts \
+                and name in starts:
+            real.set("start", repr(float(starts[name])))
         if v.get("causality") == "output":
             v.set("initial", "calculated")
             for typed in v:

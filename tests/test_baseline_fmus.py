@@ -18,10 +18,11 @@ A property of all three baselines that shapes the tolerances: their sliding vari
 (ASTSMC, ASTNTSMC) or rate error (PID) is a function of the inputs only, not of the
 controller state, and the inputs are held over each communication step. The states
 (w, K1 / nu, alpha / the integral) are therefore driven by quantities that both sides
-compute with the same IEEE operations from the same floats; the one place where an ulp
-can be amplified is the K1 > Km switch of eq. 10 when K1 sits on Km (it chatters
-there). The runs below keep every K1 off Km (asserted), so the comparisons hold to
-rounding.
+compute with the same IEEE operations from the same floats, and the K1 > Km switch of
+eq. 10 sees bit-identical K1 on both sides. Rounding is amplified through sign() only
+if the two sides land on opposite sides of a switching point (s = 0, |s| = mu, K1 = Km)
+within one rounding error, which over 0.5 s did not happen (measured: see TOL), even
+with an adaptive gain chattering on its floor Km for 130 ms.
 """
 
 import math
@@ -160,13 +161,14 @@ def test_reference_torque_inverts_euler_rigid_body_equations():
         Psi = psi_matrix(x1[0], x1[1])
         w, w_dot = Psi @ x2, psi_dot(x1, x2) @ x2 + Psi @ acc
         euler = J * w_dot + np.cross(w, J * w)
-        worst_euler = max(worst_euler, np.max(np.abs(euler - U)) / max(1.0, np.max(np.abs(U))))
+        worst_euler = max(worst_euler,
+                          np.max(np.abs(euler - U)) / max(1.0, np.max(np.abs(U))))
         d = 1e-6
         fd = (psi_matrix(*(x1 + d * x2)[:2]) - psi_matrix(*(x1 - d * x2)[:2])) / (2 * d)
         worst_dot = max(worst_dot, np.max(np.abs(fd - psi_dot(x1, x2))))
-    # Rounding only (measured 2.5e-16 relative); the central difference has a
-    # truncation of |x2|^3 d^2 / 6 ~ 1e-11 and rounding ~ 1e-16 / d = 1e-10 (measured
-    # 1.5e-10), against entries of order 1: a wrong sign or a missing term is O(1).
+    # Rounding only (measured 2.2e-16); the central difference has a truncation of
+    # |x2|^3 d^2 / 6 ~ 1e-11 and rounding ~ 1e-16 / d = 1e-10 (measured 1.3e-10),
+    # against entries of order 1: a wrong sign or a missing term is O(0.1..1).
     assert worst_euler < 1e-12
     assert worst_dot < 1e-8
 
@@ -324,15 +326,17 @@ PID_DEFAULT = dict(**_per_axis("Ka", [w / 2 for w in _Q]),
                    **dict(zip(("Jxx", "Jyy", "Jzz"), J_PAPER)), internal_step=1e-4)
 
 #: Non-default values of every parameter, a generic J and 4 RK4 substeps per 1 ms.
-#: K1_theta0 = 0.3 < Km = 0.5 starts theta's gain on the eta branch of eq. 10.
+#: K1_theta0 = 0.3 < Km = 0.5 starts theta's gain on the eta branch of eq. 10; it
+#: crosses Km upwards during the run.
 ASTSMC_CUSTOM = dict(**_per_axis("c", (3.0, 4.0, 2.0)), rho1=0.7, om1=4.0, l1=3.0,
                      mu=0.03, Km=0.5, eta=1.2, eps=0.5,
                      K1_phi0=2.0, K1_theta0=0.3, K1_psi0=4.0, **GENERIC_J,
                      internal_step=2.5e-4)
-#: p/q = 7/5; alpha_psi0 = 0.4 < Km = 0.6 starts on the eta branch.
+#: p/q = 7/5; alpha_psi0 = 0.7 just above Km = 0.6 with |s_psi| < mu most of the
+#: time: alpha_psi falls onto its floor and chatters there (eq. 10's switch).
 ASTNTSMC_CUSTOM = dict(**_per_axis("beta", (4.0, 6.0, 5.0)), p_over_q=7.0 / 5.0,
                        om1=5.0, l1=1.5, mu=0.03, Km=0.6, eta=1.5, eps=0.3,
-                       alpha_phi0=2.5, alpha_theta0=4.0, alpha_psi0=0.4, **GENERIC_J,
+                       alpha_phi0=2.5, alpha_theta0=4.0, alpha_psi0=0.7, **GENERIC_J,
                        internal_step=2.5e-4)
 PID_CUSTOM = dict(**_per_axis("Ka", (3.0, 1.0, 2.5)), **_per_axis("Kr", (7.0, 9.0, 5.0)),
                   **_per_axis("Ki", (4.0, 2.5, 6.0)), **GENERIC_J, internal_step=2.5e-4)
@@ -369,14 +373,15 @@ def controller_inputs(t):
     mismatched d1 would leave), every term active. References: large enough angles
     (0.3 rad, theta around 0.25) that Psi and N are far from identity and zero.
 
-    At t = 0 no sign() argument is zero by construction: e = (0.04, -0.05, 0.02),
-    ed = (0.17, 0.13, 0.04), so every s(0) and |s(0)| - mu is at least 0.01 away from
-    0 for both parameter sets (checked by :func:`check_no_sign_trap`)."""
-    e = (0.04 * np.cos(3 * t) + 0.03 * np.sin(5 * t),
-         -0.05 + 0.04 * np.sin(4 * t),
+    At t = 0 no sign() argument is zero by construction: e = (0.08, -0.03, 0.02),
+    ed = (0.23, 0.57, 0.04), so every s(0) and |s(0)| - mu is at least 5e-3 away from
+    0 for both parameter sets (checked by :func:`check_no_sign_trap`; with these
+    inputs the ASTSMC's default s_psi(0) = 0.04 + 1 * 0.02 is 0.01 above mu)."""
+    e = (0.08 * np.cos(5 * t) + 0.03 * np.sin(7 * t),
+         -0.03 + 0.1 * np.sin(6 * t),
          0.07 - 0.05 * np.cos(2.5 * t))
-    de = (-0.12 * np.sin(3 * t) + 0.15 * np.cos(5 * t),
-          0.16 * np.cos(4 * t),
+    de = (-0.4 * np.sin(5 * t) + 0.21 * np.cos(7 * t),
+          0.6 * np.cos(6 * t),
           0.125 * np.sin(2.5 * t))
     bias = (0.02, -0.03, 0.04)
     ref = (0.3 * np.cos(t), 0.25 + 0.2 * np.sin(2 * t), 0.5 * np.sin(0.5 * t) - 0.1)
@@ -447,22 +452,24 @@ def _report(label, model, got, ref):
     return d
 
 
-#: Tolerances, per baseline. Both sides are RK4 with the same substeps and the same
-#: held inputs; the states are driven by s (or er), which is computed from the inputs
-#: alone with the same operations on both sides (see the module docstring), so the
-#: state trajectories differ only by the rounding of the law's arithmetic. The
-#: torques differ additionally by the matrix form here vs the closed forms in the FMU.
-#: Measured on this machine over 0.5 s (500 steps, 2000-5000 substeps):
-#:   * ASTSMC: u <= 2.8e-17, s 0, K1 0, K2 0 (default and custom);
-#:   * ASTNTSMC: u <= 5.6e-17, s <= 6.9e-18, K1 0, K2 0;
-#:   * CascadedPID: u <= 3.5e-18, integral <= 3.5e-18;
-#: and the references vs themselves with every input moved by one ulp (random +-1
-#: ulp per value, 5 draws): <= 1.1e-15 (SMCs) and 2.2e-16 (PID), i.e. no sign()
-#: blow-up inside this horizon: the sliding variables cross 0 and |s| crosses mu at
-#: ordinary times only, and K1 never sits on Km (asserted in the test). The
-#: tolerance 1e-12 is > 500x the one-ulp sensitivity, leaves room for other libm /
-#: numpy SIMD paths, and is 8+ orders below what the test must catch: wrong gains
-#: (> 1e-2), torque without Psi and N (> 1e-3), wrong input timing (> 1e-4).
+#: Tolerance of the comparisons. Both sides are RK4 with the same substeps and the
+#: same held inputs; the torques differ by the matrix form here vs the closed forms in
+#: the FMU, the states only by the rounding of the law's arithmetic (module docstring).
+#: Measured on this machine, 0.5 s (500 steps, 2000-5000 substeps), default / custom:
+#:   * ASTSMC: u <= 1.1e-16; s, K1 and K2 exactly equal;
+#:   * ASTNTSMC: u <= 1.7e-16, s <= 2.8e-17; K1 and K2 exactly equal;
+#:   * CascadedPID: u and the integrals exactly equal;
+#: and the sensitivity of the references to rounding, i.e. what a different but
+#: equally correct evaluation order may legitimately produce:
+#:   * every input moved by +-1 ulp at random (5 draws): <= 9.9e-16 (SMCs),
+#:     3.3e-16 (PID);
+#:   * any one parameter moved by 1e-13 relative: <= 9.6e-13 (rho1 of ASTSMC),
+#:     linear in the move (no sign() blow-up in this horizon: a sign flip would cost
+#:     ~ internal_step * om1 ~ 1e-3 at once).
+#: 1e-12 is > 1000x the one-ulp sensitivity and 8-10 orders below what the test must
+#: catch (measured below: default instead of custom gains 0.13-0.31, the paper's J
+#: instead of the custom one 0.024-0.046, the other torque mapping 0.099-0.18, the
+#: inputs of t_(k+1) in recorded outputs 1.8e-3 .. 8e-2).
 TOL = 1e-12
 
 
@@ -481,17 +488,24 @@ def test_baseline_matches_spec_reference(model, label, baseline_runs, inputs_at_
     d = _report(f"{model} {label}", model, got, ref)
     assert np.max(d) < TOL
 
-    # Non-trivial: the torques vary, the states moved, and no adaptive gain sits on
-    # its floor Km (where eq. 10 chatters and rounding would be amplified).
+    # Non-trivial: the torques vary, the states moved, the sliding variables cross 0.
     assert np.ptp(got[:, 0:3], axis=0).min() > 1e-3
     if model == "CascadedPID":
         assert np.min(np.abs(got[-1, 3:6])) > 1e-3
     else:
         K1 = got[:, 6:9]
         assert np.max(np.abs(K1[-1] - K1[0])) > 0.1
-        assert np.min(np.abs(K1 - P["Km"])) > 1e-3
-        assert np.max(np.abs(np.diff(np.sign(got[:, 3:6]), axis=0))) > 0, \
-            "s should cross zero somewhere in the run"
+        assert np.any(np.diff(np.sign(got[:, 3:6]), axis=0) != 0), "no zero of s"
+        # Both branches of eq. 10 are exercised where the parameters say so: ASTSMC
+        # custom K1_theta starts below Km (eta branch) and crosses it upwards;
+        # ASTNTSMC custom alpha_psi falls onto Km and chatters about it (at >= 100
+        # communication points within 3e-3 of Km, some of them below).
+        if (model, label) == ("ASTSMC", "custom"):
+            assert K1[0, 1] < P["Km"] < K1[-1, 1]
+            assert K1[1, 1] - K1[0, 1] == pytest.approx(P["eta"] * H, rel=1e-9)
+        if (model, label) == ("ASTNTSMC", "custom"):
+            near = np.abs(K1[:, 2] - P["Km"]) < 3e-3
+            assert near.sum() >= 100 and np.any(K1[near, 2] < P["Km"])
 
     # The comparison can tell: recording with the inputs of t_{k+1} differs.
     naive = reference(model, P, u, record_new_inputs=True)
@@ -511,7 +525,8 @@ def test_baseline_parameters_are_applied(model, baseline_runs, inputs_at_grid):
     got = baseline_runs[model, "custom"]
     other = reference(model, dict(default, internal_step=custom["internal_step"]), u)
     off = np.max(np.abs(got[:, 0:3] - other[:, 0:3]))
-    wrong_J = reference(model, dict(custom, **dict(zip(("Jxx", "Jyy", "Jzz"), J_PAPER))), u)
+    paper_J = dict(zip(("Jxx", "Jyy", "Jzz"), J_PAPER))
+    wrong_J = reference(model, dict(custom, **paper_J), u)
     off_J = np.max(np.abs(got[:, 0:3] - wrong_J[:, 0:3]))
 
     # The other mapping: J a per axis for the SMCs, N x2 + J Psi a for the PID.
@@ -531,7 +546,8 @@ def test_baseline_parameters_are_applied(model, baseline_runs, inputs_at_grid):
     ("ASTSMC", {"rho1": 1.2}, ["rho1=1.2"]),
     ("ASTNTSMC", {"p_over_q": 2.5}, ["p_over_q=2.5"]),
     ("ASTNTSMC", {"beta_theta": 0.0}, ["beta_theta=0.0"]),
-    ("ASTNTSMC", {"p_over_q": 2.5, "beta_theta": 0.0}, ["p_over_q=2.5", "beta_theta=0.0"]),
+    ("ASTNTSMC", {"p_over_q": 2.5, "beta_theta": 0.0},
+     ["p_over_q=2.5", "beta_theta=0.0"]),
     ("CascadedPID", {"Kr_phi": -1.0}, ["Kr_phi=-1.0"]),
 ])
 def test_baseline_refuses_invalid_parameters(fmu_paths, model, values, expected):
@@ -587,10 +603,11 @@ def same_instant_reactions(path, inputs, outputs, base, parameters):
 @pytest.mark.parametrize("model", BASELINES)
 def test_declared_dependencies_are_exactly_the_measured_feedthrough(fmu_paths, model):
     """ModelStructure/Outputs must list exactly the inputs each output reacts to
-    within the instant: for the SMCs u needs every measured signal (N x2 and Psi) and
-    the references of its own axis and psi (Psi mixes psi's acceleration into every
-    torque, theta's into u_psi, phi's into none but u_phi), s only its own axis, K1
-    and K2 nothing; for the PID each u only its own axis, the integrals nothing.
+    within the instant: for the SMCs u needs every measured signal (N x2 and Psi),
+    u_phi the phi and psi references, u_theta and u_psi the theta and psi ones (J Psi a:
+    Psi's first row has no theta entry, its lower rows no phi entry), s only its own
+    axis, K1 and K2 nothing; for the PID each u only its own axis, the integrals
+    nothing.
     Generic J: the paper's Jzz = Jxx + Jyy would cancel u_theta's dependence on dphi."""
     md = read_model_description(str(fmu_paths[model]))
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]
