@@ -1,0 +1,221 @@
+"""SSP in and out: the exported file against the SSP 1.0 schema, back into the same
+data model and the same result, run by FMPy's SSP runner and by the Open Simulation
+Platform's libcosim, and other tools' files with what we do not support named."""
+
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from orchestrator import ssp
+from orchestrator.api import run
+from orchestrator.scenario import ScenarioError, load
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+AXES = ("phi", "theta", "psi")
+
+
+@pytest.fixture(scope="module")
+def case2_ssp(fmu_dir, tmp_path_factory):
+    return ssp.export(load(SCENARIOS / "case2.toml", fmu_dir),
+                      tmp_path_factory.mktemp("ssp") / "case2.ssp")
+
+
+def ssd_root(path):
+    with zipfile.ZipFile(path) as z:
+        return etree.fromstring(z.read("SystemStructure.ssd"))
+
+
+def test_exported_ssp_validates_and_says_everything(case2_ssp):
+    root = ssd_root(case2_ssp)
+    ssp.validate(root)                      # SSP 1.0 schema, as FMPy ships it
+    ns = ssp.NS
+    with zipfile.ZipFile(case2_ssp) as z:
+        names = set(z.namelist())
+    for model in ("QuadrotorAttitude", "ASTFTSMC", "Disturbance", "AttitudeReference",
+                  "ASTNTSMC", "CascadedPID"):
+        assert f"resources/{model}.fmu" in names
+    assert len(root.findall(".//ssd:Connection", ns)) == 24
+    u = root.find(".//ssd:Component[@name='plant']/ssd:Connectors/"
+                  "ssd:Connector[@name='u_phi']/ssc:Real", ns)
+    assert u.get("unit") == "N.m"
+    assert root.find(".//ssd:Units/ssc:Unit[@name='N.m']/ssc:BaseUnit", ns).attrib == \
+        {"kg": "1", "m": "2", "s": "-2"}
+    p = root.find(".//ssd:Component[@name='controller']//ssv:Parameter"
+                  "[@name='input_interpolation']/ssv:Integer", ns)
+    assert p.get("value") == "1"
+    assert root.find("ssd:DefaultExperiment", ns).get("stopTime") == "20.0"
+
+
+def test_reimport_gives_the_same_data_model_and_a_bit_identical_result(case2_ssp,
+                                                                       fmu_dir):
+    toml = load(SCENARIOS / "case2.toml", fmu_dir)
+    back = ssp.load(case2_ssp)
+    assert back.name == toml.name and back.experiment == toml.experiment
+    assert back.connections == toml.connections and back.record == toml.record
+    assert list(back.components) == list(toml.components)
+    for name, comp in toml.components.items():
+        other = back.components[name]
+        assert other.values == comp.values and other.step_multiple == comp.step_multiple
+        assert other.fmu.read_bytes() == comp.fmu.read_bytes()
+    assert {k: (v.component, v.values) for k, v in back.variants.items()} == \
+        {k: (v.component, v.values) for k, v in toml.variants.items()}
+    a = run(toml, stop_time=0.3).rows
+    b = run(back, stop_time=0.3).rows
+    assert a.dtype.names == b.dtype.names
+    for name in a.dtype.names:
+        assert np.array_equal(a[name], b[name]), name
+
+
+def test_a_transformation_survives_the_round_trip(tmp_path, fmu_paths, probe_fmu):
+    scenario = tmp_path / "deg.toml"
+    scenario.write_text(f'''
+connections = [{{ from = "plant.phi", to = "probe.x", factor = 57.29577951308232, offset = 1.5 }}]
+[experiment]
+stop_time = 0.002
+step = 0.001
+algorithm = "jacobi"
+[components.plant]
+fmu = "{fmu_paths["QuadrotorAttitude"]}"
+parameters = {{ phi0 = 0.5 }}
+[components.probe]
+fmu = "{probe_fmu}"
+step_multiple = 2
+''')
+    system = load(scenario)
+    back = ssp.load(ssp.export(system, tmp_path / "deg.ssp"))
+    assert back.connections == system.connections and back.connections[0].transform
+    assert back.components["probe"].step_multiple == 2
+    assert back.experiment.algorithm == "jacobi"
+
+
+def test_fmpy_ssp_runner_runs_the_file_and_differs_as_documented(fmu_dir, tmp_path):
+    """FMPy's runner (fmpy.ssp.simulation, 0.3.32) ignores the file's parameter
+    bindings and transformations, starts connections at 0 and labels each row with
+    its step's start: so the robustness test's plant starts at the FMU default
+    theta0 = 0.1, not at the bound 0.5 our master applies."""
+    path = ssp.export(load(SCENARIOS / "robustness.toml", fmu_dir), tmp_path / "rob.ssp")
+    p = subprocess.run([sys.executable, "-m", "fmpy.ssp.simulate", str(path),
+                        "--stop-time", "0.01"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    from fmpy.ssp.simulation import simulate_ssp
+    theirs = simulate_ssp(str(path), stop_time=0.01, step_size=1e-3)
+    ours = run(ssp.load(path), stop_time=0.01).rows
+    assert ours["plant.theta"][0] == 0.5
+    assert abs(theirs["plant.theta"][0] - 0.1) < 1e-3     # after one step from 0.1
+    assert theirs["time"][0] == 0.0 and len(theirs) == 10 and len(ours) == 11
+
+
+def test_libcosim_runs_our_ssp_and_agrees_with_our_jacobi(case2_ssp):
+    """The Open Simulation Platform's libcosim (libcosimpy) runs the exported Case 2
+    with its fixed-step algorithm: every slave steps, then every output is read and
+    every input set. Its observer samples after that exchange's reads, before the
+    inputs are set, so a feedthrough output (the torque) carries the previous
+    point's inputs. Our Jacobi with feedthrough = false exchanges and records the
+    same way, and time is counted in nanoseconds by both: the plant's angles and the
+    torques agree to 1e-9 over 2 s (measured: identical)."""
+    lc = pytest.importorskip("libcosimpy.CosimExecution",
+                             reason="libcosimpy is not installable on this machine")
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    T, n = 2.0, 2000
+    ex = lc.CosimExecution.from_ssp_file(str(case2_ssp), step_size=1_000_000)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    plant = ex.slave_index_from_instance_name("plant")
+    ctrl = ex.slave_index_from_instance_name("controller")
+    refs = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
+            for i in (plant, ctrl)}
+    theirs = []
+    for _ in range(n):
+        assert ex.step(1)
+        theirs.append(observer.last_real_values(plant, [refs[plant][a] for a in AXES])
+                      + observer.last_real_values(ctrl, [refs[ctrl][f"u_{a}"]
+                                                         for a in AXES]))
+    theirs = np.array(theirs)
+    ours = run(ssp.load(case2_ssp), stop_time=T, algorithm="jacobi",
+               feedthrough=False).rows
+    mine = np.column_stack([ours[f"plant.{a}"] for a in AXES]
+                           + [ours[f"controller.u_{a}"] for a in AXES])[1:]
+    assert np.max(np.abs(theirs - mine)) <= 1e-9
+
+
+def _edit_ssd(case2_ssp, tmp_path, edit):
+    folder = tmp_path / "unpacked"
+    with zipfile.ZipFile(case2_ssp) as z:
+        z.extractall(folder)
+    ssd = folder / "SystemStructure.ssd"
+    tree = etree.parse(str(ssd))
+    edit(tree.getroot())
+    tree.write(str(ssd), xml_declaration=True, encoding="UTF-8")
+    return ssd
+
+
+def test_an_ssd_in_a_folder_with_an_ssv_and_a_prefix_is_read(case2_ssp, tmp_path):
+    """Another tool's layout: the plant's parameters in a .ssv file with a prefix."""
+    ns = ssp.NS
+
+    def move_to_ssv(root):
+        plant = root.find(".//ssd:Component[@name='plant']", ns)
+        bindings = plant.find("ssd:ParameterBindings", ns)
+        plant.remove(bindings)
+        b = etree.SubElement(etree.SubElement(plant, f"{{{ssp.SSD}}}ParameterBindings"),
+                             f"{{{ssp.SSD}}}ParameterBinding", source="plant.ssv",
+                             prefix="plant.")
+        plant.insert(1, b.getparent())
+    ssd = _edit_ssd(case2_ssp, tmp_path, move_to_ssv)
+    (ssd.parent / "plant.ssv").write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/'
+        'SystemStructureParameterValues" version="1.0" name="p"><ssv:Parameters>'
+        '<ssv:Parameter name="plant.theta0"><ssv:Real value="0.25"/></ssv:Parameter>'
+        '</ssv:Parameters></ssv:ParameterSet>')
+    system = ssp.load(ssd)
+    assert system.components["plant"].values == {"theta0": 0.25}
+    assert run(system, stop_time=0.002).rows["plant.theta"][0] == 0.25
+
+
+def test_what_we_do_not_support_is_named(case2_ssp, tmp_path):
+    ns = ssp.NS
+
+    def add_unsupported(root):
+        elements = root.find("ssd:System/ssd:Elements", ns)
+        etree.SubElement(elements, f"{{{ssp.SSD}}}System", name="inner")
+        binding = root.find(".//ssd:Component[@name='plant']//ssd:ParameterBinding", ns)
+        etree.SubElement(binding, f"{{{ssp.SSD}}}ParameterMapping")
+    ssd = _edit_ssd(case2_ssp, tmp_path, add_unsupported)
+    with pytest.raises(ScenarioError) as info:
+        ssp.load(ssd)
+    text = str(info.value)
+    assert "not supported" in text and "nested ssd:System" in text
+    assert "ssd:ParameterMapping" in text
+
+
+def test_a_file_without_our_annotation_needs_a_step(case2_ssp, tmp_path):
+    def drop_annotation(root):
+        default = root.find("ssd:DefaultExperiment", ssp.NS)
+        default.remove(default.find("ssd:Annotations", ssp.NS))
+    ssd = _edit_ssd(case2_ssp, tmp_path, drop_annotation)
+    with pytest.raises(ScenarioError, match="pass --step"):
+        ssp.load(ssd)
+    system = ssp.load(ssd, step=2e-3)
+    assert system.experiment.step == 2e-3 and system.experiment.algorithm == "gauss-seidel"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssd), "--step",
+                        "0.002", "--stop-time", "0.01", "--output-file",
+                        str(tmp_path / "o.csv")], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+
+
+def test_export_ssp_command(tmp_path, fmu_dir):
+    out = tmp_path / "c1.ssp"
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "export-ssp",
+                        str(SCENARIOS / "case1.toml"), "-o", str(out), "--fmu-dir",
+                        str(fmu_dir)], capture_output=True, text=True)
+    assert p.returncode == 0 and "validated" in p.stdout, p.stderr
+    ssp.validate(ssd_root(out))
