@@ -43,12 +43,13 @@ FMUS = {
     "ASTSMC": "astsmc_controller.py",
     "ASTNTSMC": "astntsmc_controller.py",
     "CascadedPID": "pid_controller.py",
+    "QuaternionAttitude": "quaternion_plant.py",
 }
 
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
 CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.py",
                 "signals.py", "paper.py", "integrate.py", "fmu_support.py",
-                "fmu_controller.py", "baselines.py")
+                "fmu_controller.py", "baselines.py", "rigid_body.py")
 
 _IMPORT = re.compile(r"^(\s*(?:from|import)\s+)astftsmc\b", re.MULTILINE)
 

@@ -142,11 +142,14 @@ def cmd_run(args):
             "order": list(result.order), "wall_time_s": result.wall_time,
             "recorded": "one row at the start time and one per communication point, "
                         "read after the exchange of that point",
-            "error": None if result.error is None else str(result.error)})
+            "error": None if result.error is None else str(result.error),
+            "terminated": result.terminated})
         print(f"wrote {out} ({len(rows)} rows, {result.wall_time:.1f} s, order "
               f"{' -> '.join(result.order)}) and {meta}")
     if result.error is not None:
         return _fail(str(result.error))
+    if result.terminated:
+        print(f"note: {result.terminated}; the run ended there")
     try:
         ports = unqualified(rows)
     except ValueError:

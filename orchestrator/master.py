@@ -24,7 +24,9 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
   between) and its outputs change only when it steps.
 - Every FMI call is checked (:mod:`orchestrator.slave`): a warning is logged;
   discard, error and fatal stop the run with the component, the call, the time and
-  the FMU's own messages, and the rows recorded so far are kept.
+  the FMU's own messages, and the rows recorded so far are kept. An FMU that asks to
+  terminate (discard with fmi2Terminated, no error logged) ends the run cleanly at
+  the last communication point: RunResult.terminated says who, when and why.
 
 Recording (:mod:`orchestrator.recording`) sees one row at the start, after
 initialization and the exchange, and one per communication point, after the
@@ -55,6 +57,7 @@ class RunResult:
     error: Exception | None   # why the run stopped early, or None
     order: tuple              # the stepping and exchange order used
     wall_time: float
+    terminated: str | None = None   # an FMU asked to end the run early: who, when, why
 
 
 def _output_dependencies(md):
@@ -196,7 +199,7 @@ class Master:
         """Load, initialize and step to the stop time. An FMU failure (or Ctrl-C)
         ends the run early: RunResult.error says why, and the rows are kept."""
         started = wallclock.perf_counter()
-        error = None
+        error = terminated = None
         order = ()
         try:
             self._load()
@@ -204,7 +207,14 @@ class Master:
             self._plan()
             self._initialize()
             self._loop()
-        except (FMUError, MasterError) as e:
+        except FMUError as e:
+            if e.terminate_request:
+                detail = "; ".join(m for _, m in e.messages)
+                terminated = (f"{e.component} asked to terminate at t={e.time:.9g} s"
+                              + (f": {detail}" if detail else ""))
+            else:
+                error = e
+        except MasterError as e:
             error = e
         except KeyboardInterrupt:
             at = "" if self.time is None else f" at t={self.time:.9g} s"
@@ -213,7 +223,8 @@ class Master:
             for slave in self.slaves.values():
                 slave.free()
         rows = self.recorder.result() if self.recorder else None
-        return RunResult(rows, error, order, wallclock.perf_counter() - started)
+        return RunResult(rows, error, order, wallclock.perf_counter() - started,
+                         terminated)
 
     # -- setup -------------------------------------------------------------------
 

@@ -12,12 +12,12 @@ from ctypes import byref
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE)
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE, fmi2Terminated)
 from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-WARNING, FATAL = 1, 4
+WARNING, DISCARD, ERROR, FATAL = 1, 2, 3, 4
 log = logging.getLogger("orchestrator")
 
 
@@ -27,6 +27,7 @@ class FMUError(RuntimeError):
     def __init__(self, component, call, time, status, messages):
         self.component, self.call, self.time = component, call, time
         self.status, self.messages = status, list(messages)
+        self.terminate_request = False
         at = "" if time is None else f" at t={time:.9g} s"
         detail = "; ".join(" ".join(m.split()) for _, m in self.messages) \
             or "the FMU logged no message"
@@ -132,9 +133,22 @@ class Slave:
         self.exit_initialization()
 
     def do_step(self, time, step):
+        """One step; a refused step raises FMUError, with ``terminate_request`` set
+        when the FMU asked to end the simulation (fmi2Discard, fmi2Terminated true)
+        and logged no error: that is an FMU's normal way to finish."""
         self.time = time
-        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=time,
-                   communicationStepSize=step)
+        try:
+            self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=time,
+                       communicationStepSize=step)
+        except FMUError as e:
+            if e.status == DISCARD:
+                try:
+                    terminated = bool(self._fmu.getBooleanStatus(fmi2Terminated))
+                except FMICallException:
+                    terminated = False
+                e.terminate_request = terminated and all(
+                    status < ERROR for status, _ in e.messages)
+            raise
         self.time = time + step
 
     def free(self):

@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -179,7 +180,6 @@ def test_fmus_built_from_different_equation_versions_share_a_process(fmu_paths,
     inertia read as twice its value) bundles another package name, and in one process
     each plant keeps its own equations (pythonfmu issue #228)."""
     import astftsmc
-    from pathlib import Path
     core = tmp_path / "astftsmc"
     shutil.copytree(Path(astftsmc.__file__).parent, core,
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -262,3 +262,26 @@ def test_each_fmu_loads_after_another_fmus_folder_is_gone(fmu_paths):
                 result = simulate_fmu(str(fmu_paths[second]), stop_time=0.002,
                                       output_interval=1e-3)
                 assert len(result) == 3, (first, second)
+
+
+INPUTS = Path(__file__).resolve().parent.parent / "scenarios" / "inputs"
+
+
+@pytest.mark.parametrize("model, inputs", [
+    ("ASTSMC", "controller_hover_measurement.csv"),
+    ("ASTNTSMC", "controller_hover_measurement.csv"),
+    ("CascadedPID", "controller_hover_measurement.csv"),
+    ("QuaternionAttitude", "plant_torques.csv"),
+])
+def test_every_other_fmu_runs_under_the_fmpy_command_line(fmu_paths, model, inputs,
+                                                          tmp_path):
+    """(The first four FMUs: tests/test_fmu_standalone.py.)"""
+    from fmpy.util import read_csv
+    out = tmp_path / "out.csv"
+    p = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_paths[model]),
+                        "--input-file", str(INPUTS / inputs), "--stop-time", "0.2",
+                        "--output-interval", "0.01", "--output-file", str(out)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = read_csv(str(out))
+    assert len(rows) == 21 and all(np.all(np.isfinite(rows[n])) for n in rows.dtype.names)

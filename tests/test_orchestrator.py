@@ -55,6 +55,21 @@ def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, 
     assert e2 < 0.75 * e1
 
 
+def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
+    """Case 2 with the quaternion rigid-body plant instead of ours (a variant that
+    swaps the plant FMU only): the angles stay within 1e-4 rad of our plant's run
+    over 20 s (measured 1.5e-5: two integrations of the same physics in different
+    coordinates, RK4 at 1e-4 each)."""
+    system = load(SCENARIOS / "case2.toml", fmu_dir).with_variant("QuaternionPlant")
+    assert system.components["plant"].fmu.name == "QuaternionAttitude.fmu"
+    r = run(system)
+    assert r.error is None and len(r.rows) == 20001
+    diff = max(np.max(np.abs(r.rows[f"plant.{ax}"] - case2_gs.rows[f"plant.{ax}"]))
+               for ax in AXES)
+    print(f"quaternion plant vs ours: max angle difference {diff:.3e} rad")
+    assert diff < 1e-4
+
+
 def test_jacobi_case2_converges(mono, fmu_dir):
     """Jacobi with the controller extrapolating its inputs (they are those of the
     step's start): the error shrinks with the step."""
