@@ -11,7 +11,8 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real
 
-#: Units used by the ports, as exponents of SI base units (FMI 2.0 BaseUnit).
+#: Units used by the ports, as exponents of SI base units and a factor (FMI 2.0
+#: BaseUnit: value in SI = factor * value + offset).
 UNITS = {
     "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1},
@@ -20,6 +21,10 @@ UNITS = {
     "kg.m2": {"kg": 1, "m": 2},
     "s": {"s": 1},
     "1/s": {"s": -1},
+    # for plants exported in other units (fmus/examples/)
+    "deg": {"rad": 1, "factor": 0.017453292519943295},
+    "deg/s": {"rad": 1, "s": -1, "factor": 0.017453292519943295},
+    "mN.m": {"kg": 1, "m": 2, "s": -2, "factor": 0.001},
 }
 
 

@@ -44,6 +44,7 @@ FMUS = {
     "ASTNTSMC": "astntsmc_controller.py",
     "CascadedPID": "pid_controller.py",
     "QuaternionAttitude": "quaternion_plant.py",
+    "PlantInDegrees": "examples/plant_in_degrees.py",
 }
 
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.

@@ -364,3 +364,30 @@ fmu = "{probe_fmu}"
     assert system.connections[0].transform
     r = run(system)
     assert r.rows["probe.y"][0] == pytest.approx(0.5 * 57.29577951308232, rel=1e-15)
+
+
+def test_a_plant_with_other_names_and_units_is_connected_by_mapping(fmu_dir, tmp_path):
+    """scenarios/examples/plant_in_degrees.toml: PlantInDegrees (our physics, ports
+    in deg, deg/s and mN.m) mapped with factors runs like our plant in the same loop
+    (Case 2 without disturbances): within 1e-5 rad over 5 s (measured 5e-6: the
+    conversions round, and the observer's sign() terms amplify rounding). Without a
+    factor the connection is refused with both ends and both units."""
+    from dataclasses import replace
+    example = SCENARIOS / "examples" / "plant_in_degrees.toml"
+    theirs = run(example, fmu_dir=fmu_dir).rows
+    s = load(SCENARIOS / "case2.toml", fmu_dir)
+    ours = run(replace(s, components={k: v for k, v in s.components.items()
+                                      if k != "disturbance"},
+                       connections=[c for c in s.connections if c.source != "disturbance"]),
+               stop_time=5.0).rows
+    for theirs_name, ax in (("roll", "phi"), ("pitch", "theta"), ("yaw", "psi")):
+        diff = np.max(np.abs(np.radians(theirs[f"plant.{theirs_name}_deg"])
+                             - ours[f"plant.{ax}"]))
+        assert diff < 1e-5, (ax, diff)
+    text = example.read_text().replace(
+        '{ from = "plant.roll_deg", to = "controller.phi", factor = 0.017453292519943295 }',
+        '"plant.roll_deg -> controller.phi"')
+    (tmp_path / "unmapped.toml").write_text(text)
+    with pytest.raises(ScenarioError, match="plant.roll_deg is in deg but controller.phi "
+                                            "is in rad"):
+        load(tmp_path / "unmapped.toml", fmu_dir)
