@@ -49,12 +49,17 @@ def astsmc_axis(x1, x2, ref, dref, ddref, w, K1, c, g):
 def astsmc_law(phi, theta, psi, dphi, dtheta, dpsi, ref, state, g: ASTSMCGains,
                Jxx, Jyy, Jzz):
     """((u), (s), state derivative) with state (w, K1) per axis, axis-major."""
-    meas = (phi, theta, psi, dphi, dtheta, dpsi)
-    out = [astsmc_axis(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
-                       state[2 * i], state[2 * i + 1], c, g)
-           for i, c in enumerate((g.c_phi, g.c_theta, g.c_psi))]
-    u = torque_for_acceleration(phi, theta, dphi, dtheta, dpsi,
-                                out[0][0], out[1][0], out[2][0], Jxx, Jyy, Jzz)
+    return _model_based(astsmc_axis, (phi, theta, psi, dphi, dtheta, dpsi), ref, state,
+                        (g.c_phi, g.c_theta, g.c_psi), g, (Jxx, Jyy, Jzz))
+
+
+def _model_based(axis, meas, ref, state, per_axis, g, J):
+    """The three axes of a law whose ``axis`` function gives (a, s, two rates), with
+    U = N x2 + J Psi a (two states per axis)."""
+    out = [axis(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
+                state[2 * i], state[2 * i + 1], per_axis[i], g) for i in range(3)]
+    u = torque_for_acceleration(meas[0], meas[1], meas[3], meas[4], meas[5],
+                                out[0][0], out[1][0], out[2][0], *J)
     return u, tuple(o[1] for o in out), tuple(r for o in out for r in o[2:])
 
 
@@ -92,13 +97,8 @@ def astntsmc_axis(x1, x2, ref, dref, ddref, nu, alpha, beta, g):
 def astntsmc_law(phi, theta, psi, dphi, dtheta, dpsi, ref, state, g: ASTNTSMCGains,
                  Jxx, Jyy, Jzz):
     """((u), (s), state derivative) with state (nu, alpha) per axis, axis-major."""
-    meas = (phi, theta, psi, dphi, dtheta, dpsi)
-    out = [astntsmc_axis(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
-                         state[2 * i], state[2 * i + 1], beta, g)
-           for i, beta in enumerate((g.beta_phi, g.beta_theta, g.beta_psi))]
-    u = torque_for_acceleration(phi, theta, dphi, dtheta, dpsi,
-                                out[0][0], out[1][0], out[2][0], Jxx, Jyy, Jzz)
-    return u, tuple(o[1] for o in out), tuple(r for o in out for r in o[2:])
+    return _model_based(astntsmc_axis, (phi, theta, psi, dphi, dtheta, dpsi), ref, state,
+                        (g.beta_phi, g.beta_theta, g.beta_psi), g, (Jxx, Jyy, Jzz))
 
 
 def astntsmc_beta(lam, a, q, e0=0.1, p_over_q=5.0 / 3.0):

@@ -67,3 +67,43 @@ class DeclaredSlave(Fmi2Slave):
         for problem in problems:
             self.log(f"{self.instance_name}: {problem}", Fmi2Status.error)
         raise ValueError(f"{self.instance_name}: parameters refused (reasons logged)")
+
+
+PLANT_AXES = ("phi", "theta", "psi")
+PLANT_STATES = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
+
+
+def declare_plant_contract(slave, J, x0, euler_state, body_rates):
+    """The plant port contract on ``slave``: parameters Jxx, Jyy, Jzz, phi0 .. dpsi0,
+    internal_step; inputs u_*, d1_*, d2_*; outputs phi .. dpsi from
+    ``euler_state()`` (6 values) and p, q, r from ``body_rates()``. Outputs are states:
+    no same-instant dependencies."""
+    for name, value in zip(("Jxx", "Jyy", "Jzz"), J):
+        slave.parameter(name, value, f"principal moment of inertia {name}", "kg.m2")
+    for name, value in zip(PLANT_STATES, x0):
+        slave.parameter(f"{name}0", value, f"start value of {name}",
+                        "rad" if name in PLANT_AXES else "rad/s")
+    slave.parameter("internal_step", 1e-4, "longest RK4 step inside a communication "
+                    "step", "s")
+    for ax in PLANT_AXES:
+        slave.declare(f"u_{ax}", "input", f"control torque about the {ax} body axis",
+                      "N.m", start=0.0)
+    for ax in PLANT_AXES:
+        slave.declare(f"d1_{ax}", "input", f"mismatched disturbance on {ax}' (x1' = "
+                      "x2 + d1)", "rad/s", start=0.0)
+    for ax in PLANT_AXES:
+        slave.declare(f"d2_{ax}", "input", f"matched disturbance on d{ax}' (x2' = f + "
+                      "g U + d2)", "rad/s2", start=0.0)
+    for i, name in enumerate(PLANT_STATES):
+        slave.declare(name, "output",
+                      f"Euler angle {name}" if i < 3 else f"Euler angle rate {name}",
+                      "rad" if i < 3 else "rad/s", getter=lambda i=i: euler_state()[i])
+    for i, name in enumerate(("p", "q", "r")):
+        slave.declare(name, "output", f"body rate {name} = (Psi x2)[{i}]", "rad/s",
+                      getter=lambda i=i: body_rates()[i])
+
+
+def plant_inputs(slave):
+    """(u, d1, d2) as three tuples, read once per step."""
+    return tuple(tuple(getattr(slave, f"{k}_{ax}") for ax in PLANT_AXES)
+                 for k in ("u", "d1", "d2"))

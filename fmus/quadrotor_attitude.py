@@ -9,14 +9,12 @@ within an instant, so the plant breaks every algebraic loop it is part of.
 from math import cos
 
 from astftsmc.dynamics import body_rates, plant_rates
-from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.fmu_support import (PLANT_STATES as STATES, DeclaredSlave,
+                                  declare_plant_contract, plant_inputs)
 from astftsmc.integrate import rk4_step, substeps
 from astftsmc.paper import CASE2
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
-
-AXES = ("phi", "theta", "psi")
-STATES = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 
 
 class QuadrotorAttitude(DeclaredSlave):
@@ -27,31 +25,10 @@ class QuadrotorAttitude(DeclaredSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, value in zip(("Jxx", "Jyy", "Jzz"), CASE2.J_plant):
-            self.parameter(name, value, f"principal moment of inertia {name}", "kg.m2")
-        for name, value in zip(STATES, tuple(CASE2.x1_0) + tuple(CASE2.x2_0)):
-            unit = "rad" if name in AXES else "rad/s"
-            self.parameter(f"{name}0", value, f"start value of {name}", unit)
-        self.parameter("internal_step", 1e-4, "longest RK4 step inside a communication "
-                       "step", "s")
+        declare_plant_contract(self, CASE2.J_plant, tuple(CASE2.x1_0) + tuple(CASE2.x2_0),
+                               self._x, self._body_rates)
         self.parameter("cos_theta_min", 0.05, "the plant stops (gimbal lock) when "
                        "|cos(theta)| falls below this")
-        for ax in AXES:
-            self.declare(f"u_{ax}", "input", f"control torque about the {ax} body axis",
-                         "N.m", start=0.0)
-        for ax in AXES:
-            self.declare(f"d1_{ax}", "input", f"mismatched disturbance on {ax}' (x1' = "
-                         "x2 + d1)", "rad/s", start=0.0)
-        for ax in AXES:
-            self.declare(f"d2_{ax}", "input", f"matched disturbance on d{ax}' (x2' = f + "
-                         "g U + d2)", "rad/s2", start=0.0)
-        for i, name in enumerate(STATES):
-            self.declare(name, "output",
-                         f"Euler angle {name}" if i < 3 else f"Euler angle rate {name}",
-                         "rad" if i < 3 else "rad/s", getter=lambda i=i: self._x()[i])
-        for i, name in enumerate(("p", "q", "r")):
-            self.declare(name, "output", f"body rate {name} = (Psi x2)[{i}]", "rad/s",
-                         getter=lambda i=i: self._body_rates()[i])
         self._state = None      # None until initialization ends: outputs follow *0
         self._stopped = None    # the reason, once gimbal lock stopped the plant
 
@@ -91,9 +68,8 @@ class QuadrotorAttitude(DeclaredSlave):
             return False
         n = substeps(step_size, self.internal_step)
         h = step_size / n
-        args = (self.u_phi, self.u_theta, self.u_psi, self.d1_phi, self.d1_theta,
-                self.d1_psi, self.d2_phi, self.d2_theta, self.d2_psi,
-                self.Jxx, self.Jyy, self.Jzz)
+        u, d1, d2 = plant_inputs(self)
+        args = u + d1 + d2 + (self.Jxx, self.Jyy, self.Jzz)
 
         def rates(t, x):
             return plant_rates(*x, *args)

@@ -9,15 +9,12 @@ Euler-angle rates. No gimbal lock in the state; the rate outputs are singular at
 
 from math import pi
 
-from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.fmu_support import DeclaredSlave, declare_plant_contract, plant_inputs
 from astftsmc.integrate import rk4_step, substeps
 from astftsmc.paper import CASE2
 from astftsmc.rigid_body import (_euler_map, euler_from_quaternion, euler_rates,
                                  normalized, quaternion_from_euler, rigid_body_rates)
 from pythonfmu.default_experiment import DefaultExperiment
-
-AXES = ("phi", "theta", "psi")
-STATES = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 
 
 class QuaternionAttitude(DeclaredSlave):
@@ -28,29 +25,8 @@ class QuaternionAttitude(DeclaredSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, value in zip(("Jxx", "Jyy", "Jzz"), CASE2.J_plant):
-            self.parameter(name, value, f"principal moment of inertia {name}", "kg.m2")
-        for name, value in zip(STATES, tuple(CASE2.x1_0) + tuple(CASE2.x2_0)):
-            self.parameter(f"{name}0", value, f"start value of {name}",
-                           "rad" if name in AXES else "rad/s")
-        self.parameter("internal_step", 1e-4, "longest RK4 step inside a communication "
-                       "step", "s")
-        for ax in AXES:
-            self.declare(f"u_{ax}", "input", f"control torque about the {ax} body axis",
-                         "N.m", start=0.0)
-        for ax in AXES:
-            self.declare(f"d1_{ax}", "input", f"mismatched disturbance on {ax}'", "rad/s",
-                         start=0.0)
-        for ax in AXES:
-            self.declare(f"d2_{ax}", "input", f"matched disturbance on d{ax}'", "rad/s2",
-                         start=0.0)
-        for i, name in enumerate(STATES):
-            self.declare(name, "output", f"Euler angle {name}" if i < 3 else
-                         f"Euler angle rate {name}", "rad" if i < 3 else "rad/s",
-                         getter=lambda i=i: self._outputs()[i])
-        for i, name in enumerate(("p", "q", "r")):
-            self.declare(name, "output", f"body rate {name}", "rad/s",
-                         getter=lambda i=i: self._state_or_start()[4 + i])
+        declare_plant_contract(self, CASE2.J_plant, tuple(CASE2.x1_0) + tuple(CASE2.x2_0),
+                               self._outputs, lambda: self._state_or_start()[4:])
         self._state = None        # (q0, q1, q2, q3, p, q, r)
         self._angles = None       # unwrapped Euler angles of the state
 
@@ -86,9 +62,7 @@ class QuaternionAttitude(DeclaredSlave):
     def do_step(self, current_time, step_size):
         n = substeps(step_size, self.internal_step)
         h = step_size / n
-        u = (self.u_phi, self.u_theta, self.u_psi)
-        d1 = (self.d1_phi, self.d1_theta, self.d1_psi)
-        d2 = (self.d2_phi, self.d2_theta, self.d2_psi)
+        u, d1, d2 = plant_inputs(self)
         J = (self.Jxx, self.Jyy, self.Jzz)
 
         def rates(t, x):
