@@ -219,3 +219,41 @@ def test_export_ssp_command(tmp_path, fmu_dir):
                         str(fmu_dir)], capture_output=True, text=True)
     assert p.returncode == 0 and "validated" in p.stdout, p.stderr
     ssp.validate(ssd_root(out))
+
+
+SIMULATE = """
+import os, sys
+from fmpy import simulate_fmu
+from fmpy.util import write_csv
+write_csv(sys.argv[2], simulate_fmu(sys.argv[1], stop_time=0.3, output_interval=1e-3))
+sys.stdout.flush()
+# the container's teardown of pythonfmu FMUs corrupts the heap at exit
+# ("corrupted double-linked list"); the result is written before it
+os._exit(0)
+"""
+
+
+def test_the_closed_loop_as_one_container_fmu_matches_our_jacobi(fmu_dir, tmp_path):
+    """fmu-manipulation-toolbox packs Case 2 into one FMU that fmpy.simulate_fmu
+    co-simulates; its parallel mode is our Jacobi with feedthrough = false, and the
+    angles agree to 1e-9 over 0.3 s (measured 2e-12 at 0.5 s: the container keeps
+    its own clock, so rounding differs slightly)."""
+    pytest.importorskip("fmu_manipulation_toolbox",
+                        reason="fmu-manipulation-toolbox is not installable here")
+    from fmpy.util import read_csv
+
+    from orchestrator import container
+    system = load(SCENARIOS / "case2.toml", fmu_dir)
+    outputs = [f"plant.{a}" for a in AXES] + [f"controller.u_{a}" for a in AXES]
+    fmu = container.build(system, tmp_path / "case2.fmu", outputs)
+    out = tmp_path / "container.csv"
+    p = subprocess.run([sys.executable, "-c", SIMULATE, str(fmu), str(out)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    theirs = read_csv(str(out))
+    ours = run(system, stop_time=0.3, algorithm="jacobi", feedthrough=False).rows
+    assert len(theirs) == len(ours) == 301
+    for a in AXES:
+        assert np.max(np.abs(theirs[f"plant.{a}"] - ours[f"plant.{a}"])) < 1e-9
+        assert np.max(np.abs(theirs[f"controller.u_{a}"]
+                             - ours[f"controller.u_{a}"])) < 1e-6
