@@ -27,3 +27,17 @@ def probe_fmu(tmp_path_factory):
     from fmus.build import build_fmu
     script = Path(__file__).parent / "fmus" / "astftsmc_test_probe.py"
     return build_fmu("Probe", tmp_path_factory.mktemp("probe"), script=script)
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_sessionfinish(session, exitstatus):
+    """After the summary is printed, leave with pytest's status and without the
+    interpreter's teardown, in which pythonfmu 0.7.0 binaries free their embedded
+    interpreter state: that has been seen to corrupt the heap at exit after every
+    result was in (see orchestrator/__main__.py)."""
+    yield
+    import os
+    import sys
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(int(exitstatus))
