@@ -60,7 +60,7 @@ def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2):
         return [run_spec(s, fmu_dir) for s in specs]
     from dask.distributed import Client, LocalCluster
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address=":0") as cluster, Client(cluster) as client:
         futures = client.map(run_spec, specs, fmu_dir=str(fmu_dir), pure=False)
         return client.gather(futures)
 
