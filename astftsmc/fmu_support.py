@@ -9,7 +9,7 @@ process (pythonfmu issue #228: the first import of a module name wins).
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
-from pythonfmu.variables import Boolean, Integer, Real
+from pythonfmu.variables import Real
 
 #: Units used by the ports, as exponents of SI base units and a factor (FMI 2.0
 #: BaseUnit: value in SI = factor * value + offset).

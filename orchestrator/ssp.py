@@ -15,7 +15,6 @@ is reported by name.
 """
 
 import hashlib
-import io
 import tempfile
 import zipfile
 from pathlib import Path

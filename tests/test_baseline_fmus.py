@@ -25,11 +25,12 @@ within one rounding error, which over 0.5 s did not happen (measured: see TOL), 
 with an adaptive gain chattering on its floor Km for 130 ms.
 """
 
-import math
-
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import read_model_description
+
+from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
+                         psi_matrix, run, sig)
 
 AXES = ("phi", "theta", "psi")
 MEASURED = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -46,51 +47,6 @@ GENERIC_J = dict(Jxx=0.05, Jyy=0.06, Jzz=0.1)  # no cancellation between the axe
 # ----------------------------------------------------------------------------------
 # FMPy's loop and its emulation (same timing as tests/test_fmu_standalone.py)
 # ----------------------------------------------------------------------------------
-
-def comm_grid(stop_time, h):
-    n = int(round(stop_time / h))
-    return np.arange(n + 1) * h
-
-
-def input_table(t, signals):
-    table = np.zeros(len(t), dtype=[("time", np.float64)]
-                     + [(name, np.float64) for name in signals])
-    table["time"] = t
-    for name, values in signals.items():
-        table[name] = values
-    return table
-
-
-def run(path, stop_time, h, table=None, start_values=None):
-    return simulate_fmu(str(path), start_time=0.0, stop_time=stop_time, step_size=h,
-                        output_interval=h, input=table,
-                        start_values=dict(start_values or {}))
-
-
-def columns(result, names):
-    return np.column_stack([result[n] for n in names])
-
-
-def substep_count(step, internal_step):
-    """ceil(step / internal_step) with a relative slack of 1e-9: FMPy's steps are
-    t_{k+1} - t_k, e.g. 0.0010000000000000009, and a bare ceil would add a substep."""
-    return max(1, math.ceil(step / internal_step - 1e-9))
-
-
-def rk4(f, x, h):
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
-def integrate_held(f, x, step, internal_step):
-    n = substep_count(step, internal_step)
-    for _ in range(n):
-        x = rk4(f, x, step / n)
-    return x
-
 
 def emulate_fmpy(t, inputs, model, record_new_inputs=False):
     """Rows of outputs at the communication points under FMPy's loop; ``model`` is
@@ -110,13 +66,6 @@ def emulate_fmpy(t, inputs, model, record_new_inputs=False):
 # Spec section 1 with numpy matrices: Psi, Psidot, N, and U = N x2 + J Psi a
 # ----------------------------------------------------------------------------------
 
-def psi_matrix(phi, theta):
-    """Body rates w = Psi x2."""
-    return np.array([[1.0, 0.0, -np.sin(theta)],
-                     [0.0, np.cos(phi), np.sin(phi) * np.cos(theta)],
-                     [0.0, -np.sin(phi), np.cos(phi) * np.cos(theta)]])
-
-
 def psi_dot(x1, x2):
     """d/dt Psi along Theta' = x2, differentiated by hand entry by entry."""
     ph, th = x1[0], x1[1]
@@ -125,11 +74,6 @@ def psi_dot(x1, x2):
     return np.array([[0.0, 0.0, -cth * dth],
                      [0.0, -sph * dph, cph * cth * dph - sph * sth * dth],
                      [0.0, -cph * dph, -sph * cth * dph - cph * sth * dth]])
-
-
-def cross_matrix(g):
-    """K[g] v = g x v."""
-    return np.array([[0.0, -g[2], g[1]], [g[2], 0.0, -g[0]], [-g[1], g[0], 0.0]])
 
 
 def coupling_matrix(x1, x2, J):
@@ -176,11 +120,6 @@ def test_reference_torque_inverts_euler_rigid_body_equations():
 # ----------------------------------------------------------------------------------
 # The laws of spec section 4, numpy per axis (arrays of 3: phi, theta, psi)
 # ----------------------------------------------------------------------------------
-
-def sig(y, p):
-    """|y|^p sign(y), never y**p on a negative y."""
-    return np.sign(y) * np.abs(y) ** p
-
 
 def _vec(P, prefix):
     return np.array([P[f"{prefix}_{ax}"] for ax in AXES], dtype=float)

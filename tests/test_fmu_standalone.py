@@ -29,8 +29,11 @@ import sys
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import read_model_description
 from fmpy.util import read_csv
+
+from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
+                         psi_matrix, run, sig, substep_count)
 
 AXES = ("phi", "theta", "psi")
 PLANT_INPUTS = tuple(f"u_{a}" for a in AXES) + tuple(f"d1_{a}" for a in AXES) \
@@ -48,53 +51,6 @@ DISTURBANCES = tuple(f"d1_{a}" for a in AXES) + tuple(f"d2_{a}" for a in AXES)
 # ----------------------------------------------------------------------------------
 # Driving FMPy the way the brief asks, and emulating its co-simulation loop
 # ----------------------------------------------------------------------------------
-
-def comm_grid(stop_time, h):
-    """The communication points FMPy uses: start_time + k * h with start_time = 0."""
-    n = int(round(stop_time / h))
-    return np.arange(n + 1) * h
-
-
-def input_table(t, signals):
-    """Structured array with a 'time' column and one column per input (dict order)."""
-    table = np.zeros(len(t), dtype=[("time", np.float64)]
-                     + [(name, np.float64) for name in signals])
-    table["time"] = t
-    for name, values in signals.items():
-        table[name] = values
-    return table
-
-
-def run(path, stop_time, h, table=None, start_values=None, output=None):
-    return simulate_fmu(str(path), start_time=0.0, stop_time=stop_time, step_size=h,
-                        output_interval=h, input=table,
-                        start_values=dict(start_values or {}), output=output)
-
-
-def substep_count(step, internal_step):
-    """n = ceil(step / internal_step), with a relative slack of 1e-9.
-
-    The slack matters: FMPy's steps are t_{k+1} - t_k, e.g. 0.0010000000000000009 for
-    a nominal 1e-3, and a bare ceil would then give 11 substeps of 1e-4 instead of 10.
-    """
-    return max(1, math.ceil(step / internal_step - 1e-9))
-
-
-def rk4(f, x, h):
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
-def integrate_held(f, x, step, internal_step):
-    """One communication step: n equal RK4 substeps of x' = f(x), inputs held in f."""
-    n = substep_count(step, internal_step)
-    for _ in range(n):
-        x = rk4(f, x, step / n)
-    return x
-
 
 def emulate_fmpy(t, inputs, initial_state, advance, outputs, hold_end=False,
                  record_new_inputs=False):
@@ -114,20 +70,9 @@ def emulate_fmpy(t, inputs, initial_state, advance, outputs, hold_end=False,
     return np.array(rows)
 
 
-def columns(result, names):
-    return np.column_stack([result[n] for n in names])
-
-
 # ----------------------------------------------------------------------------------
 # Reference plant, spec section 1, with numpy matrices
 # ----------------------------------------------------------------------------------
-
-def psi_matrix(phi, theta):
-    """Psi(Theta): body rates w = Psi x2. Written so that complex angles work."""
-    return np.array([[1.0, 0.0, -np.sin(theta)],
-                     [0.0, np.cos(phi), np.sin(phi) * np.cos(theta)],
-                     [0.0, -np.sin(phi), np.cos(phi) * np.cos(theta)]])
-
 
 def psi_dot(angles, rates):
     """d/dt Psi along Theta' = rates, by complex step (exact to rounding: no
@@ -135,11 +80,6 @@ def psi_dot(angles, rates):
     eps = 1e-30
     z = np.asarray(angles, dtype=complex) + 1j * eps * np.asarray(rates)
     return psi_matrix(z[0], z[1]).imag / eps
-
-
-def cross_matrix(g):
-    """K[g] with K[g] v = g x v."""
-    return np.array([[0.0, -g[2], g[1]], [g[2], 0.0, -g[0]], [-g[1], g[0], 0.0]])
 
 
 def coupling_matrix(x1, x2, J):
@@ -311,11 +251,6 @@ CASE2_CONTROLLER = dict(lam=10.0, a=9.0 / 11.0, q_phi=5.0, q_theta=3.0, q_psi=4.
 CUSTOM_CONTROLLER = dict(CASE2_CONTROLLER, lam=8.0, q_theta=2.0, K1_theta0=4.0,
                          K1_psi0=0.5, om1=5.0, mu=0.03, eps=0.2, l20=4.0, l11=8.0,
                          L1=1.5, L2=2.0, Jxx=0.05, Jzz=0.12, internal_step=2.5e-4)
-
-
-def sig(y, p):
-    """|y|^p sign(y), never y**p on a negative y."""
-    return np.sign(y) * np.abs(y) ** p
 
 
 def controller_law(P):

@@ -4,7 +4,7 @@ Case 2 accuracy the spec states."""
 import numpy as np
 import pytest
 
-from astftsmc.control import STATE_NAMES, astftsmc_law
+from astftsmc.control import STATE_NAMES
 from astftsmc.paper import CASE1, CASE2, PAPER_TABLES
 from astftsmc.integrate import StepGrid
 from astftsmc.reference_sim import ClosedLoop, PLANT_STATES, simulate

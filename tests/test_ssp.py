@@ -2,7 +2,6 @@
 data model and the same result, run by FMPy's SSP runner and by the Open Simulation
 Platform's libcosim, and other tools' files with what we do not support named."""
 
-import shutil
 import subprocess
 import sys
 import zipfile

@@ -1,0 +1,76 @@
+"""Helpers shared by the tests that check FMUs against independent implementations:
+FMPy's communication grid and input tables, a plain RK4 with held inputs, and the
+Euler-angle kinematics written with numpy from the spec (not from astftsmc)."""
+
+import math
+
+import numpy as np
+from fmpy import simulate_fmu
+
+
+def comm_grid(stop_time, h):
+    """The communication points FMPy uses: start_time + k * h with start_time = 0."""
+    n = int(round(stop_time / h))
+    return np.arange(n + 1) * h
+
+
+def input_table(t, signals):
+    """Structured array with a 'time' column and one column per input (dict order)."""
+    table = np.zeros(len(t), dtype=[("time", np.float64)]
+                     + [(name, np.float64) for name in signals])
+    table["time"] = t
+    for name, values in signals.items():
+        table[name] = values
+    return table
+
+
+def run(path, stop_time, h, table=None, start_values=None, output=None):
+    return simulate_fmu(str(path), start_time=0.0, stop_time=stop_time, step_size=h,
+                        output_interval=h, input=table,
+                        start_values=dict(start_values or {}), output=output)
+
+
+def columns(result, names):
+    return np.column_stack([result[n] for n in names])
+
+
+def substep_count(step, internal_step):
+    """n = ceil(step / internal_step), with a relative slack of 1e-9.
+
+    The slack matters: FMPy's steps are t_{k+1} - t_k, e.g. 0.0010000000000000009 for
+    a nominal 1e-3, and a bare ceil would then give 11 substeps of 1e-4 instead of 10.
+    """
+    return max(1, math.ceil(step / internal_step - 1e-9))
+
+
+def rk4(f, x, h):
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def integrate_held(f, x, step, internal_step):
+    """One communication step: n equal RK4 substeps of x' = f(x), inputs held in f."""
+    n = substep_count(step, internal_step)
+    for _ in range(n):
+        x = rk4(f, x, step / n)
+    return x
+
+
+def psi_matrix(phi, theta):
+    """Psi(Theta): body rates w = Psi x2. Written so that complex angles work."""
+    return np.array([[1.0, 0.0, -np.sin(theta)],
+                     [0.0, np.cos(phi), np.sin(phi) * np.cos(theta)],
+                     [0.0, -np.sin(phi), np.cos(phi) * np.cos(theta)]])
+
+
+def cross_matrix(g):
+    """K[g] with K[g] v = g x v."""
+    return np.array([[0.0, -g[2], g[1]], [g[2], 0.0, -g[0]], [-g[1], g[0], 0.0]])
+
+
+def sig(y, p):
+    """|y|^p sign(y), never y**p on a negative y."""
+    return np.sign(y) * np.abs(y) ** p
