@@ -201,9 +201,13 @@ def cmd_describe(args):
 
 
 def cmd_reproduce(args):
+    from .scenario import ScenarioError
     from .study import reproduce
 
-    result = reproduce(args.output_dir, args.fmu_dir, args.workers)
+    try:
+        result = reproduce(args.output_dir, args.fmu_dir, args.workers)
+    except (ScenarioError, KeyError, ValueError) as e:
+        return _fail(str(e).strip("'\""))
     out = Path(args.output_dir)
     print(f"wrote {out / 'report.md'} and its figures ({result['wall_time']:.0f} s)")
     for text, holds in result["claims"]:

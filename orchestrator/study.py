@@ -56,6 +56,10 @@ def run_spec(spec: RunSpec, fmu_dir=DEFAULT_FMU_DIR) -> Outcome:
 def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2):
     """Outcomes of all specs, in their order; ``workers`` processes (1: this one)."""
     specs = list(specs)
+    for spec in specs:      # a mistake is reported here, before any worker starts
+        system = load(spec.scenario, fmu_dir)
+        if spec.variant:
+            system.with_variant(spec.variant)
     if workers <= 1:
         return [run_spec(s, fmu_dir) for s in specs]
     from dask.distributed import Client, LocalCluster
