@@ -14,6 +14,19 @@ def tracking_error(result, axis):
     return result[axis] - result[f"{axis}_ref"]
 
 
+def _paper_four(e):
+    """The paper's four over the samples of one error signal: MSE, EV (population
+    variance), and ISE, IAE as sums over the samples."""
+    return {"MSE": np.mean(e ** 2), "EV": np.var(e), "ISE": np.sum(e ** 2),
+            "IAE": np.sum(np.abs(e))}
+
+
+def _summary(per_axis):
+    """{metric: [per-axis values]} -> {metric: (per-axis tuple, mean)}"""
+    return {k: (tuple(float(x) for x in v), float(np.mean(v))) for k, v in per_axis.items()
+            if v}
+
+
 def paper_metrics(result, horizon=None, sample_time=None):
     """{metric: (per-axis tuple, mean)} for MSE, EV, ISE, IAE over the samples.
 
@@ -28,12 +41,8 @@ def paper_metrics(result, horizon=None, sample_time=None):
         rows = np.isclose(t - t[0], k * sample_time, rtol=0, atol=1e-9)
     if horizon is not None:
         rows &= t <= t[0] + horizon + 1e-9
-    out = {}
-    errors = [tracking_error(result, ax)[rows] for ax in AXES]
-    for name, f in (("MSE", lambda e: np.mean(e ** 2)), ("EV", np.var),
-                    ("ISE", lambda e: np.sum(e ** 2)), ("IAE", lambda e: np.sum(np.abs(e)))):
-        per_axis = tuple(float(f(e)) for e in errors)
-        out[name] = (per_axis, float(np.mean(per_axis)))
+    four = [_paper_four(tracking_error(result, ax)[rows]) for ax in AXES]
+    out = _summary({k: [f[k] for f in four] for k in ("MSE", "EV", "ISE", "IAE")})
     out["samples"] = int(rows.sum())
     return out
 
@@ -61,10 +70,10 @@ def control_metrics(result, start=None, stop=None, band=0.01):
                            "settling", "effort", "chattering")}
     for ax in AXES:
         e = tracking_error(result, ax)[rows]
-        per["MSE"].append(np.mean(e ** 2))
-        per["EV"].append(np.var(e))
-        per["ISE_sum"].append(np.sum(e ** 2))
-        per["IAE_sum"].append(np.sum(np.abs(e)))
+        four = _paper_four(e)
+        for name, key in (("MSE", "MSE"), ("EV", "EV"), ("ISE_sum", "ISE"),
+                          ("IAE_sum", "IAE")):
+            per[name].append(four[key])
         per["ISE"].append(np.trapezoid(e ** 2, t))
         per["IAE"].append(np.trapezoid(np.abs(e), t))
         per["peak"].append(np.max(np.abs(e)))
@@ -75,4 +84,4 @@ def control_metrics(result, start=None, stop=None, band=0.01):
             u = result[f"u_{ax}"][rows]
             per["effort"].append(np.trapezoid(u ** 2, t))
             per["chattering"].append(np.sum(np.abs(np.diff(u))) / duration)
-    return {k: (tuple(float(x) for x in v), float(np.mean(v))) for k, v in per.items() if v}
+    return _summary(per)
