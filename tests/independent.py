@@ -74,3 +74,43 @@ def cross_matrix(g):
 def sig(y, p):
     """|y|^p sign(y), never y**p on a negative y."""
     return np.sign(y) * np.abs(y) ** p
+
+
+# -- probing an FMU through orchestrator.slave ------------------------------------
+
+def same_instant_reactions(path, inputs, outputs, base, parameters):
+    """{input: outputs that change when it changes within an instant}, after one
+    doStep so that every state is generic."""
+    from orchestrator.slave import Slave
+    s = Slave(path, "probe")
+    try:
+        s.initialize(0.0, values={**base, **parameters})
+        s.do_step(0.0, 1e-3)
+        before = dict(zip(outputs, s.get(outputs)))
+        reacts = {}
+        for name in inputs:
+            s.set({name: base[name] + 0.0123})
+            after = dict(zip(outputs, s.get(outputs)))
+            reacts[name] = {o for o in outputs if after[o] != before[o]}
+            s.set({name: base[name]})
+            assert s.get(outputs) == [before[o] for o in outputs]
+        return reacts
+    finally:
+        s.free()
+
+
+def refusal(path, values, name="refusing"):
+    """The FMUError with which exitInitializationMode refuses ``values``."""
+    import pytest
+
+    from orchestrator.slave import FMUError, Slave
+    s = Slave(path, name)
+    try:
+        s.setup(0.0)
+        s.set(values)
+        s.enter_initialization()
+        with pytest.raises(FMUError) as info:
+            s.exit_initialization()
+    finally:
+        s.free()
+    return info.value

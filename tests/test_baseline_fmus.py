@@ -30,7 +30,7 @@ import pytest
 from fmpy import read_model_description
 
 from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
-                         psi_matrix, run, sig)
+                         psi_matrix, refusal, run, same_instant_reactions, sig)
 
 AXES = ("phi", "theta", "psi")
 MEASURED = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -492,19 +492,10 @@ def test_baseline_parameters_are_applied(model, baseline_runs, inputs_at_grid):
 def test_baseline_refuses_invalid_parameters(fmu_paths, model, values, expected):
     """exitInitializationMode refuses the values; the FMUError of orchestrator.slave
     carries the FMU's logged reasons, which name each offending parameter and value."""
-    from orchestrator.slave import FMUError, Slave
-    slave = Slave(fmu_paths[model], "ctrl")
-    try:
-        slave.setup(0.0)
-        slave.set(values)
-        slave.enter_initialization()
-        with pytest.raises(FMUError) as info:
-            slave.exit_initialization()
-    finally:
-        slave.free()
-    message = str(info.value)
+    error = refusal(fmu_paths[model], values, "ctrl")
+    message = str(error)
     print(f"\n{model} refusal: {message}")
-    assert info.value.call == "fmi2ExitInitializationMode"
+    assert error.call == "fmi2ExitInitializationMode"
     for text in expected:
         assert text in message
     # Only the offending parameters are named.
@@ -517,27 +508,6 @@ def test_baseline_refuses_invalid_parameters(fmu_paths, model, values, expected)
 # ----------------------------------------------------------------------------------
 # 3. Declared same-instant dependencies = measured feedthrough
 # ----------------------------------------------------------------------------------
-
-def same_instant_reactions(path, inputs, outputs, base, parameters):
-    """Which outputs change when one input changes within an instant, after one
-    doStep (so the state is generic)."""
-    from orchestrator.slave import Slave
-    s = Slave(path, "probe")
-    try:
-        s.initialize(0.0, values={**base, **parameters})
-        s.do_step(0.0, 1e-3)
-        before = dict(zip(outputs, s.get(outputs)))
-        reacts = {}
-        for name in inputs:
-            s.set({name: base[name] + 0.0123})
-            after = dict(zip(outputs, s.get(outputs)))
-            reacts[name] = {o for o in outputs if after[o] != before[o]}
-            s.set({name: base[name]})
-            assert s.get(outputs) == [before[o] for o in outputs]
-        return reacts
-    finally:
-        s.free()
-
 
 @pytest.mark.parametrize("model", BASELINES)
 def test_declared_dependencies_are_exactly_the_measured_feedthrough(fmu_paths, model):

@@ -33,7 +33,7 @@ from fmpy import read_model_description
 from fmpy.util import read_csv
 
 from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
-                         psi_matrix, run, sig, substep_count)
+                         psi_matrix, refusal, run, sig, substep_count)
 
 AXES = ("phi", "theta", "psi")
 PLANT_INPUTS = tuple(f"u_{a}" for a in AXES) + tuple(f"d1_{a}" for a in AXES) \
@@ -664,20 +664,10 @@ def test_controller_refuses_invalid_input_interpolation(fmu_paths):
         run(fmu_paths["ASTFTSMC"], 0.01, 1e-3, input_table(t, controller_inputs(t)),
             {"input_interpolation": 3})
 
-    from orchestrator.slave import FMUError, Slave
-    slave = Slave(fmu_paths["ASTFTSMC"], "ctrl")
-    try:
-        slave.setup(0.0)
-        slave.set({"input_interpolation": 3})
-        slave.enter_initialization()
-        with pytest.raises(FMUError) as info:
-            slave.exit_initialization()
-    finally:
-        slave.free()
-    message = str(info.value)
-    print(f"\nrefusal: {message}")
-    assert "input_interpolation=3" in message
-    assert info.value.call == "fmi2ExitInitializationMode"
+    error = refusal(fmu_paths["ASTFTSMC"], {"input_interpolation": 3}, "ctrl")
+    print(f"\nrefusal: {error}")
+    assert "input_interpolation=3" in str(error)
+    assert error.call == "fmi2ExitInitializationMode"
 
 
 # ----------------------------------------------------------------------------------

@@ -19,6 +19,8 @@ from astftsmc.reference_sim import simulate
 from fmus.build import FMUS, build_fmu, core_package_name
 from orchestrator.slave import FMUError, Slave
 
+from independent import refusal, same_instant_reactions
+
 AXES = ("phi", "theta", "psi")
 
 
@@ -53,25 +55,6 @@ def test_model_description_declares_units_initial_and_documentation(fmu_paths, m
     assert "LD_PRELOAD" in page and "numpy" in page
 
 
-def _same_instant_reactions(path, inputs, outputs, base, parameters):
-    """Which outputs change when one input changes, without a step (after init)."""
-    s = Slave(path, "probe")
-    try:
-        s.initialize(0.0, values={**base, **parameters})
-        s.do_step(0.0, 1e-3)     # leave the initial state so every state is generic
-        before = dict(zip(outputs, s.get(outputs)))
-        reacts = {}
-        for name in inputs:
-            s.set({name: base[name] + 0.0123})
-            after = dict(zip(outputs, s.get(outputs)))
-            reacts[name] = {o for o in outputs if after[o] != before[o]}
-            s.set({name: base[name]})
-            assert s.get(outputs) == [before[o] for o in outputs]
-        return reacts
-    finally:
-        s.free()
-
-
 @pytest.mark.parametrize("model", ["ASTFTSMC", "QuadrotorAttitude"])
 def test_declared_dependencies_are_exactly_the_measured_feedthrough(fmu_paths, model):
     """An output declared independent of an input must not react to it within the
@@ -85,7 +68,7 @@ def test_declared_dependencies_are_exactly_the_measured_feedthrough(fmu_paths, m
     rng = np.random.default_rng(3)
     base = {n: float(rng.uniform(0.05, 0.3)) for n in inputs}
     generic_J = dict(Jxx=0.05, Jyy=0.06, Jzz=0.1)
-    reacts = _same_instant_reactions(str(fmu_paths[model]), inputs, outputs, base,
+    reacts = same_instant_reactions(str(fmu_paths[model]), inputs, outputs, base,
                                      generic_J)
     declared = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
     for o in outputs:
@@ -215,16 +198,7 @@ def test_fmus_built_from_different_equation_versions_share_a_process(fmu_paths,
 ])
 def test_refused_parameters_reach_the_caller_with_their_reason(fmu_paths, model, values,
                                                                words):
-    s = Slave(str(fmu_paths[model]), "refusing")
-    try:
-        s.setup(0.0)
-        s.set(values)
-        s.enter_initialization()
-        with pytest.raises(FMUError) as info:
-            s.exit_initialization()
-    finally:
-        s.free()
-    message = str(info.value)
+    message = str(refusal(str(fmu_paths[model]), values))
     assert message.startswith("refusing: fmi2ExitInitializationMode at t=0 s")
     for word in words:
         assert word in message, message
