@@ -32,10 +32,6 @@ class ASTSMCGains(NamedTuple):
     eps: float
 
 
-#: per axis state (super-twisting integral w, adaptive gain K1)
-ASTSMC_AXIS_STATE = ("w", "K1")
-
-
 def astsmc_axis(x1, x2, ref, dref, ddref, w, K1, c, g):
     """(commanded acceleration, s, w', K1'):
     s = (x2 - x1d') + c e,  a = x1d'' - c (x2 - x1d') - K1 sig(s)^rho1 - w."""
@@ -76,10 +72,6 @@ class ASTNTSMCGains(NamedTuple):
     Km: float
     eta: float
     eps: float
-
-
-#: per axis state (super-twisting integral nu, adaptive gain alpha)
-ASTNTSMC_AXIS_STATE = ("nu", "alpha")
 
 
 def astntsmc_axis(x1, x2, ref, dref, ddref, nu, alpha, beta, g):
@@ -132,10 +124,6 @@ def pid_gains(q_phi, q_theta, q_psi):
     damped at natural frequency w; the integrator's zero sits at Ki/Kr = w/10."""
     w = (q_phi, q_theta, q_psi)
     return PIDGains(*(x / 2 for x in w), *(2 * x for x in w), *(0.2 * x * x for x in w))
-
-
-#: per axis state: the integral of the rate error
-PID_AXIS_STATE = ("integral",)
 
 
 def pid_law(phi, theta, psi, dphi, dtheta, dpsi, ref, state, g: PIDGains, Jxx, Jyy, Jzz):
