@@ -28,18 +28,28 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
   terminate (discard with fmi2Terminated, no error logged) ends the run cleanly at
   the last communication point: RunResult.terminated says who, when and why.
 
+- Nothing is looked up or allocated per step: every read output has a slot in a
+  typed bus (one array per FMI type) that fmi2Get* writes into, sets gather from it
+  (or pass it directly when the sources are contiguous), and each base step runs a
+  list of prepared calls compiled once per pattern of due components, without the
+  gets and sets that would move the very same values again.
+
 Recording (:mod:`orchestrator.recording`) sees one row at the start, after
 initialization and the exchange, and one per communication point, after the
 exchange of that point: outputs are read after every input of that point is set.
 """
 
+import math
 import time as wallclock
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 from dataclasses import dataclass
+
+import numpy as np
 
 from astftsmc.integrate import StepGrid
 
 from .recording import Recorder
-from .slave import FMUError, Slave
+from .slave import FMUError, Slave, claim_logger
 from .system import System
 
 
@@ -183,9 +193,168 @@ def _describe_loop(system, deps):
     return "no cycle of ports found"
 
 
+# -- the values the master moves --------------------------------------------------
+
+#: FMI 2.0 type -> (the typed bus it lives on, its fmi2Get/fmi2Set suffix)
+_KIND = {"Real": ("Real", "Real"), "Integer": ("Integer", "Integer"),
+         "Enumeration": ("Integer", "Integer"), "Boolean": ("Boolean", "Boolean")}
+_BUS_TYPE = {"Real": (np.float64, c_double), "Integer": (np.int32, c_int),
+             "Boolean": (np.int32, c_int)}
+
+
+class _Bus:
+    """Every output the master reads, one typed array per FMI type. An FMU's
+    fmi2Get* writes straight into its slots, inputs are gathered from them, and a
+    recorded row is a copy of some of them: nothing is allocated per step."""
+
+    def __init__(self, sizes):
+        self.arrays = {kind: np.zeros(max(n, 1), _BUS_TYPE[kind][0])
+                       for kind, n in sizes.items()}
+
+    def pointer(self, kind, offset):
+        array = self.arrays[kind]
+        return cast(array.ctypes.data + offset * array.itemsize,
+                    POINTER(_BUS_TYPE[kind][1]))
+
+
+def _unchecked(slave, name):
+    """The FMU's C function ``name`` as a ctypes function of its own without
+    argument types: called with ready ctypes arguments it skips their conversion,
+    about half the cost of a get or set (FMPy's bound functions stay as they are)."""
+    function = slave._fmu.dll[name]
+    function.restype = c_int
+    return function
+
+
+class _Get:
+    """fmi2Get<kind> of a contiguous block of one component's bus slots."""
+
+    def __init__(self, slave, kind, call, refs, bus, offset):
+        self.slave = slave
+        self.call = f"fmi2Get{call}"
+        self.function = _unchecked(slave, self.call)
+        self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
+                     c_size_t(len(refs)), bus.pointer(kind, offset))
+
+    def run(self, k):
+        slave = self.slave
+        status = self.function(*self.args)
+        if status or slave.messages:
+            slave.check(status, self.call)
+
+
+class _Set:
+    """fmi2Set<kind> of some of one component's inputs from their sources' slots:
+    target = factor * source + offset (SSP's linear transformation)."""
+
+    def __init__(self, slave, kind, call, refs, bus, sources, factors, offsets):
+        self.slave, self.n = slave, len(refs)
+        self.call = f"fmi2Set{call}"
+        self.function = _unchecked(slave, self.call)
+        self.kind = kind
+        source_kinds = sorted({k for k, _ in sources})
+        self.buses = [bus.arrays[k] for k in source_kinds]
+        self.source_index = np.array([i for _, i in sources], dtype=np.intp)
+        self.factors, self.offsets = np.array(factors), np.array(offsets)
+        identity = not (self.factors != 1.0).any() and not (self.offsets != 0.0).any()
+        first = int(self.source_index[0])
+        contiguous = (len(source_kinds) == 1 and
+                      (self.source_index == np.arange(first, first + self.n)).all())
+        self.masks = [np.array([k == sk for sk, _ in sources]) for k in source_kinds]
+        dtype, ctype = _BUS_TYPE[kind]
+        self.values = np.zeros(self.n, dtype)
+        self.last = None             # the values last set, compared in initialization
+        if identity and contiguous and source_kinds == [kind]:
+            # the sources' slots are the value array: no copy at all
+            self.direct = bus.arrays[kind][first:first + self.n]
+            self.pointer = bus.pointer(kind, first)
+        else:
+            self.direct = None
+            self.pointer = self.values.ctypes.data_as(POINTER(ctype))
+        self.gather = None if self.direct is not None else self._gather_for(
+            identity and source_kinds == [kind])
+        self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
+                     c_size_t(len(refs)), self.pointer)
+
+    def _gather_for(self, plain):
+        values, index = self.values, self.source_index
+        if plain:
+            bus = self.buses[0]
+            def gather():
+                values[:] = bus[index]
+            return gather
+
+        def gather():               # a transformation, or sources of other types
+            source = np.empty(self.n)
+            for kind_bus, mask in zip(self.buses, self.masks):
+                source[mask] = kind_bus[index[mask]]
+            value = self.factors * source + self.offsets
+            if self.kind == "Real":
+                values[:] = value
+            elif self.kind == "Boolean":
+                values[:] = value != 0.0
+            else:
+                values[:] = np.trunc(value)
+        return gather
+
+    def current(self):
+        """The values this set would write now."""
+        if self.direct is not None:
+            return self.direct.copy()
+        self.gather()
+        return self.values.copy()
+
+    def run(self, k):
+        if self.gather is not None:
+            self.gather()
+        slave = self.slave
+        status = self.function(*self.args)
+        if status or slave.messages:
+            slave.check(status, self.call)
+
+    def run_if_changed(self):
+        """Set only if a value differs from the last set (initialization's test of
+        having settled); True if it did."""
+        now = self.current()
+        if self.last is not None and np.array_equal(now, self.last):
+            return False
+        self.run(None)
+        self.last = now
+        return True
+
+
+class _Step:
+    """fmi2DoStep of one component from t_(k+1-m) over m base steps."""
+
+    def __init__(self, slave, multiple, grid):
+        self.slave, self.m, self.grid = slave, multiple, grid
+        self.function = slave.raw["fmi2DoStep"]
+
+    def run(self, k):
+        slave, grid = self.slave, self.grid
+        start = k + 1 - self.m
+        t = grid.time(start)
+        h = grid.time(k + 1) - t             # t_(k+m) - t_k, as hosts pass it
+        slave.time = t
+        status = self.function(slave.component, t, h, 1)
+        if status or slave.messages:
+            slave.step_status(status)
+        slave.time = t + h
+
+
 class Master:
     """Runs one System. A :class:`~orchestrator.recording.Recorder` keeps the rows;
-    ``progress(k, n)`` is called after each base step."""
+    ``progress(k, n)`` is called every ``progress_every`` base steps and at the end.
+
+    Each base step runs a precompiled list of operations (set, step, get), derived
+    once per pattern of due components from the exchange plan by following which
+    bus values and inputs a step makes stale: a get whose slots are all current and
+    a set whose inputs already hold their sources' values are left out, because the
+    FMU would return (or be given) the very same values. ``stop_requested`` may be
+    set (to a reason) from outside, e.g. by a signal handler: the run then ends at
+    the next communication point with the rows so far."""
+
+    progress_every = 100
 
     def __init__(self, system: System, progress=None):
         self.system = system
@@ -193,7 +362,7 @@ class Master:
         self.slaves = {}
         self.recorder = None
         self.time = None
-        self.initializing = False
+        self.stop_requested = None
 
     def run(self) -> RunResult:
         """Load, initialize and step to the stop time. An FMU failure (or Ctrl-C)
@@ -229,99 +398,181 @@ class Master:
     # -- setup -------------------------------------------------------------------
 
     def _load(self):
-        for name, comp in self.system.components.items():
-            self.slaves[name] = Slave(comp.fmu, name)
+        claim_logger()
         self.grid = StepGrid.of(self.system.experiment.start_time,
                                 self.system.experiment.stop_time,
                                 self.system.experiment.step)
+        for name, comp in self.system.components.items():
+            self.slaves[name] = Slave(comp.fmu, name)
 
     def _order(self):
         descriptions = {n: s.model_description for n, s in self.slaves.items()}
         self.exchange, derived = exchange_plan(self.system, descriptions)
+        self.dependencies = {n: _output_dependencies(md)
+                             for n, md in descriptions.items()}
         return tuple(self.system.experiment.order or derived)
 
+    def _kind(self, name, var):
+        v = self.slaves[name].variables[var]
+        if v.type not in _KIND:
+            raise MasterError(f"{self.system.source}: {name}.{var} is a {v.type}; the "
+                              f"master connects and records Real, Integer, Enumeration "
+                              f"and Boolean variables only")
+        return _KIND[v.type]
+
     def _plan(self):
-        """Resolve every port to value references once."""
+        """Lay out the bus and resolve every port to value references once."""
         sys_ = self.system
-        self.multiple = {n: c.step_multiple for n, c in sys_.components.items()}
-        into = {n: [] for n in sys_.components}                # connections into n
-        for c in sys_.connections:
-            into[c.target].append(c)
+        names = list(sys_.components)
         outputs = {n: [v.name for v in s.model_description.modelVariables
                        if v.causality == "output"] for n, s in self.slaves.items()}
-        record = sys_.record or tuple(f"{n}.{v}" for n in sys_.components
-                                      for v in outputs[n])
-        self.recorder = Recorder(("time",) + tuple(record))
-        self.record_index = [tuple(item.split(".", 1)) for item in record]
-        read = {n: list(outputs[n]) for n in sys_.components}
-        for comp, var in self.record_index:
-            if var not in read[comp]:
-                read[comp].append(var)
-
-        def reader(name, variables):
-            return name, variables, self.slaves[name].accessor(variables)[0]
-
-        def writer(name, conns):
-            return name, conns, self.slaves[name].accessor(
-                [c.target_variable for c in conns])[1]
-
-        self.steps = []            # the exchange plan with its accessors
-        planned = {n: set() for n in sys_.components}
+        record = sys_.record or tuple(f"{n}.{v}" for n in names for v in outputs[n])
+        record_index = [tuple(item.split(".", 1)) for item in record]
+        planned_gets = {n: [] for n in names}                 # blocks in plan order
         for kind, name, variables in self.exchange:
-            if kind == "set":
-                self.steps.append(("set", writer(name, [c for c in into[name]
-                                                        if c.target_variable in variables])))
+            if kind == "get":
+                planned_gets[name].append(list(variables))
+        read = {n: [v for block in planned_gets[n] for v in block] for n in names}
+        unplanned = {n: [] for n in names}
+        for comp, var in record_index:
+            if var not in read[comp] and var not in unplanned[comp]:
+                unplanned[comp].append(var)
+
+        # Slots: a component's blocks one after another, each kind on its own bus,
+        # so that every block, and a component's whole range, is contiguous.
+        sizes = dict.fromkeys(_BUS_TYPE, 0)
+        self.slot = {}                                  # (comp, var) -> (bus kind, i)
+        self.calls = {}                                 # (comp, var) -> Get/Set suffix
+        layout = {n: [] for n in names}                 # [(block vars), ...]
+        for n in names:
+            for block in planned_gets[n] + ([unplanned[n]] if unplanned[n] else []):
+                layout[n].append(block)
+                for var in block:
+                    kind, call = self._kind(n, var)
+                    self.slot[(n, var)] = (kind, sizes[kind])
+                    self.calls[(n, var)] = call
+                    sizes[kind] += 1
+        self.bus = _Bus(sizes)
+
+        def get_ops(name, variables):
+            ops = []
+            for kind in _BUS_TYPE:
+                mine = [v for v in variables if self.slot[(name, v)][0] == kind]
+                if mine:
+                    slave = self.slaves[name]
+                    ops.append((frozenset((name, v) for v in mine), _Get(
+                        slave, kind, self.calls[(name, mine[0])],
+                        [slave.variables[v].valueReference for v in mine], self.bus,
+                        self.slot[(name, mine[0])][1])))
+            return ops
+
+        def set_ops(name, conns):
+            ops = []
+            slave = self.slaves[name]
+            for kind in _BUS_TYPE:
+                mine = sorted((c for c in conns
+                               if self._kind(name, c.target_variable)[0] == kind),
+                              key=lambda c: self.slot[(c.source, c.source_variable)])
+                if mine:
+                    op = _Set(slave, kind, self._kind(name, mine[0].target_variable)[1],
+                              [slave.variables[c.target_variable].valueReference
+                               for c in mine], self.bus,
+                              [self.slot[(c.source, c.source_variable)] for c in mine],
+                              [c.factor for c in mine], [c.offset for c in mine])
+                    ops.append((frozenset((name, c.target_variable) for c in mine), op))
+            return ops
+
+        into = {n: [c for c in sys_.connections if c.target == n] for n in names}
+        self.exchange_ops = []          # ("get" | "set", component, [(ports, op)])
+        for kind, name, variables in self.exchange:
+            if kind == "get":
+                self.exchange_ops.append(("get", name, get_ops(name, variables)))
             else:
-                self.steps.append(("get", reader(name, variables)))
-                planned[name].update(variables)
-        self.unplanned = [reader(n, [v for v in read[n] if v not in planned[n]])
-                          for n in sys_.components
-                          if any(v not in planned[n] for v in read[n])]
-        self.all_inputs = {n: writer(n, into[n]) for n in sys_.components if into[n]}
-        self.all_outputs = {n: reader(n, read[n]) for n in sys_.components}
-        self.values = {n: {} for n in sys_.components}         # outputs last read
-        self.current = {}          # (component, input) -> the value last set
+                self.exchange_ops.append(("set", name, set_ops(
+                    name, [c for c in into[name] if c.target_variable in variables])))
+        self.unplanned_ops = [("get", n, get_ops(n, unplanned[n]))
+                              for n in names if unplanned[n]]
+        # a component's whole range is contiguous: one get per kind reads it
+        self.all_output_ops = {n: get_ops(n, [v for b in layout[n] for v in b])
+                               for n in names}
+        self.all_input_ops = {n: set_ops(n, into[n]) for n in names}
+        self.step_ops = {n: _Step(self.slaves[n], c.step_multiple, self.grid)
+                         for n, c in sys_.components.items()}
+        self.multiple = {n: c.step_multiple for n, c in sys_.components.items()}
 
-    # -- exchange ----------------------------------------------------------------
+        # which inputs a read refreshes, and which read outputs a set makes stale
+        self.feeds = {}
+        for c in sys_.connections:
+            self.feeds.setdefault((c.source, c.source_variable), set()).add(
+                (c.target, c.target_variable))
+        self.affects = {}
+        for n in names:
+            readable = [v for b in layout[n] for v in b]
+            for c in into[n]:
+                self.affects[(n, c.target_variable)] = {
+                    (n, out) for out in readable
+                    if c.target_variable in self.dependencies[n].get(out, ())}
+        self.reads_of = {n: {(n, v) for b in layout[n] for v in b} for n in names}
 
-    def _set(self, block):
-        """Set a block of inputs from the outputs last read; True if a value changed."""
-        name, conns, write = block
-        values = [c.factor * self.values[c.source][c.source_variable] + c.offset
-                  for c in conns]
-        if all(self.current.get((name, c.target_variable)) == v
-               for c, v in zip(conns, values)):
-            return False
-        write(values)
-        for c, v in zip(conns, values):
-            self.current[(name, c.target_variable)] = v
-        return True
+        self.recorder = Recorder(("time",) + tuple(record), self.grid.n_steps + 1)
+        self.recorder.bind([self.slot[key] for key in record_index], self.bus.arrays)
 
-    def _get(self, block):
-        name, variables, read = block
-        self.values[name].update(zip(variables, read()))
+    # -- the schedule of one base step ---------------------------------------------
 
-    def _exchange(self, accepting):
-        """Walk the exchange plan: set the inputs of the components that accept
-        inputs at this point, read each output once the inputs it depends on are set;
-        then read what is recorded but not connected. True if an input changed."""
-        changed = False
-        if self.system.experiment.feedthrough or self.initializing:
-            for kind, block in self.steps:
+    def _schedule(self, due, stale, unsynced):
+        """(operations, stale, unsynced) of a base step in which the components in
+        ``due`` step, from the symbolic state at its start: the bus slots that may
+        no longer hold their output's value, and the inputs that may no longer hold
+        their source's slot."""
+        stale, unsynced, ops = set(stale), set(unsynced), []
+        exp = self.system.experiment
+
+        def get(blocks):
+            for ports, op in blocks:
+                if ports & stale:
+                    ops.append(op)
+                    stale.difference_update(ports)
+                    for port in ports:
+                        unsynced.update(self.feeds.get(port, ()))
+
+        def set_(blocks):
+            for ports, op in blocks:
+                if ports & unsynced:
+                    ops.append(op)
+                    unsynced.difference_update(ports)
+                    for port in ports:
+                        stale.update(self.affects[port])
+
+        def step(name):
+            ops.append(self.step_ops[name])
+            stale.update(self.reads_of[name])
+
+        if exp.algorithm == "gauss-seidel":
+            for name in self.order:
+                if name in due:
+                    set_(self.all_input_ops[name])
+                    step(name)
+                    get(self.all_output_ops[name])
+        else:
+            for name in self.system.components:
+                if name in due:
+                    step(name)
+        if exp.feedthrough:
+            for kind, name, blocks in self.exchange_ops:
                 if kind == "get":
-                    self._get(block)
-                elif block[0] in accepting:
-                    changed |= self._set(block)
+                    get(blocks)
+                elif name in due:
+                    set_(blocks)
         else:               # every output first, then every input: no feedthrough
-            for kind, block in self.steps:
+            for kind, name, blocks in self.exchange_ops:
                 if kind == "get":
-                    self._get(block)
-            for kind, block in self.steps:
-                if kind == "set" and block[0] in accepting:
-                    changed |= self._set(block)
-        for block in self.unplanned:
-            self._get(block)
-        return changed
+                    get(blocks)
+            for kind, name, blocks in self.exchange_ops:
+                if kind == "set" and name in due:
+                    set_(blocks)
+        for _, _, blocks in self.unplanned_ops:
+            get(blocks)
+        return tuple(ops), frozenset(stale), frozenset(unsynced)
 
     # -- initialization and steps -------------------------------------------------
 
@@ -334,41 +585,49 @@ class Master:
                 slave.set(self.system.components[name].values)
         for slave in self.slaves.values():
             slave.enter_initialization()
-        everyone = set(self.slaves)
-        self.initializing = True
         for _ in range(len(self.slaves) + 2):
-            if not self._exchange(everyone):
+            if not self._initial_exchange():
                 break
         else:
             raise MasterError(f"{self.system.source}: initialization: the connected "
                               f"values did not settle in {len(self.slaves) + 2} exchanges")
         for slave in self.slaves.values():
             slave.exit_initialization()
-        self._exchange(everyone)
-        self.initializing = False
-        self._record()
+        self._initial_exchange()
+        self.recorder.sample(self.time)
 
-    def _record(self):
-        self.recorder.row([self.time] + [self.values[c][v] for c, v in self.record_index])
+    def _initial_exchange(self):
+        """Walk the whole plan, every component accepting: every output read, each
+        input set once its source is read; True if an input changed."""
+        changed = False
+        for kind, _, blocks in self.exchange_ops + self.unplanned_ops:
+            for _, op in blocks:
+                if kind == "get":
+                    op.run(None)
+                else:
+                    changed |= op.run_if_changed()
+        return changed
 
     def _loop(self):
-        grid, exp = self.grid, self.system.experiment
-        gauss_seidel = exp.algorithm == "gauss-seidel"
-        sequence = self.order if gauss_seidel else tuple(self.system.components)
+        grid = self.grid
+        period = math.lcm(*self.multiple.values())
+        due_at = [frozenset(n for n, m in self.multiple.items() if (r + 1) % m == 0)
+                  for r in range(period)]
+        schedules = {}                   # (k mod period, state) -> (ops, next state)
+        state = (frozenset(), frozenset())   # after initialization all is current
+        sample, progress, every = self.recorder.sample, self.progress, self.progress_every
         for k in range(grid.n_steps):
-            for name in sequence:
-                m = self.multiple[name]
-                if (k + 1) % m:
-                    continue
-                if gauss_seidel and name in self.all_inputs:
-                    self._set(self.all_inputs[name])
-                start = k + 1 - m
-                self.time = grid.time(start)
-                self.slaves[name].do_step(grid.time(start), grid.span(start, m))
-                if gauss_seidel:
-                    self._get(self.all_outputs[name])
+            if self.stop_requested:
+                raise MasterError(f"{self.stop_requested} at t={grid.time(k):.9g} s")
+            key = (k % period, state)
+            entry = schedules.get(key)
+            if entry is None:
+                ops, stale, unsynced = self._schedule(due_at[k % period], *state)
+                entry = schedules[key] = (ops, (stale, unsynced))
+            for op in entry[0]:
+                op.run(k)
+            state = entry[1]
             self.time = grid.time(k + 1)
-            self._exchange({n for n, m in self.multiple.items() if (k + 1) % m == 0})
-            self._record()
-            if self.progress:
-                self.progress(k + 1, grid.n_steps)
+            sample(self.time)
+            if progress and ((k + 1) % every == 0 or k + 1 == grid.n_steps):
+                progress(k + 1, grid.n_steps)

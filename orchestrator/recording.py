@@ -15,20 +15,65 @@ import numpy as np
 
 
 class Recorder:
-    def __init__(self, columns):
+    """Rows of float64 in one array allocated for the whole run.
+
+    The master binds it to its bus (:meth:`bind`: where each column's value lives)
+    and calls :meth:`sample` once per communication point; :meth:`row` adds a row of
+    given values. :meth:`result` is a structured view of the rows so far, no copy."""
+
+    def __init__(self, columns, capacity=0):
         self.columns = tuple(columns)
-        self.rows = []
+        self.buffer = np.empty((max(capacity, 1), len(self.columns)))
+        self.count = 0
+        self._sources = []
         self.error = None
 
+    def _grow(self):
+        bigger = np.empty((2 * len(self.buffer), len(self.columns)))
+        bigger[:self.count] = self.buffer[:self.count]
+        self.buffer = bigger
+
     def row(self, values):
-        self.rows.append(tuple(values))
+        if self.count == len(self.buffer):
+            self._grow()
+        self.buffer[self.count] = values
+        self.count += 1
+
+    def bind(self, slots, arrays):
+        """Column j + 1 is ``arrays[kind][i]`` for slots[j] = (kind, i)."""
+        by_kind = {}
+        for column, (kind, i) in enumerate(slots, start=1):
+            by_kind.setdefault(kind, ([], []))
+            by_kind[kind][0].append(column)
+            by_kind[kind][1].append(i)
+        self._sources = []
+        for kind, (columns, index) in by_kind.items():
+            whole = columns == list(range(1, len(self.columns)))
+            array = arrays[kind]
+            if index == list(range(len(array))):
+                index = slice(None)         # the bus as it is: a plain copy
+            else:
+                index = np.array(index, dtype=np.intp)
+            self._sources.append((array, index, slice(1, None) if whole
+                                  else np.array(columns)))
+
+    def sample(self, time):
+        """One row: the time and the bound values as they are now."""
+        if self.count == len(self.buffer):
+            self._grow()
+        row = self.buffer[self.count]
+        row[0] = time
+        for array, index, columns in self._sources:
+            row[columns] = array[index]
+        self.count += 1
 
     def stop(self, error):
         self.error = error
 
     def result(self):
-        dtype = [(name, np.float64) for name in self.columns]
-        return np.array(self.rows, dtype=dtype) if self.rows else np.zeros(0, dtype)
+        """The rows so far as a structured array with one float64 field per column."""
+        dtype = np.dtype([(name, np.float64) for name in self.columns])
+        return np.ascontiguousarray(self.buffer[:self.count]).view(dtype).reshape(-1)
 
 
 def versions():
@@ -41,13 +86,22 @@ def versions():
             "pythonfmu": pythonfmu.__version__}
 
 
+def write_csv(path, result):
+    """A structured array as CSV in the layout of ``fmpy.util.write_csv`` (quoted
+    header, one row per line), each number written as the shortest text that reads
+    back as the same double (repr), without FMPy's per-element indexing."""
+    names = result.dtype.names
+    with open(path, "w") as f:
+        f.write(",".join(f'"{n}"' for n in names) + "\n")
+        columns = [result[n].tolist() for n in names]
+        f.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns))
+
+
 def write(path, result, metadata):
     """``path`` (CSV) and ``path`` with suffix .json; returns both paths."""
-    from fmpy.util import write_csv
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_csv(str(path), result)
+    write_csv(path, result)
     meta_path = path.with_suffix(".json")
     meta_path.write_text(json.dumps({**metadata, "versions": versions()}, indent=2,
                                     default=str))

@@ -4,9 +4,22 @@ which component, which call, at what time, and what the FMU itself logged.
 pythonfmu FMUs report a Python exception only through the logger callback (and only
 with logging on), so a Slave always instantiates with logging on and keeps the
 messages; an FMI error then carries them instead of a bare status code.
+
+FMI's logger is variadic, so FMPy formats messages in a native proxy that keeps ONE
+Python callback for the whole process, the last one registered. Every Slave therefore
+registers the same module-level callback, which hands each message to the Slave whose
+``componentEnvironment`` (a number unique to the instance) came with it, or else to
+the Slave of that instance name: several FMUs in one process each get their own
+messages. :func:`claim_logger` re-registers it, for when other code in the process
+(``fmpy.simulate_fmu``, say) has registered its own since.
+
+The master's per-step calls go straight to the FMU's C functions (:attr:`Slave.raw`)
+and hand the status to :meth:`Slave.check`, which is what every call here does too.
 """
 
+import itertools
 import logging
+import weakref
 from ctypes import byref
 
 from fmpy import extract, read_model_description
@@ -17,8 +30,34 @@ from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-WARNING, DISCARD, ERROR, FATAL = 1, 2, 3, 4
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 log = logging.getLogger("orchestrator")
+
+_by_environment = weakref.WeakValueDictionary()    # componentEnvironment -> Slave
+_by_name = weakref.WeakValueDictionary()           # instance name -> latest Slave
+_environments = itertools.count(1)
+
+
+def _dispatch(environment, instance, status, category, message):
+    """The process-wide FMI logger: the message goes to the Slave it came from."""
+    slave = _by_environment.get(environment or 0)
+    if slave is None and instance:
+        slave = _by_name.get(instance.decode("utf-8", "replace"))
+    text = message.decode("utf-8", "replace") if message else ""
+    if slave is None:
+        log.warning("an FMU instance we do not know (%r) logged: %s", instance, text)
+        return
+    slave.messages.append((status, text))
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+_claim = fmi2CallbackFunctions()
+
+
+def claim_logger():
+    """Make FMPy's native logger proxy call :func:`_dispatch` again."""
+    _claim.logger = _LOGGER
+    addLoggerProxy(byref(_claim))
 
 
 class FMUError(RuntimeError):
@@ -46,38 +85,52 @@ class Slave:
         self.name = instance_name or md.modelName
         self.variables = {v.name: v for v in md.modelVariables}
         self.unzip_dir = extract(self.path, unzipdir=unzip_dir)
-        self.messages = []          # (status, text) as the FMU logged them
+        self.messages = []          # (status, text) logged since the last check
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=self.name)
+        self._environment = next(_environments)
+        _by_environment[self._environment] = self
+        _by_name[self.name] = self
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.logger = _LOGGER
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks.componentEnvironment = self._environment
         # FMI's logger is variadic: FMPy's native proxy formats the message first.
         addLoggerProxy(byref(self._callbacks))
         self.time = None
         self._fatal = False
         self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
                    loggingOn=True)
+        #: the FMU's C functions by FMI name (argument types bound), and its instance
+        self.raw = self._fmu._functions
+        self.component = self._fmu.component
 
-    def _log(self, env, instance, status, category, message):
-        self.messages.append((status, message.decode("utf-8", "replace")))
+    def check(self, status, call):
+        """Act on the status of ``call``: return it if ok or warning (a warning, and
+        any message, is logged), else raise FMUError with what the FMU logged."""
+        messages, self.messages = self.messages, []
+        if status <= WARNING:
+            at = "" if self.time is None else f" at t={self.time:.9g} s"
+            if status == WARNING:
+                log.warning("%s: %s%s returned warning: %s", self.name, call, at,
+                            "; ".join(m for _, m in messages) or "no message")
+            else:
+                for level, text in messages:
+                    log.log(logging.WARNING if level >= WARNING else logging.INFO,
+                            "%s%s: %s", self.name, at, text)
+            return status
+        if status >= FATAL:
+            self._fatal = True
+        raise FMUError(self.name, call, self.time, status, messages)
 
     def _call(self, call, function, *args, **kwargs):
-        seen = len(self.messages)
         try:
             status = function(*args, **kwargs)
-            if status == WARNING:
-                at = "" if self.time is None else f" at t={self.time:.9g} s"
-                log.warning("%s: %s%s returned warning: %s", self.name, call, at,
-                            "; ".join(m for _, m in self.messages[seen:]) or "no message")
-            return status
         except FMICallException as e:
-            if e.status >= FATAL:
-                self._fatal = True
-            raise FMUError(self.name, call, self.time, e.status,
-                           self.messages[seen:]) from None
+            status = e.status
+        return self.check(status or OK, call)
 
     def set(self, values: dict):
         """Set variables by name, each cast to its FMI type."""
@@ -134,12 +187,19 @@ class Slave:
 
     def do_step(self, time, step):
         """One step; a refused step raises FMUError, with ``terminate_request`` set
-        when the FMU asked to end the simulation (fmi2Discard, fmi2Terminated true)
-        and logged no error: that is an FMU's normal way to finish."""
+        when the FMU asked to end the simulation (see :meth:`step_status`)."""
         self.time = time
+        status = self.raw["fmi2DoStep"](self.component, time, step, 1)
+        if status or self.messages:
+            self.step_status(status)
+        self.time = time + step
+
+    def step_status(self, status):
+        """Check a doStep status. A discard with fmi2Terminated true and no error
+        logged is the FMU asking to end the simulation, its normal way to finish:
+        the FMUError then has ``terminate_request`` set."""
         try:
-            self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=time,
-                       communicationStepSize=step)
+            return self.check(status, "fmi2DoStep")
         except FMUError as e:
             if e.status == DISCARD:
                 try:
@@ -147,9 +207,8 @@ class Slave:
                 except FMICallException:
                     terminated = False
                 e.terminate_request = terminated and all(
-                    status < ERROR for status, _ in e.messages)
+                    level < ERROR for level, _ in e.messages)
             raise
-        self.time = time + step
 
     def free(self):
         """Terminate (if possible) and free the instance; safe to call twice.
@@ -171,3 +230,4 @@ class Slave:
         # traceback, say) crashes the process at the next garbage collection.
         self._fmu.fmi2FreeInstance(self._fmu.component)
         self._fmu = None
+        self.raw = self.component = None
