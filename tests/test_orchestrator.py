@@ -21,9 +21,9 @@ AXES = ("phi", "theta", "psi")
 
 
 @pytest.fixture(scope="module")
-def mono():
+def mono(case2_reference):
     """Case 2, monolithic RK4 at 1e-4, rows every 1 ms (20 s)."""
-    return simulate(CASE2, step=1e-4, output_interval=1e-3)
+    return case2_reference
 
 
 def angle_error(rows, mono, every=1):

@@ -29,9 +29,9 @@ def eq13_rhs(r, ax, g, q):
 
 
 @pytest.fixture(scope="module")
-def case2():
-    """Case 2 over 20 s at step 1e-4, rows every 1 ms (about 16 s to compute)."""
-    return simulate(CASE2, step=1e-4, output_interval=1e-3)
+def case2(case2_reference):
+    """Case 2 over 20 s at step 1e-4, rows every 1 ms (computed once per session)."""
+    return case2_reference
 
 
 def test_case2_tracks_and_estimates_as_the_spec_says(case2):
