@@ -2,8 +2,10 @@ import os
 import sys
 
 from .cli import main
+from .slave import remove_extractions
 
 code = main()
+remove_extractions()
 sys.stdout.flush()
 sys.stderr.flush()
 # Leave without the interpreter's teardown: pythonfmu 0.7.0 binaries tear down their

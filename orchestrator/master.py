@@ -40,7 +40,9 @@ exchange of that point: outputs are read after every input of that point is set.
 """
 
 import math
+import signal
 import time as wallclock
+import weakref
 from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 from dataclasses import dataclass
 
@@ -342,6 +344,42 @@ class _Step:
         slave.time = t + h
 
 
+_running = weakref.WeakSet()         # the Masters in a run, for stop_on_signals
+
+
+class stop_on_signals:
+    """Within ``with stop_on_signals() as stop:``, SIGINT and SIGTERM ask every
+    running Master to stop at its next communication point (its RunResult then has
+    the rows so far and an error "interrupted by SIGTERM at t = ..."), instead of
+    raising in the middle of an FMI call. ``stop.received`` is the first signal's
+    number (None if none came) and ``stop.exit_status`` 128 + it, as shells report
+    it. Later signals, while the result is written, are only counted: the file is
+    finished first. Only the main thread can install signal handlers."""
+
+    def __init__(self, signals=(signal.SIGINT, signal.SIGTERM)):
+        self.signals, self.received, self.previous = signals, None, {}
+
+    @property
+    def exit_status(self):
+        return None if self.received is None else 128 + self.received
+
+    def _handle(self, number, frame):
+        if self.received is None:
+            self.received = number
+        for master in list(_running):
+            master.stop_requested = f"interrupted by {signal.Signals(number).name}"
+
+    def __enter__(self):
+        for number in self.signals:
+            self.previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for number, handler in self.previous.items():
+            signal.signal(number, handler)
+        return False
+
+
 class Master:
     """Runs one System. A :class:`~orchestrator.recording.Recorder` keeps the rows;
     ``progress(k, n)`` is called every ``progress_every`` base steps and at the end.
@@ -370,6 +408,7 @@ class Master:
         started = wallclock.perf_counter()
         error = terminated = None
         order = ()
+        _running.add(self)
         try:
             self._load()
             order = self.order = self._order()
@@ -389,6 +428,7 @@ class Master:
             at = "" if self.time is None else f" at t={self.time:.9g} s"
             error = MasterError(f"interrupted by the user{at}")
         finally:
+            _running.discard(self)
             for slave in self.slaves.values():
                 slave.free()
         rows = self.recorder.result() if self.recorder else None
@@ -453,6 +493,8 @@ class Master:
                     self.calls[(n, var)] = call
                     sizes[kind] += 1
         self.bus = _Bus(sizes)
+        self.slot_names = [key for key, (kind, _) in sorted(
+            self.slot.items(), key=lambda item: item[1]) if kind == "Real"]
 
         def get_ops(name, variables):
             ops = []
@@ -594,7 +636,19 @@ class Master:
         for slave in self.slaves.values():
             slave.exit_initialization()
         self._initial_exchange()
+        self._refuse_non_finite()
         self.recorder.sample(self.time)
+
+    def _refuse_non_finite(self):
+        """Stop at the first output that is NaN or infinite, naming it and the time;
+        the rows before it are kept."""
+        array = self.bus.arrays["Real"]
+        bad = np.flatnonzero(~np.isfinite(array))
+        if len(bad):
+            comp, var = self.slot_names[bad[0]]
+            value = float(array[bad[0]])
+            raise MasterError(f"{comp}.{var} = {value!r} at t={self.time:.9g} s: an "
+                              "output that is not a finite number; the run stops there")
 
     def _initial_exchange(self):
         """Walk the whole plan, every component accepting: every output read, each
@@ -616,6 +670,7 @@ class Master:
         schedules = {}                   # (k mod period, state) -> (ops, next state)
         state = (frozenset(), frozenset())   # after initialization all is current
         sample, progress, every = self.recorder.sample, self.progress, self.progress_every
+        real = self.bus.arrays["Real"]
         for k in range(grid.n_steps):
             if self.stop_requested:
                 raise MasterError(f"{self.stop_requested} at t={grid.time(k):.9g} s")
@@ -628,6 +683,9 @@ class Master:
                 op.run(k)
             state = entry[1]
             self.time = grid.time(k + 1)
+            total = real.sum()
+            if total - total != 0.0:            # a NaN or an inf somewhere (or overflow)
+                self._refuse_non_finite()
             sample(self.time)
             if progress and ((k + 1) % every == 0 or k + 1 == grid.n_steps):
                 progress(k + 1, grid.n_steps)

@@ -17,9 +17,14 @@ The master's per-step calls go straight to the FMU's C functions (:attr:`Slave.r
 and hand the status to :meth:`Slave.check`, which is what every call here does too.
 """
 
+import atexit
 import itertools
 import logging
+import os
+import shutil
+import tempfile
 import weakref
+from pathlib import Path
 from ctypes import byref
 
 from fmpy import extract, read_model_description
@@ -51,6 +56,42 @@ def _dispatch(environment, instance, status, category, message):
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+
+# -- extraction: once per FMU file and process, in a private folder ----------------
+
+_extractions = {}           # (path, inode, size, mtime) -> folder
+_extraction_root = []       # the process's private folder, made on first use
+
+
+def extracted(path):
+    """The folder where the FMU at ``path`` is unpacked for this process.
+
+    Each FMU file is unpacked once per process, into a private folder (mode 0700,
+    made by mkdtemp) removed by :func:`remove_extractions` at exit, and reused while
+    the file is unchanged: every run in a process (a study's worker, a test session)
+    then loads the same shared libraries once, instead of mapping a fresh copy per
+    run, and nothing is left in $TMPDIR."""
+    st = os.stat(path)
+    key = (os.path.realpath(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    folder = _extractions.get(key)
+    if folder is None:
+        if not _extraction_root:
+            _extraction_root.append(tempfile.mkdtemp(prefix="astftsmc-fmus-"))
+        folder = tempfile.mkdtemp(prefix=Path(path).stem + "-", dir=_extraction_root[0])
+        extract(path, unzipdir=folder)
+        _extractions[key] = folder
+    return folder
+
+
+def remove_extractions():
+    """Remove the process's unpacked FMUs (their libraries may stay mapped: Linux
+    keeps a removed file's pages until it is unmapped)."""
+    _extractions.clear()
+    while _extraction_root:
+        shutil.rmtree(_extraction_root.pop(), ignore_errors=True)
+
+
+atexit.register(remove_extractions)
 _claim = fmi2CallbackFunctions()
 
 
@@ -84,7 +125,8 @@ class Slave:
             raise ValueError(f"{self.path}: not a co-simulation FMU")
         self.name = instance_name or md.modelName
         self.variables = {v.name: v for v in md.modelVariables}
-        self.unzip_dir = extract(self.path, unzipdir=unzip_dir)
+        self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
+                          else extracted(self.path))
         self.messages = []          # (status, text) logged since the last check
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
@@ -126,11 +168,17 @@ class Slave:
         raise FMUError(self.name, call, self.time, status, messages)
 
     def _call(self, call, function, *args, **kwargs):
+        """Call one of FMPy's FMU2Slave methods (which raise for a status above
+        warning) and return its result."""
         try:
-            status = function(*args, **kwargs)
+            result = function(*args, **kwargs)
         except FMICallException as e:
-            status = e.status
-        return self.check(status or OK, call)
+            self.check(e.status, call)
+        if type(result) is int and result == WARNING:
+            self.check(WARNING, call)
+        elif self.messages:
+            self.check(OK, call)
+        return result
 
     def set(self, values: dict):
         """Set variables by name, each cast to its FMI type."""

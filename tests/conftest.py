@@ -78,6 +78,9 @@ def pytest_sessionfinish(session, exitstatus):
     yield
     import os
     import sys
+
+    from orchestrator.slave import remove_extractions
+    remove_extractions()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(int(exitstatus))

@@ -12,7 +12,7 @@ from fmpy.util import read_csv
 from astftsmc.paper import CASE1, CASE2, ROBUSTNESS, fmu_parameters
 from astftsmc.reference_sim import simulate
 from orchestrator.api import run
-from orchestrator.master import AlgebraicLoopError, exchange_order
+from orchestrator.master import AlgebraicLoopError, MasterError, exchange_order
 from orchestrator.scenario import ScenarioError, load
 from orchestrator.system import Component, Connection, Experiment, System
 
@@ -161,6 +161,35 @@ parameters = {{ fail_at_step = 21 }}
     assert "refusing doStep 21 at t=0.02 s" in message
     rows = read_csv(str(out))
     assert len(rows) == 21 and rows["time"][-1] == 0.02      # t = 0 .. 0.02 kept
+
+
+def test_a_non_finite_output_stops_the_run_naming_it_and_the_time(probe_fmu, tmp_path):
+    """The probe's y turns NaN with the step that reaches t = 1.234 s: the run stops
+    there, naming the component, the variable and the time; the rows before stay."""
+    system = System("nan", {"probe": Component("probe", probe_fmu, {"nan_at": 1.234})},
+                    [], Experiment(0.0, 2.0, 1e-3), record=("probe.y", "probe.t_end"))
+    r = run(system)
+    assert isinstance(r.error, MasterError)
+    assert str(r.error).startswith("probe.y = nan at t=1.234 s")
+    assert len(r.rows) == 1234 and r.rows["time"][-1] == 1.233
+    assert np.isfinite(r.rows["probe.y"]).all()
+
+
+def test_sigterm_stops_the_run_at_a_communication_point_with_the_rows(fmu_dir):
+    """SIGTERM inside ``stop_on_signals``: the run ends at the next communication
+    point with every row so far and says so; 143 is the exit status to report."""
+    import os
+    import signal
+    import threading
+    from orchestrator.master import stop_on_signals
+    with stop_on_signals() as stop:
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=20.0)
+    assert stop.received == signal.SIGTERM and stop.exit_status == 143
+    t_end = r.rows["time"][-1]
+    assert str(r.error) == f"interrupted by SIGTERM at t={t_end:.9g} s"
+    assert 0.0 < t_end < 20.0 and len(r.rows) == round(t_end * 1000) + 1
+    assert np.all(r.rows["time"] == np.arange(len(r.rows)) / 1000)
 
 
 def test_gauss_seidel_order_follows_feedthrough_and_can_be_overridden(fmu_dir):

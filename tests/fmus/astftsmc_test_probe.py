@@ -5,7 +5,8 @@ the other outputs are states: ``seen`` is x at the last doStep, ``steps`` the nu
 doSteps, ``t_end`` and ``h_last`` the end and size of the last step,
 ``input_changes`` how often x changed value between the last two doSteps. With
 ``fail_at_step`` = n > 0 the n-th doStep is refused (fmi2Discard) with a logged
-message naming the time.
+message naming the time; with ``nan_at`` = t > 0 the output y is NaN from the step
+that reaches t on.
 """
 
 from astftsmc.fmu_support import DeclaredSlave
@@ -22,9 +23,11 @@ class Probe(DeclaredSlave):
         self.parameter("gain", 1.0, "y = gain x + bias")
         self.parameter("bias", 0.0, "y = gain x + bias")
         self.parameter("fail_at_step", 0, "refuse this doStep (0: never)", kind=Integer)
+        self.parameter("nan_at", 0.0, "y is NaN once a step reaches this time (0: never)",
+                       "s")
         self.declare("x", "input", "probed input", start=0.0, setter=self._set_x)
         self.declare("y", "output", "gain x + bias, same instant", depends_on=("x",),
-                     getter=lambda: self.gain * self.x + self.bias)
+                     getter=self._y)
         self.declare("seen", "output", "x at the last doStep", getter=lambda: self._seen)
         self.declare("steps", "output", "doSteps so far", getter=lambda: self._steps)
         self.declare("t_end", "output", "end of the last step", "s",
@@ -39,6 +42,11 @@ class Probe(DeclaredSlave):
         self._steps = 0.0
         self._changes = 0
         self._last_changes = 0.0
+
+    def _y(self):
+        if self.nan_at and self._t_end >= self.nan_at - 1e-12:
+            return float("nan")
+        return self.gain * self.x + self.bias
 
     def _set_x(self, value):
         if value != self.x:
