@@ -2,7 +2,6 @@
 FMPy's FMI 2.0 headers, with Integer and Boolean ports, direct feedthrough and a
 request to terminate; each result against an independent computation."""
 
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 
 import fmpy
+import needs
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
 from orchestrator.api import run
@@ -58,9 +58,7 @@ def model_description(model):
 
 @pytest.fixture(scope="module")
 def c_fmus(tmp_path_factory):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler on this machine")
+    cc = needs.program("cc", "gcc")
     out = tmp_path_factory.mktemp("c_fmus")
     paths = {}
     for model in VARIABLES:

@@ -44,15 +44,18 @@ def test_time_grid_is_exact(case2_gs):
 
 
 def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, fmu_dir):
-    """1 ms: below 1e-3 rad over 20 s; 0.5 ms: smaller (measured order printed)."""
+    """Over 20 s: 5.75e-4 rad at 1 ms and 3.15e-4 at 0.5 ms (measured), first order
+    (0.87). Bounds: the measured figures + 4 %, order at least 0.8; the stepping order
+    reversed gives 7.9e-4, ignored feedthrough more."""
     assert case2_gs.order == ("reference", "disturbance", "plant", "controller")
     e1 = angle_error(case2_gs.rows, mono)
     half = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, step=5e-4)
     e2 = angle_error(half.rows, mono, every=2)
     print(f"Gauss-Seidel: max angle error {e1:.3e} rad at 1 ms, {e2:.3e} at 0.5 ms, "
           f"order {np.log2(e1 / e2):.2f}")
-    assert e1 < 1e-3
-    assert e2 < 0.75 * e1
+    assert e1 < 6.0e-4
+    assert e2 < 3.3e-4
+    assert np.log2(e1 / e2) >= 0.8
 
 
 def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
@@ -72,7 +75,8 @@ def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
 
 def test_jacobi_case2_converges(mono, fmu_dir):
     """Jacobi with the controller extrapolating its inputs (they are those of the
-    step's start): the error shrinks with the step."""
+    step's start): 8.8e-4 rad at 1 ms, 4.8e-4 at 0.5 ms (measured), order 0.88.
+    Bounds: the measured figures + 5 %, order at least 0.8."""
     errors = []
     for step, every in ((1e-3, 1), (5e-4, 2)):
         r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, step=step,
@@ -81,8 +85,8 @@ def test_jacobi_case2_converges(mono, fmu_dir):
         errors.append(angle_error(r.rows, mono, every))
     print(f"Jacobi: max angle error {errors[0]:.3e} rad at 1 ms, {errors[1]:.3e} at "
           f"0.5 ms, order {np.log2(errors[0] / errors[1]):.2f}")
-    assert errors[1] < 0.6 * errors[0]
-    assert errors[0] < 5e-3
+    assert errors[0] < 9.2e-4 and errors[1] < 5.0e-4
+    assert np.log2(errors[0] / errors[1]) >= 0.8
 
 
 def test_first_row_holds_the_initial_outputs_on_every_connected_input(fmu_dir):
@@ -122,8 +126,10 @@ def test_multi_rate_component_sees_held_inputs_and_updates_every_k_rows(
     assert r.error is None and len(rows) == 51
     steps = rows["probe.steps"]
     assert np.all(steps == np.floor(np.arange(51) / 5))        # a step every 5 rows
-    # steps go to the FMU as t_(k+5) - t_k, within rounding of 5 ms
-    assert rows["probe.h_last"][5:] == pytest.approx(5e-3, rel=1e-12)
+    # steps go to the FMU as t_(k+5) - t_k, the grid's times subtracted
+    t = np.arange(51) / 1000                                   # the grid: k / 1000
+    start = 5 * (np.arange(51) // 5) - 5
+    assert np.all(rows["probe.h_last"][5:] == t[start[5:] + 5] - t[start[5:]])
     assert rows["probe.t_end"][5:] == pytest.approx(
         np.floor(rows["time"][5:] / 5e-3 + 1e-9) * 5e-3, abs=1e-15)
     assert np.all(rows["probe.input_changes"][10:] == 1)       # once per own step
@@ -203,6 +209,41 @@ def test_gauss_seidel_order_follows_feedthrough_and_can_be_overridden(fmu_dir):
                                            "disturbance"))
     r = run(forced, stop_time=0.01)
     assert r.order == ("controller", "plant", "reference", "disturbance")
+
+
+def test_a_forced_order_changes_what_each_fmu_sees(probe_fmu, fmu_paths):
+    """ref -> a -> b (a.y = 2 x). In the derived Gauss-Seidel order each probe steps
+    after its source, on the source's values of the step's end; forced the other way
+    round, each steps first, on the values of the step's start."""
+    ref = Component("ref", fmu_paths["AttitudeReference"])
+    system = System(
+        "order", {"ref": ref, "a": Component("a", probe_fmu, {"gain": 2.0}),
+                  "b": Component("b", probe_fmu)},
+        [Connection("ref", "phi_ref", "a", "x"), Connection("a", "y", "b", "x")],
+        Experiment(stop_time=0.02, step=1e-3),
+        record=("ref.phi_ref", "a.seen", "b.seen"))
+    derived = run(system)
+    forced = run(system.with_experiment(order=("b", "a", "ref")))
+    assert derived.order == ("ref", "a", "b") and forced.order == ("b", "a", "ref")
+    x = derived.rows["ref.phi_ref"]                   # 0.1 cos t on the grid
+    assert np.array_equal(forced.rows["ref.phi_ref"], x)
+    assert np.all(derived.rows["a.seen"][1:] == x[1:])
+    assert np.all(derived.rows["b.seen"][1:] == 2.0 * x[1:])
+    assert np.all(forced.rows["a.seen"][1:] == x[:-1])
+    # the exchange at t_k resolved a.y = 2 x(t_k) through a's feedthrough
+    assert np.all(forced.rows["b.seen"][1:] == 2.0 * x[:-1])
+
+
+def test_outputs_that_change_at_exit_of_initialization_are_exchanged(probe_fmu):
+    """a.phase becomes 1 in exitInitializationMode: b's input, and the feedthrough
+    output y = x that b computes from it, already hold it in the first row."""
+    system = System("phase", {"a": Component("a", probe_fmu),
+                              "b": Component("b", probe_fmu)},
+                    [Connection("a", "phase", "b", "x")],
+                    Experiment(stop_time=0.002, step=1e-3),
+                    record=("a.phase", "b.y"))
+    rows = run(system).rows
+    assert rows["a.phase"][0] == 1.0 and rows["b.y"][0] == 1.0
 
 
 def test_a_real_algebraic_loop_is_refused_with_its_ports(probe_fmu):

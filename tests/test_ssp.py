@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from lxml import etree
 
+import needs
 from orchestrator import ssp
 from orchestrator.api import run
 from orchestrator.scenario import ScenarioError, load
@@ -30,7 +31,7 @@ def ssd_root(path):
         return etree.fromstring(z.read("SystemStructure.ssd"))
 
 
-def test_exported_ssp_validates_and_says_everything(case2_ssp):
+def test_exported_ssp_validates_and_says_everything(case2_ssp, fmu_dir):
     root = ssd_root(case2_ssp)
     ssp.validate(root)                      # SSP 1.0 schema, as FMPy ships it
     ns = ssp.NS
@@ -49,6 +50,18 @@ def test_exported_ssp_validates_and_says_everything(case2_ssp):
                   "[@name='input_interpolation']/ssv:Integer", ns)
     assert p.get("value") == "1"
     assert root.find("ssd:DefaultExperiment", ns).get("stopTime") == "20.0"
+    # every bound parameter is also a typed connector of kind parameter (SSP 1.0
+    # 5.3.3: bindings address connectors), with the unit of its FMU variable
+    toml = load(SCENARIOS / "case2.toml", fmu_dir)
+    for name, comp in toml.components.items():
+        element = root.find(f".//ssd:Component[@name='{name}']", ns)
+        kinds = {c.get("name"): c.get("kind")
+                 for c in element.findall("ssd:Connectors/ssd:Connector", ns)}
+        for var in comp.values:
+            assert kinds.get(var) == "parameter", (name, var)
+    theta0 = root.find(".//ssd:Component[@name='plant']/ssd:Connectors/"
+                       "ssd:Connector[@name='theta0']/ssc:Real", ns)
+    assert theta0.get("unit") == "rad"
 
 
 def test_reimport_gives_the_same_data_model_and_a_bit_identical_result(case2_ssp,
@@ -118,8 +131,7 @@ def test_libcosim_runs_our_ssp_and_agrees_with_our_jacobi(case2_ssp):
     point's inputs. Our Jacobi with feedthrough = false exchanges and records the
     same way, and time is counted in nanoseconds by both: the plant's angles and the
     torques agree to 1e-9 over 2 s (measured: identical)."""
-    lc = pytest.importorskip("libcosimpy.CosimExecution",
-                             reason="libcosimpy is not installable on this machine")
+    lc = needs.module("libcosimpy.CosimExecution")
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
     log_output_level(CosimLogLevel.ERROR)
@@ -237,8 +249,7 @@ def test_the_closed_loop_as_one_container_fmu_matches_our_jacobi(fmu_dir, tmp_pa
     co-simulates; its parallel mode is our Jacobi with feedthrough = false, and the
     angles agree to 1e-9 over 0.3 s (measured 2e-12 at 0.5 s: the container keeps
     its own clock, so rounding differs slightly)."""
-    pytest.importorskip("fmu_manipulation_toolbox",
-                        reason="fmu-manipulation-toolbox is not installable here")
+    needs.module("fmu_manipulation_toolbox")
     from fmpy.util import read_csv
 
     from orchestrator import container
@@ -256,3 +267,45 @@ def test_the_closed_loop_as_one_container_fmu_matches_our_jacobi(fmu_dir, tmp_pa
         assert np.max(np.abs(theirs[f"plant.{a}"] - ours[f"plant.{a}"])) < 1e-9
         assert np.max(np.abs(theirs[f"controller.u_{a}"]
                              - ours[f"controller.u_{a}"])) < 1e-6
+
+
+def test_a_connection_offset_is_applied_by_us_after_the_round_trip_and_by_libcosim(
+        tmp_path, fmu_paths, probe_fmu):
+    """x = 2 phi_ref + 0.5 on the connection: the probe's held input is exactly that,
+    from the TOML file, from its SSP export re-imported, and under libcosim."""
+    scenario = tmp_path / "offset.toml"
+    scenario.write_text(f'''
+connections = [{{ from = "ref.phi_ref", to = "probe.x", factor = 2.0, offset = 0.5 }}]
+[experiment]
+stop_time = 0.05
+step = 0.001
+[components.ref]
+fmu = "{fmu_paths["AttitudeReference"]}"
+[components.probe]
+fmu = "{probe_fmu}"
+[recording]
+variables = ["ref.phi_ref", "probe.seen"]
+''')
+    system = load(scenario)
+    rows = run(system).rows
+    ref = rows["ref.phi_ref"]
+    assert np.all(rows["probe.seen"][1:] == 2.0 * ref[1:] + 0.5)
+    path = ssp.export(system, tmp_path / "offset.ssp")
+    back = run(ssp.load(path)).rows
+    assert np.array_equal(back["probe.seen"], rows["probe.seen"])
+
+    lc = needs.module("libcosimpy.CosimExecution")
+    from libcosimpy.CosimObserver import CosimObserver
+    ex = lc.CosimExecution.from_ssp_file(str(path), step_size=1_000_000)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    probe = ex.slave_index_from_instance_name("probe")
+    seen = {v.name.decode(): v.reference for v in ex.slave_variables(probe)}["seen"]
+    theirs = []
+    for _ in range(50):
+        assert ex.step(1)
+        theirs.append(observer.last_real_values(probe, [seen])[0])
+    # libcosim steps every slave on the values of the step's start: our Jacobi
+    ours = run(system, algorithm="jacobi", feedthrough=False).rows
+    assert np.all(ours["probe.seen"][2:] == 2.0 * ref[1:-1] + 0.5)
+    assert np.array_equal(np.array(theirs), ours["probe.seen"][1:])

@@ -6,7 +6,8 @@ doSteps, ``t_end`` and ``h_last`` the end and size of the last step,
 ``input_changes`` how often x changed value between the last two doSteps. With
 ``fail_at_step`` = n > 0 the n-th doStep is refused (fmi2Discard) with a logged
 message naming the time; with ``nan_at`` = t > 0 the output y is NaN from the step
-that reaches t on.
+that reaches t on. ``phase`` is 0 until exitInitializationMode, 1 after it: an output
+that changes there, as a host must notice.
 """
 
 from astftsmc.fmu_support import DeclaredSlave
@@ -36,12 +37,18 @@ class Probe(DeclaredSlave):
                      getter=lambda: self._h_last)
         self.declare("input_changes", "output", "changes of x between the last two "
                      "doSteps", getter=lambda: self._last_changes)
+        self.declare("phase", "output", "0 before exitInitializationMode, 1 after",
+                     getter=lambda: self._phase)
         self.declare("count", "output", "doSteps so far, as an Integer", kind=Integer,
                      getter=lambda: int(self._steps))
         self._seen = self._t_end = self._h_last = 0.0
         self._steps = 0.0
         self._changes = 0
         self._last_changes = 0.0
+        self._phase = 0.0
+
+    def exit_initialization_mode(self):
+        self._phase = 1.0
 
     def _y(self):
         if self.nan_at and self._t_end >= self.nan_at - 1e-12:
