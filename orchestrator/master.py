@@ -667,21 +667,25 @@ class Master:
         period = math.lcm(*self.multiple.values())
         due_at = [frozenset(n for n, m in self.multiple.items() if (r + 1) % m == 0)
                   for r in range(period)]
-        schedules = {}                   # (k mod period, state) -> (ops, next state)
-        state = (frozenset(), frozenset())   # after initialization all is current
+        schedules = {}          # (k mod period, state) -> [ops, key, next schedule]
+
+        def schedule(residue, stale, unsynced):
+            key = (residue, stale, unsynced)
+            if key not in schedules:
+                ops, *after = self._schedule(due_at[residue], stale, unsynced)
+                schedules[key] = [ops, ((residue + 1) % period, *after), None]
+            return schedules[key]
+
+        # after initialization every slot and input is current; each schedule links
+        # to the next once known, so a step costs no lookup
+        current = schedule(0, frozenset(), frozenset())
         sample, progress, every = self.recorder.sample, self.progress, self.progress_every
         real = self.bus.arrays["Real"]
         for k in range(grid.n_steps):
             if self.stop_requested:
                 raise MasterError(f"{self.stop_requested} at t={grid.time(k):.9g} s")
-            key = (k % period, state)
-            entry = schedules.get(key)
-            if entry is None:
-                ops, stale, unsynced = self._schedule(due_at[k % period], *state)
-                entry = schedules[key] = (ops, (stale, unsynced))
-            for op in entry[0]:
+            for op in current[0]:
                 op.run(k)
-            state = entry[1]
             self.time = grid.time(k + 1)
             total = real.sum()
             if total - total != 0.0:            # a NaN or an inf somewhere (or overflow)
@@ -689,3 +693,6 @@ class Master:
             sample(self.time)
             if progress and ((k + 1) % every == 0 or k + 1 == grid.n_steps):
                 progress(k + 1, grid.n_steps)
+            if current[2] is None:
+                current[2] = schedule(*current[1])
+            current = current[2]
