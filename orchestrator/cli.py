@@ -7,13 +7,16 @@
   cases, with the same outputs.
 
 User mistakes end in one line on stderr and exit status 1 (2 for bad options);
-an FMU failing mid-run still writes the rows before it.
+an FMU failing mid-run still writes the rows before it. ``--debug`` adds the
+Python traceback. What each bad input gives is tabulated in docs/robustness.md.
 """
 
 import argparse
+import math
 import signal
 import sys
 import time
+import traceback
 from pathlib import Path
 
 from astftsmc.paper import CASES, PAPER_TABLES
@@ -37,9 +40,26 @@ def _print_metrics(result, case_name, out):
         print(line, file=out)
 
 
+_DEBUG = [False]
+
+
 def _fail(message):
-    print(f"error: {message}", file=sys.stderr)
+    """One line on stderr (after the traceback, with --debug); exit status 1."""
+    if _DEBUG[0] and sys.exc_info()[0] is not None:
+        traceback.print_exc()
+    print(f"error: {' '.join(str(message).split())}", file=sys.stderr)
     return 1
+
+
+def _finite(text):
+    """argparse type: a finite float (``inf``, ``nan`` and ``1e999`` refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
 
 
 def _report(result, name, plot, title):
@@ -61,17 +81,27 @@ def _report(result, name, plot, title):
 def cmd_reference(args):
     from astftsmc.reference_sim import simulate
 
+    from .recording import OutputError, check_output
+
     case = CASES[args.case]
+    out = args.output_file or f"results/{case.name}_reference.csv"
+    try:
+        check_output(out)
+        _check_plot(args.plot, (), out)
+    except OutputError as e:
+        return _fail(str(e))
     try:
         result = simulate(case, step=args.step, output_interval=args.output_interval,
                           stop_time=args.stop_time)
     except (ValueError, FloatingPointError) as e:
         return _fail(f"{args.case}: {e}")
-    out, meta = write(args.output_file or f"results/{case.name}_reference.csv", result,
-                      {"case": case.name, "simulator": "monolithic RK4 reference",
+    try:
+        out, meta = write(out, result, {"case": case.name, "simulator": "monolithic RK4 reference",
                        "step": args.step, "output_interval": args.output_interval,
                        "stop_time": float(result["time"][-1]),
                        "case_settings": repr(case)})
+    except OutputError as e:
+        return _fail(str(e))
     print(f"wrote {out} ({len(result)} rows) and {meta}")
     return _report(result, case.name, args.plot,
                    f"{case.name}: ASTFTSMC, monolithic reference")
@@ -112,42 +142,128 @@ def _progress():
     return show
 
 
+def _check_plot(plot, protect, *outputs):
+    """Refuse (OutputError) a figure path that is a folder, one of the result files,
+    or a protected file (the scenario, an FMU)."""
+    from .recording import OutputError, _same, output_paths
+    if not plot:
+        return
+    others = list(protect)
+    for out in outputs:
+        others += [(p, "an output of this run") for p in output_paths(out)]
+    for other, what in others:
+        if _same(plot, other):
+            raise OutputError(f"--plot {plot}: is {what}; give the figure its own name")
+    if Path(plot).is_dir():
+        raise OutputError(f"--plot {plot}: is a folder, not a file")
+
+
+def _minimum_csv_bytes(system):
+    """The least the result CSV takes: its rows times its columns at 4 bytes each."""
+    from astftsmc.integrate import StepGrid
+
+    from .scenario import _model_description
+    exp = system.experiment
+    rows = StepGrid.of(exp.start_time, exp.stop_time, exp.step).n_steps + 1
+    if system.record is not None:
+        columns = 1 + len(system.record)
+    else:
+        columns = 1 + sum(
+            sum(v.causality == "output" for v in _model_description(c.fmu, n).modelVariables)
+            for n, c in system.components.items())
+    return rows * columns * 4
+
+
+def _stop_on_signals():
+    """The master's signal handling (SIGINT/SIGTERM stop the run at the next
+    communication point), where it exists; else a stand-in that does nothing."""
+    from contextlib import nullcontext
+    from . import master
+    handler = getattr(master, "stop_on_signals", None)
+    if handler is None:
+        stand_in = nullcontext()
+        stand_in.exit_status = None
+        return nullcontext(stand_in)
+    return handler()
+
+
 def cmd_run(args):
-    from .api import run
-    from .master import AlgebraicLoopError
+    from .api import apply_overrides, load_system
+    from .master import AlgebraicLoopError, Master
+    from .recording import OutputError, WriteConflict, check_output, check_provenance
     from .scenario import ScenarioError
 
     values = {}
     for item in args.set or ():
         key, eq, text = item.partition("=")
-        if not eq:
+        if not eq or not key.strip():
             return _fail(f"--set {item}: expected component.variable=value")
         values[key.strip()] = _value(text)
     try:
-        result = run(args.scenario, fmu_dir=args.fmu_dir, progress=_progress(),
-                     stop_time=args.stop_time, step=args.step,
-                     algorithm=args.algorithm, values=values)
-    except (ScenarioError, AlgebraicLoopError) as e:
+        loaded = load_system(args.scenario, args.fmu_dir, args.step)
+    except ScenarioError as e:
         return _fail(str(e))
-    name = Path(args.scenario).stem
-    rows = result.rows
+    with loaded:
+        return _run_loaded(args, loaded, values, apply_overrides, Master,
+                           AlgebraicLoopError, OutputError, WriteConflict, check_output,
+                           check_provenance, ScenarioError)
+
+
+def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopError,
+                OutputError, WriteConflict, check_output, check_provenance,
+                ScenarioError):
+    scenario = Path(args.scenario)
+    name = scenario.stem
+    scenario_id = str(scenario.resolve())
+    default_output = args.output_file is None
     out = args.output_file or f"results/{name}.csv"
-    if rows is not None:
-        out, meta = write(out, rows, {
-            "scenario": str(Path(args.scenario).resolve()),
-            "scenario_text": (Path(args.scenario).read_text()
-                              if Path(args.scenario).suffix == ".toml" else None),
-            "overrides": dict(stop_time=args.stop_time, step=args.step,
-                              algorithm=args.algorithm, set=values),
-            "order": list(result.order), "wall_time_s": result.wall_time,
-            "recorded": "one row at the start time and one per communication point, "
-                        "read after the exchange of that point",
-            "error": None if result.error is None else str(result.error),
-            "terminated": result.terminated})
+    try:
+        system = apply_overrides(loaded, args.stop_time, args.step, args.algorithm,
+                                 values)
+        protect = [(scenario, "the scenario")]
+        protect += [(c.fmu, f"the FMU of component {n}")
+                    for n, c in system.components.items()]
+        protect += [(v.fmu, f"the FMU of variant {label}")
+                    for label, v in system.variants.items() if v.fmu is not None]
+        check_output(out, protect, _minimum_csv_bytes(system))
+        _check_plot(args.plot, protect, out)
+        if default_output and not args.force:
+            check_provenance(out, scenario_id)
+    except (ScenarioError, OutputError) as e:
+        return _fail(str(e))
+    with _stop_on_signals() as stop:
+        try:
+            result = Master(system, progress=_progress()).run()
+        except (ScenarioError, AlgebraicLoopError) as e:
+            return _fail(str(e))
+        rows = result.rows
+        if rows is None or len(rows) == 0:
+            reason = result.error or "the run stopped before its first row"
+            return _fail(f"{reason} (no result written: the run has no rows)")
+        try:
+            text = scenario.read_text(encoding="utf-8", errors="replace") \
+                if scenario.suffix == ".toml" else None
+            out, meta = write(out, rows, {
+                "scenario": scenario_id,
+                "scenario_text": text,
+                "overrides": dict(stop_time=args.stop_time, step=args.step,
+                                  algorithm=args.algorithm, set=values),
+                "order": list(result.order), "wall_time_s": result.wall_time,
+                "recorded": "one row at the start time and one per communication "
+                            "point, read after the exchange of that point",
+                "error": None if result.error is None else str(result.error),
+                "terminated": result.terminated},
+                replace_other=not default_output or args.force)
+        except WriteConflict as e:
+            return _fail(str(e))
+        except OutputError as e:
+            return _fail(f"{e} (the run itself ended"
+                         + (f" with: {result.error})" if result.error else " fine)"))
         print(f"wrote {out} ({len(rows)} rows, {result.wall_time:.1f} s, order "
               f"{' -> '.join(result.order)}) and {meta}")
     if result.error is not None:
-        return _fail(str(result.error))
+        code = _fail(str(result.error))
+        return getattr(stop, "exit_status", None) or code
     if result.terminated:
         print(f"note: {result.terminated}; the run ended there")
     try:
@@ -162,10 +278,18 @@ def cmd_export_ssp(args):
     from .api import load_system
     from .scenario import ScenarioError
 
+    from .recording import _same
+    if Path(args.output).is_dir():
+        return _fail(f"-o {args.output}: is a folder, not a file")
+    if _same(args.output, args.scenario):
+        return _fail(f"-o {args.output}: is the scenario; refusing to overwrite it")
     try:
-        path = ssp.export(load_system(args.scenario, args.fmu_dir), args.output)
+        with load_system(args.scenario, args.fmu_dir) as system:
+            path = ssp.export(system, args.output)
     except ScenarioError as e:
         return _fail(str(e))
+    except OSError as e:
+        return _fail(f"{args.output}: cannot write: {e.strerror or e}")
     print(f"wrote {path} (validated against the SSP 1.0 schema)")
     return 0
 
@@ -178,6 +302,11 @@ def cmd_describe(args):
         system = load_system(args.scenario, args.fmu_dir)
     except ScenarioError as e:
         return _fail(str(e))
+    with system:
+        return _describe(system)
+
+
+def _describe(system):
     from fmpy import read_model_description
     exp = system.experiment
     print(f"{system.name} ({system.source})")
@@ -244,43 +373,64 @@ def cmd_compare(args):
     except (ScenarioError, ValueError, KeyError) as e:
         return _fail(f"{args.scenario}: {e}")
     out = Path(args.output_dir or f"results/compare-{system.name}")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        return _fail(f"{out}: cannot make the output folder: {e.strerror or e}")
     names = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
              "effort", "chattering")
     table = ["| controller | " + " | ".join(names) + " |",
              "|---|" + "---|" * len(names)]
+    usable = {}
     for o in outcomes:
         if o.error:
-            print(f"error: {o.spec.label}: {o.error}", file=sys.stderr)
+            print(f"error: {o.spec.label}: {' '.join(str(o.error).split())}",
+                  file=sys.stderr)
+        if o.rows is None or len(o.rows) < 2:
+            table.append(f"| {o.spec.label} | " + " | ".join("failed" for _ in names)
+                         + " |")
+            continue
+        usable[o.spec.label] = o.rows
         m = control_metrics(o.rows)
         table.append(f"| {o.spec.label} | " + " | ".join(
             f"{m[n][1]:.4g}" if n in m else "n/a" for n in names) + " |")
     (out / "metrics.md").write_text("\n".join(table) + "\n")
     print("\n".join(table))
-    rows = {o.spec.label: o.rows for o in outcomes}
-    for quantity in ("angle", "error", "torque"):
-        plots.save(plots.overlay_figure(rows, quantity, f"{system.name}: {quantity}"),
-                   out / f"{quantity}.png")
-    print(f"wrote {out}/metrics.md and angle.png, error.png, torque.png")
+    if usable:
+        for quantity in ("angle", "error", "torque"):
+            plots.save(plots.overlay_figure(usable, quantity,
+                                            f"{system.name}: {quantity}"),
+                       out / f"{quantity}.png")
+        print(f"wrote {out}/metrics.md and angle.png, error.png, torque.png")
+    else:
+        print(f"wrote {out}/metrics.md (no run gave rows to plot)")
     return 1 if any(o.error for o in outcomes) else 0
 
 
 def build_parser():
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show the Python traceback of an error")
     parser = argparse.ArgumentParser(
-        prog="python -m orchestrator",
+        prog="python -m orchestrator", parents=[common],
         description="Simulate the ASTFTSMC quadrotor attitude loop.")
     sub = parser.add_subparsers(dest="command", required=True)
+    add_parser = sub.add_parser
+
+    def with_common(*a, **k):
+        return add_parser(*a, parents=[common], **k)
+    sub.add_parser = with_common
     ref = sub.add_parser(
         "reference", help="run the monolithic reference simulation of a paper case",
         description="Run one of the paper's cases as one ODE (plant, observer, "
                     "controller, signals) with fixed-step RK4, write the result CSV and "
                     "metadata, print the paper's metrics, optionally plot.")
     ref.add_argument("case", choices=sorted(CASES), help="the paper's experiment")
-    ref.add_argument("--stop-time", type=float, default=None,
+    ref.add_argument("--stop-time", type=_finite, default=None,
                      help="end of the simulation in s (default: the case's)")
-    ref.add_argument("--step", type=float, default=1e-4,
+    ref.add_argument("--step", type=_finite, default=1e-4,
                      help="RK4 step in s (default: 1e-4)")
-    ref.add_argument("--output-interval", type=float, default=1e-3,
+    ref.add_argument("--output-interval", type=_finite, default=1e-3,
                      help="interval between recorded rows in s, a whole multiple of "
                           "the step (default: 1e-3)")
     ref.add_argument("--output-file", help="result CSV (default: "
@@ -294,14 +444,19 @@ def build_parser():
                                      "fixed-step master; write the result CSV and "
                                      "metadata JSON.")
     run.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
-    run.add_argument("--stop-time", type=float, help="override the stop time (s)")
-    run.add_argument("--step", "--output-interval", dest="step", type=float,
+    run.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
+    run.add_argument("--step", "--output-interval", dest="step", type=_finite,
                      help="override the base communication step (s)")
     run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                      help="override the master algorithm")
     run.add_argument("--set", action="append", metavar="COMP.VAR=VALUE",
                      help="set a parameter or start value (repeatable)")
-    run.add_argument("--output-file", help="result CSV (default: results/<scenario>.csv)")
+    run.add_argument("--output-file", help="result CSV (default: results/<scenario>.csv, "
+                                           "refused if a result of another scenario "
+                                           "file is there; see --force)")
+    run.add_argument("--force", action="store_true",
+                     help="replace the default output even if another scenario file "
+                          "wrote it")
     run.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
     run.add_argument("--fmu-dir", default=None, help="where to look for FMUs not next "
                                                      "to the scenario (default: build/fmus)")
@@ -315,7 +470,7 @@ def build_parser():
     compare.add_argument("--controllers", required=True,
                          help="comma-separated: the scenario's controller FMU name "
                               "(e.g. ASTFTSMC) and/or variant labels")
-    compare.add_argument("--stop-time", type=float, help="override the stop time (s)")
+    compare.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
     compare.add_argument("--output-dir", help="default: results/compare-<scenario>")
     compare.add_argument("--workers", type=int, default=2,
                          help="parallel worker processes (default 2; 1: in process)")
@@ -351,11 +506,40 @@ def build_parser():
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM outside a run: unwinds like Ctrl-C, so every ``with`` cleans up."""
+
+
+def _terminate(number, frame):
+    raise _Terminated()
+
+
 def main(argv=None):
     if hasattr(signal, "SIGPIPE"):      # `... | head` ends quietly, as Unix tools do
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     args = build_parser().parse_args(argv)
+    _DEBUG[0] = getattr(args, "debug", False)
     if getattr(args, "fmu_dir", None) is None:
         from .scenario import DEFAULT_FMU_DIR
         args.fmu_dir = DEFAULT_FMU_DIR
-    return args.run(args)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return args.run(args)
+    except KeyboardInterrupt:
+        _fail("interrupted (SIGINT)")
+        return 128 + signal.SIGINT
+    except _Terminated:
+        _fail("terminated (SIGTERM)")
+        return 128 + signal.SIGTERM
+    except OSError as e:        # the machine's: a full disk, a limit, permissions
+        if _DEBUG[0]:
+            raise
+        where = f"{e.filename}: " if e.filename else ""
+        return _fail(f"{where}{e.strerror or e}")
+    except Exception as e:  # noqa: BLE001 - a bug of ours, still one line
+        if _DEBUG[0]:
+            raise
+        return _fail(f"internal error: {type(e).__name__}: {e} (run again with --debug "
+                     "for the traceback)")
+    finally:
+        signal.signal(signal.SIGTERM, previous)

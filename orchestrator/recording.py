@@ -5,10 +5,25 @@ at the start time and one per communication point (values read after the exchang
 that point), and keeps them in memory, so that a run stopped by an error still has
 every row before it. :func:`write` saves a result as CSV (``fmpy.util.read_csv``
 reads it back) with a JSON file of metadata beside it.
+
+Writing never loses or mixes results: :func:`check_output` refuses, before a run,
+an output that is a folder, not a regular file, not writable, the CSV's own
+metadata file, or a file given in ``protect`` (the scenario, an FMU), or a result
+that is certain to exceed the process's file-size limit; :func:`check_provenance`
+refuses to replace a result another scenario wrote. :func:`write` writes each file
+to a temporary file in the same folder and renames it into place (a reader sees
+the old file or the new one, never a part), holding an exclusive lock on the
+folder (``fcntl.flock``) so that concurrent runs replace the pair CSV + JSON one
+after the other, with SIGINT and SIGTERM held back until both are in place.
 """
 
+import contextlib
 import json
+import os
 import platform
+import signal
+import stat
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -97,15 +112,235 @@ def write_csv(path, result):
         f.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns))
 
 
-def write(path, result, metadata):
-    """``path`` (CSV) and ``path`` with suffix .json; returns both paths."""
+class OutputError(ValueError):
+    """An output path that cannot take the result: one line naming it."""
+
+
+class WriteConflict(OutputError):
+    """The output was written meanwhile by another scenario: this run's result went
+    to :attr:`written` (csv, json) instead."""
+
+    def __init__(self, message, written):
+        super().__init__(message)
+        self.written = written
+
+
+def output_paths(path):
+    """(CSV, JSON) paths of a result written at ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_csv(path, result)
-    meta_path = path.with_suffix(".json")
-    meta_path.write_text(json.dumps({**metadata, "versions": versions()}, indent=2,
-                                    default=str))
-    return path, meta_path
+    return path, path.with_suffix(".json")
+
+
+def _same(a, b):
+    try:
+        return Path(a).resolve() == Path(b).resolve() or \
+            (Path(a).exists() and Path(b).exists() and os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
+def check_output(path, protect=(), minimum_bytes=0):
+    """Refuse (OutputError) an output path that cannot take a result, before a run.
+
+    ``protect`` is [(path, what)] of files the result must not replace (the
+    scenario, the FMUs); ``minimum_bytes`` the least the CSV will take (refused if
+    over the file-size limit, RLIMIT_FSIZE)."""
+    csv, meta = output_paths(path)
+    if csv.suffix.lower() == ".json" or _same(csv, meta):
+        raise OutputError(f"{csv}: the CSV would be its own metadata file {meta.name}; "
+                          "give a .csv name")
+    if csv.name in ("", ".", ".."):
+        raise OutputError(f"{csv}: not a file name")
+    for p in (csv, meta):
+        for other, what in protect:
+            if _same(p, other):
+                raise OutputError(f"{p}: is {what}; refusing to overwrite it")
+        if p.is_symlink() or p.exists():
+            if p.is_dir():
+                raise OutputError(f"{p}: is a folder, not a file")
+            try:
+                mode = os.stat(p).st_mode
+            except OSError as e:
+                raise OutputError(f"{p}: cannot use it: {e.strerror}") from None
+            if not stat.S_ISREG(mode):
+                raise OutputError(f"{p}: is not a regular file")
+    parent = csv.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputError(f"{csv}: {parent} is not a folder") from None
+    except OSError as e:
+        raise OutputError(f"{csv}: cannot make the folder {parent}: {e.strerror}") from None
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{csv.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise OutputError(f"{csv}: cannot write in {parent}: {e.strerror}") from None
+    try:
+        import resource
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        unlimited = limit == resource.RLIM_INFINITY
+    except (ImportError, OSError, ValueError):
+        unlimited = True
+    if not unlimited and minimum_bytes > limit:
+        raise OutputError(f"{csv}: the result takes at least {minimum_bytes} bytes, more "
+                          f"than this process's file-size limit of {limit} bytes "
+                          "(ulimit -f)")
+
+
+def provenance(path):
+    """The scenario the result at ``path`` says it came from; None if there is no
+    result there; "" if there is one without readable metadata."""
+    csv, meta = output_paths(path)
+    if not (csv.exists() or meta.exists()):
+        return None
+    try:
+        scenario = json.loads(meta.read_text(encoding="utf-8")).get("scenario")
+    except (OSError, ValueError, AttributeError):
+        return ""
+    return scenario if isinstance(scenario, str) else ""
+
+
+def check_provenance(path, scenario):
+    """Refuse (OutputError) to replace a result at ``path`` written by another
+    scenario file than ``scenario`` (or of unknown origin)."""
+    found = provenance(path)
+    if found is None or found == str(scenario):
+        return
+    origin = f"a result of {found}" if found else "a result of unknown origin"
+    raise OutputError(f"{output_paths(path)[0]}: holds {origin}, not of {scenario}; "
+                      "pass --output-file, or --force to replace it")
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM wait until the block ends (then arrive as usual)."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
+def _folder_lock(folder, name):
+    """An exclusive flock on ``folder`` (or, where a folder cannot be locked, on a
+    hidden lock file in it) for the block; none where fcntl does not exist."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    fd = None
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except OSError:
+        if fd is not None:
+            os.close(fd)
+        fd = os.open(folder / f".{name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        yield
+    finally:
+        os.close(fd)          # closing releases the lock
+
+
+def _umask():
+    mask = os.umask(0o22)
+    os.umask(mask)
+    return mask
+
+
+def _write_temporary(folder, name, fill):
+    """A new file in ``folder`` filled by ``fill(path)``, flushed to disk; its path."""
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        fill(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return tmp
+
+
+def _conflict_path(csv):
+    for n in range(1, 10_000):
+        candidate = csv.with_name(f"{csv.stem}.{os.getpid()}-{n}{csv.suffix}")
+        if not candidate.exists() and not candidate.with_suffix(".json").exists():
+            return candidate
+    raise OutputError(f"{csv}: no free name for a copy beside it")
+
+
+def write(path, result, metadata, replace_other=True):
+    """``path`` (CSV) and ``path`` with suffix .json; returns both paths.
+
+    Atomic per file (temporary file in the same folder, then os.replace), the pair
+    under an exclusive lock of the folder, SIGINT/SIGTERM held back meanwhile. With
+    ``replace_other=False`` a result there that another scenario (``metadata
+    ["scenario"]``) wrote is kept: this one goes to ``<stem>.<pid>-<n>.csv`` and
+    WriteConflict says so. A failure to write (a full disk, the file-size limit) is
+    an OutputError naming the file; what was there before is left as it was."""
+    csv, meta = output_paths(path)
+    if csv.suffix.lower() == ".json" or _same(csv, meta):
+        raise OutputError(f"{csv}: the CSV would be its own metadata file {meta.name}; "
+                          "give a .csv name")
+    try:
+        csv.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"{csv}: cannot make the folder {csv.parent}: "
+                          f"{e.strerror}") from None
+    text = json.dumps({**metadata, "versions": versions()}, indent=2, default=str)
+    conflict = None
+    with _signals_held():
+        try:
+            with _folder_lock(csv.parent, csv.name):
+                if not replace_other:
+                    try:
+                        check_provenance(csv, metadata.get("scenario"))
+                    except OutputError as e:
+                        conflict = str(e).split(";")[0]
+                        csv, meta = output_paths(_conflict_path(csv))
+                for p in (csv, meta):
+                    if p.is_dir():
+                        raise OutputError(f"{p}: is a folder, not a file")
+                tmp_csv = _write_temporary(csv.parent, csv.name,
+                                           lambda t: write_csv(t, result))
+                try:
+                    tmp_meta = _write_temporary(
+                        meta.parent, meta.name,
+                        lambda t: Path(t).write_text(text, encoding="utf-8"))
+                except BaseException:
+                    with contextlib.suppress(OSError):
+                        os.unlink(tmp_csv)
+                    raise
+                try:
+                    os.replace(tmp_csv, csv)
+                    os.replace(tmp_meta, meta)
+                except BaseException:
+                    for t in (tmp_csv, tmp_meta):
+                        with contextlib.suppress(OSError):
+                            os.unlink(t)
+                    raise
+        except OSError as e:
+            raise OutputError(f"{csv}: cannot write the result: "
+                              f"{e.strerror or e}; nothing there was replaced") from None
+    if conflict:
+        raise WriteConflict(f"{conflict}, written meanwhile; this run's result is in "
+                            f"{csv} and {meta}", (csv, meta))
+    return csv, meta
 
 
 def unqualified(result):

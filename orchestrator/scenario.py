@@ -28,10 +28,15 @@
 Every mistake is reported as a :class:`ScenarioError` naming the file and the key.
 """
 
+import functools
 import logging
+import math
 import tomllib
+import zipfile
+from datetime import date, datetime, time
 from pathlib import Path
 
+import fmpy
 from fmpy import read_model_description
 
 from astftsmc.integrate import StepGrid
@@ -40,20 +45,170 @@ from .system import ALGORITHMS, Component, Connection, Experiment, System, Varia
 
 log = logging.getLogger("orchestrator")
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
+#: more base steps than this is refused (the rows are kept in memory)
+MAX_STEPS = 10**9
+INT32 = (-2**31, 2**31 - 1)
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot run, with the file and the key at fault."""
 
 
-def _model_description(path, where):
+# -- the types a TOML value may have ----------------------------------------------------
+
+def kind_of(value):
+    """How a TOML (or --set) value is called in messages: 'a string ("1e-3")'."""
+    if isinstance(value, bool):
+        return f"a boolean ({str(value).lower()})"
+    if isinstance(value, (int, float)):
+        return f"a number ({value!r})"
+    if isinstance(value, str):
+        shown = value if len(value) <= 40 else value[:37] + "..."
+        return f"a string ({shown!r})"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, (datetime, date, time)):
+        return "a date/time"
+    return f"a {type(value).__name__}"
+
+
+def is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def finite(value):
+    """True for a number that is finite as a double (huge integers are not)."""
     try:
-        return read_model_description(str(path))
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _number(value, where, key):
+    if not is_number(value):
+        raise ScenarioError(f"{where} {key} must be a number, not {kind_of(value)}")
+    if not finite(value):
+        raise ScenarioError(f"{where} {key} = {value!r} is not a finite number")
+    return float(value)
+
+
+def _string(value, where, key):
+    if not isinstance(value, str):
+        raise ScenarioError(f"{where} {key} must be a string, not {kind_of(value)}")
+    return value
+
+
+def _bool(value, where, key):
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{where} {key} must be true or false (a TOML boolean), "
+                            f"not {kind_of(value)}")
+    return value
+
+
+def _table(value, where, key):
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where} {key} must be a table, not {kind_of(value)}")
+    return value
+
+
+def _strings(value, where, key):
+    if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+        raise ScenarioError(f"{where} {key} must be an array of strings, not "
+                            f"{kind_of(value)}")
+    return tuple(value)
+
+
+def _name(name, where):
+    if not name or "." in name or "->" in name or name != name.strip():
+        raise ScenarioError(f"{where}: component name {name!r} must be non-empty, "
+                            "without '.', '->' or surrounding spaces")
+    return name
+
+
+def _parameters(value, where):
+    """A [parameters] table: scalar values only, numbers finite."""
+    values = dict(_table(value, where, "parameters"))
+    for var, v in values.items():
+        if not isinstance(v, (bool, int, float, str)):
+            raise ScenarioError(f"{where} parameters.{var} must be a boolean, number or "
+                                f"string, not {kind_of(v)}")
+        if is_number(v) and not finite(v):
+            raise ScenarioError(f"{where} parameters.{var} = {v!r} is not a finite number")
+    return values
+
+
+# -- FMUs ------------------------------------------------------------------------------
+
+def _xml_root(data):
+    from lxml import etree
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
+                             huge_tree=False)
+    return etree.fromstring(data, parser)
+
+
+@functools.lru_cache(maxsize=128)
+def _checked_description(path, mtime_ns, size):
+    """(model description, None) or (None, why not usable) for the FMU file."""
+    from .archive import ArchiveError, check_archive
+    try:
+        names = check_archive(path)
+    except ArchiveError as e:
+        return None, str(e).removeprefix(f"{path}: ")
+    if "modelDescription.xml" not in names:
+        return None, "not an FMU: the archive has no modelDescription.xml"
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = _xml_root(z.read("modelDescription.xml"))
+    except Exception as e:  # noqa: BLE001 - any unreadable description is the FMU's
+        return None, f"unreadable modelDescription.xml: {' '.join(str(e).split())}"
+    version = root.get("fmiVersion")
+    if version != "2.0":
+        name = {"1.0": "FMI 1.0"}.get(version, f"FMI {version}" if version else
+                                       "of no FMI version")
+        return None, (f"is an {name} FMU; this master runs FMI 2.0 co-simulation FMUs"
+                      if version else "declares no fmiVersion")
+    if root.find("CoSimulation") is None:
+        return None, ("is a model-exchange-only FMU; this master runs FMI 2.0 "
+                      "co-simulation FMUs" if root.find("ModelExchange") is not None
+                      else "declares neither co-simulation nor model exchange")
+    try:
+        md = read_model_description(path)
     except Exception as e:  # noqa: BLE001 - any unreadable FMU is the user's to fix
-        raise ScenarioError(f"{where}: cannot read {path}: {e}") from None
+        return None, f"invalid modelDescription.xml: {' '.join(str(e).split())}"
+    if md.coSimulation is None:
+        return None, ("is a model-exchange-only FMU; this master runs FMI 2.0 "
+                      "co-simulation FMUs")
+    binary = (f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}"
+              f"{fmpy.sharedLibraryExtension}")
+    if binary not in names:
+        have = sorted({n.split("/")[1] for n in names
+                       if n.startswith("binaries/") and n.count("/") >= 2 and
+                       not n.endswith("/")})
+        return None, (f"has no binary for this platform ({binary} is missing; it has "
+                      f"{', '.join(have) or 'no binaries'})")
+    return md, None
+
+
+def _model_description(path, where):
+    """The FMU's model description, or ScenarioError naming ``where`` and why the FMU
+    cannot run here: not a safe zip, FMI 1.0 or 3.0, model exchange only, no binary
+    for this platform."""
+    try:
+        st = Path(path).stat()
+    except OSError as e:
+        raise ScenarioError(f"{where}: cannot read {path}: {e.strerror}") from None
+    md, why = _checked_description(str(path), st.st_mtime_ns, st.st_size)
+    if md is None:
+        raise ScenarioError(f"{where}: {path}: {why}")
+    return md
 
 
 def _find_fmu(name, scenario_dir, fmu_dir, where):
+    _string(name, where, "fmu")
+    if not name or "\x00" in name:
+        raise ScenarioError(f"{where} fmu must be a file name, not {name!r}")
     for base in (scenario_dir, Path(fmu_dir)):
         candidate = (base / name).resolve()
         if candidate.is_file():
@@ -74,7 +229,8 @@ def _parse_connections(entries, source):
     transform declared)]"""
     parsed = []
     if not isinstance(entries, list):
-        raise ScenarioError(f"{source}: 'connections' must be a list")
+        raise ScenarioError(f"{source}: connections must be an array, not "
+                            f"{kind_of(entries)}")
     for i, entry in enumerate(entries):
         where = f"{source}: connections[{i}]"
         factor, offset, transform = 1.0, 0.0, False
@@ -87,65 +243,106 @@ def _parse_connections(entries, source):
             if unknown or "from" not in entry or "to" not in entry:
                 raise ScenarioError(f"{where}: a table needs 'from' and 'to' (and may "
                                     f"have 'factor', 'offset'); got {sorted(entry)}")
-            left, right = entry["from"], entry["to"]
-            factor, offset = float(entry.get("factor", 1.0)), float(entry.get("offset", 0.0))
+            left, right = _string(entry["from"], where, "from"), _string(entry["to"],
+                                                                         where, "to")
+            factor = _number(entry.get("factor", 1.0), where, "factor")
+            offset = _number(entry.get("offset", 0.0), where, "offset")
             transform = "factor" in entry or "offset" in entry
         else:
-            raise ScenarioError(f"{where}: expected 'a.y -> b.u' or a table")
+            raise ScenarioError(f"{where}: expected 'a.y -> b.u' or a table, not "
+                                f"{kind_of(entry)}")
         (sc, sv), (tc, tv) = _endpoint(left, where), _endpoint(right, where)
         if (sv is None) != (tv is None):
             raise ScenarioError(f"{where}: connect component to component or variable "
                                 f"to variable, not {left.strip()!r} to {right.strip()!r}")
+        if sv == "" or tv == "":
+            raise ScenarioError(f"{where}: {left.strip()!r} -> {right.strip()!r} names "
+                                "no variable after the '.'")
         parsed.append((where, sc, sv, tc, tv, factor, offset, transform))
     return parsed
+
+
+def read_toml(path):
+    """The TOML table of the file at ``path``, or ScenarioError saying why not."""
+    path = Path(path)
+    source = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"{source}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{source}: is a folder, not a scenario file") from None
+    except OSError as e:
+        raise ScenarioError(f"{source}: cannot read the scenario: {e.strerror}") from None
+    if raw[:4] == b"PK\x03\x04" or path.suffix.lower() == ".fmu":
+        raise ScenarioError(f"{source}: is a zip archive (an FMU or SSP?), not a TOML scenario "
+                            "file: write a scenario that names it (see "
+                            "scenarios/case2.toml)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{source}: not a UTF-8 text file (byte {e.start}); a "
+                            "scenario is TOML") from None
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise ScenarioError(f"{source}: not valid TOML: nested too deeply") from None
+    except ValueError as e:      # TOMLDecodeError, and dates TOML cannot have
+        raise ScenarioError(f"{source}: not valid TOML: {e}") from None
 
 
 def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     """Read and check a scenario file; returns the System the master runs."""
     path = Path(path)
     source = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{source}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{source}: not valid TOML: {e}") from None
+    data = read_toml(path)
     known = {"name", "description", "experiment", "components", "connections",
              "recording", "variants"}
     if set(data) - known:
         raise ScenarioError(f"{source}: unknown keys {sorted(set(data) - known)}")
+    name = _string(data.get("name", path.stem), f"{source}:", "name")
+    _string(data.get("description", ""), f"{source}:", "description")
 
-    exp = dict(data.get("experiment", {}))
+    exp = _table(data.get("experiment", {}), f"{source}:", "[experiment]")
+    where = f"{source}: [experiment]"
     unknown = set(exp) - {"start_time", "stop_time", "step", "algorithm", "order",
                           "feedthrough"}
     if unknown:
-        raise ScenarioError(f"{source}: [experiment] unknown keys {sorted(unknown)}")
-    try:
-        experiment = Experiment(start_time=float(exp.get("start_time", 0.0)),
-                                stop_time=float(exp["stop_time"]),
-                                step=float(exp["step"]),
-                                algorithm=str(exp.get("algorithm", "gauss-seidel")),
-                                order=tuple(exp["order"]) if "order" in exp else None,
-                                feedthrough=bool(exp.get("feedthrough", True)))
-    except KeyError as e:
-        raise ScenarioError(f"{source}: [experiment] needs {e.args[0]!r}") from None
+        raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
+    for key in ("stop_time", "step"):
+        if key not in exp:
+            raise ScenarioError(f"{where} needs {key!r}")
+    experiment = Experiment(
+        start_time=_number(exp.get("start_time", 0.0), where, "start_time"),
+        stop_time=_number(exp["stop_time"], where, "stop_time"),
+        step=_number(exp["step"], where, "step"),
+        algorithm=_string(exp.get("algorithm", "gauss-seidel"), where, "algorithm"),
+        order=_strings(exp["order"], where, "order") if "order" in exp else None,
+        feedthrough=_bool(exp.get("feedthrough", True), where, "feedthrough"))
 
     components = {}
     descriptions = {}
-    for name, spec in data.get("components", {}).items():
-        where = f"{source}: [components.{name}]"
+    for name_, spec in _table(data.get("components", {}), f"{source}:",
+                              "[components]").items():
+        where = f"{source}: [components.{name_}]"
+        _name(name_, where)
         if not isinstance(spec, dict) or "fmu" not in spec:
-            raise ScenarioError(f"{where} needs 'fmu'")
+            raise ScenarioError(f"{where} must be a table with 'fmu', not "
+                                f"{kind_of(spec)}" if not isinstance(spec, dict) else
+                                f"{where} needs 'fmu'")
         unknown = set(spec) - {"fmu", "parameters", "step_multiple"}
         if unknown:
             raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
         fmu = _find_fmu(spec["fmu"], path.parent, fmu_dir, where)
         multiple = spec.get("step_multiple", 1)
-        if not isinstance(multiple, int) or multiple < 1:
-            raise ScenarioError(f"{where} step_multiple must be a whole number >= 1")
-        components[name] = Component(name, fmu, dict(spec.get("parameters", {})),
-                                     multiple)
-        descriptions[name] = _model_description(fmu, where)
+        if not isinstance(multiple, int) or isinstance(multiple, bool) or \
+                not 1 <= multiple <= MAX_STEPS:
+            raise ScenarioError(f"{where} step_multiple must be a whole number >= 1, not "
+                                f"{kind_of(multiple)}")
+        components[name_] = Component(name_, fmu,
+                                      _parameters(spec.get("parameters", {}), where),
+                                      multiple)
+        descriptions[name_] = _model_description(fmu, where)
     if not components:
         raise ScenarioError(f"{source}: no [components.*]")
 
@@ -170,21 +367,30 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
             connections.append(Connection(sc, sv, tc, tv, factor, offset, transform))
 
     variants = {}
-    for label, spec in data.get("variants", {}).items():
+    for label, spec in _table(data.get("variants", {}), f"{source}:",
+                              "[variants]").items():
         where = f"{source}: [variants.{label}]"
-        if not isinstance(spec, dict) or spec.get("component") not in components:
+        if not isinstance(spec, dict) or not isinstance(spec.get("component"), str) \
+                or spec["component"] not in components:
             raise ScenarioError(f"{where} needs 'component', one of {list(components)}")
         unknown = set(spec) - {"component", "fmu", "parameters"}
         if unknown:
             raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
         fmu = _find_fmu(spec["fmu"], path.parent, fmu_dir, where) if "fmu" in spec else None
+        if fmu is not None:
+            _model_description(fmu, where)
         variants[label] = Variant(label, spec["component"], fmu,
-                                  dict(spec.get("parameters", {})))
+                                  _parameters(spec.get("parameters", {}), where))
 
-    record = data.get("recording", {}).get("variables")
-    system = System(name=str(data.get("name", path.stem)), components=components,
+    recording = _table(data.get("recording", {}), f"{source}:", "[recording]")
+    if set(recording) - {"variables"}:
+        raise ScenarioError(f"{source}: [recording] unknown keys "
+                            f"{sorted(set(recording) - {'variables'})}")
+    record = recording.get("variables")
+    system = System(name=name, components=components,
                     connections=connections, experiment=experiment,
-                    record=tuple(record) if record is not None else None, source=source,
+                    record=(_strings(record, f"{source}: [recording]", "variables")
+                            if record is not None else None), source=source,
                     variants=variants)
     check(system, descriptions)
     for label in variants:
@@ -237,6 +443,30 @@ def _check_types_and_units(src, c, out, inp, out_md, in_md):
                             "declare the conversion as a factor/offset")
 
 
+def check_value(where, fmu_name, v, var, value):
+    """Refuse a value for model variable ``v`` (None: no such variable) that the FMU
+    cannot take: not settable, of another type, not finite, out of Integer range."""
+    if v is None:
+        raise ScenarioError(f"{where} {fmu_name} has no variable {var!r}")
+    settable = v.causality in ("parameter", "input") or v.initial in ("exact", "approx")
+    if not settable or v.variability == "constant":
+        raise ScenarioError(f"{where} {var} is {v.causality}, not a parameter or start "
+                            "value")
+    kinds = dict(Real=(int, float), Integer=(int,), Enumeration=(int,), Boolean=(bool,),
+                 String=(str,))
+    ok = isinstance(value, kinds.get(v.type, ())) and \
+        not (v.type != "Boolean" and isinstance(value, bool))
+    if not ok:
+        raise ScenarioError(f"{where} {var} is {v.type}, not {kind_of(value)}")
+    if v.type == "Real" and not finite(value):
+        raise ScenarioError(f"{where} {var} = {value!r} is not a finite number")
+    if v.type in ("Integer", "Enumeration") and not INT32[0] <= value <= INT32[1]:
+        raise ScenarioError(f"{where} {var} = {value!r} is outside the 32-bit range of "
+                            "an FMI Integer")
+    if v.type == "String" and "\x00" in value:
+        raise ScenarioError(f"{where} {var} must not contain a NUL character")
+
+
 def check(system: System, descriptions=None):
     """Raise ScenarioError for anything the master could not run."""
     src = system.source
@@ -246,39 +476,48 @@ def check(system: System, descriptions=None):
     variables = {n: {v.name: v for v in md.modelVariables}
                  for n, md in descriptions.items()}
     exp = system.experiment
-    if exp.algorithm not in ALGORITHMS:
-        raise ScenarioError(f"{src}: [experiment] algorithm {exp.algorithm!r} is not one "
+    where = f"{src}: [experiment]"
+    for key in ("start_time", "stop_time", "step"):
+        _number(getattr(exp, key), where, key)
+    if not isinstance(exp.algorithm, str) or exp.algorithm not in ALGORITHMS:
+        raise ScenarioError(f"{where} algorithm {exp.algorithm!r} is not one "
                             f"of {', '.join(ALGORITHMS)}")
+    _bool(exp.feedthrough, where, "feedthrough")
     if not exp.step > 0 or not exp.stop_time > exp.start_time:
-        raise ScenarioError(f"{src}: [experiment] needs step > 0 and stop_time > "
+        raise ScenarioError(f"{where} needs step > 0 and stop_time > "
                             f"start_time (step={exp.step!r}, start_time="
                             f"{exp.start_time!r}, stop_time={exp.stop_time!r})")
     try:
-        StepGrid.of(exp.start_time, exp.stop_time, exp.step)
+        grid = StepGrid.of(exp.start_time, exp.stop_time, exp.step)
     except ValueError as e:
-        raise ScenarioError(f"{src}: [experiment] {e}") from None
-    if exp.order is not None and sorted(exp.order) != sorted(system.components):
-        raise ScenarioError(f"{src}: [experiment] order {list(exp.order)} must name every "
+        raise ScenarioError(f"{where} {e}") from None
+    except OverflowError:
+        raise ScenarioError(f"{where} step {exp.step!r} from {exp.start_time!r} to "
+                            f"{exp.stop_time!r} s: too many steps to count") from None
+    if grid.n_steps > MAX_STEPS:
+        raise ScenarioError(f"{where} {grid.n_steps} steps of {exp.step!r} s from "
+                            f"{exp.start_time!r} to {exp.stop_time!r} s: more than "
+                            f"{MAX_STEPS:.0e}")
+    if exp.order is not None and (not all(isinstance(n, str) for n in exp.order) or
+                                  sorted(exp.order) != sorted(system.components)):
+        raise ScenarioError(f"{where} order {list(exp.order)} must name every "
                             f"component once: {list(system.components)}")
     for name, comp in system.components.items():
+        if not is_number(comp.step_multiple) or not isinstance(comp.step_multiple, int) \
+                or not 1 <= comp.step_multiple <= MAX_STEPS:
+            raise ScenarioError(f"{src}: [components.{name}] step_multiple must be a "
+                                f"whole number >= 1, not {comp.step_multiple!r}")
         for var, value in comp.values.items():
-            v = variables[name].get(var)
-            if v is None:
-                raise ScenarioError(f"{src}: [components.{name}.parameters] {comp.fmu.name} "
-                                    f"has no variable {var!r}")
-            settable = v.causality in ("parameter", "input") or v.initial in ("exact",
-                                                                              "approx")
-            if not settable or v.variability == "constant":
-                raise ScenarioError(f"{src}: [components.{name}.parameters] {var} is "
-                                    f"{v.causality}, not a parameter or start value")
-            kinds = dict(Real=(int, float), Integer=(int,), Boolean=(bool,), String=(str,))
-            ok = isinstance(value, kinds.get(v.type, ())) and \
-                not (v.type != "Boolean" and isinstance(value, bool))
-            if not ok:
-                raise ScenarioError(f"{src}: [components.{name}.parameters] {var} is "
-                                    f"{v.type}, not {value!r}")
+            check_value(f"{src}: [components.{name}.parameters]", comp.fmu.name,
+                        variables[name].get(var), var, value)
     targets = {}
     for c in system.connections:
+        for key in ("factor", "offset"):
+            value = getattr(c, key)
+            if not is_number(value) or not finite(value):
+                raise ScenarioError(f"{src}: connection {c.source}.{c.source_variable} "
+                                    f"-> {c.target}.{c.target_variable}: {key} must be "
+                                    f"a finite number, not {value!r}")
         for comp, var, causality in ((c.source, c.source_variable, "output"),
                                      (c.target, c.target_variable, "input")):
             if comp not in variables:
@@ -298,6 +537,8 @@ def check(system: System, descriptions=None):
                                 f"twice ({targets[key]} and {c})")
         targets[key] = c
     for item in system.record or ():
+        if not isinstance(item, str):
+            raise ScenarioError(f"{src}: [recording] {item!r} is not 'component.variable'")
         comp, var = _endpoint(item, f"{src}: [recording]")
         if comp not in variables or var not in variables[comp]:
             raise ScenarioError(f"{src}: [recording] no variable {item!r}")

@@ -21,7 +21,6 @@ import atexit
 import itertools
 import logging
 import os
-import shutil
 import tempfile
 import weakref
 from pathlib import Path
@@ -33,6 +32,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFu
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE, fmi2Terminated)
 from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
+
+from .archive import PrivateFolder, safe_extract
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
@@ -76,9 +77,10 @@ def extracted(path):
     folder = _extractions.get(key)
     if folder is None:
         if not _extraction_root:
-            _extraction_root.append(tempfile.mkdtemp(prefix="astftsmc-fmus-"))
-        folder = tempfile.mkdtemp(prefix=Path(path).stem + "-", dir=_extraction_root[0])
-        extract(path, unzipdir=folder)
+            _extraction_root.append(PrivateFolder("astftsmc-fmus-"))
+        folder = tempfile.mkdtemp(prefix=Path(path).stem + "-",
+                                  dir=_extraction_root[0].path)
+        safe_extract(path, folder)        # members checked: no links, no '..', caps
         _extractions[key] = folder
     return folder
 
@@ -88,7 +90,7 @@ def remove_extractions():
     keeps a removed file's pages until it is unmapped)."""
     _extractions.clear()
     while _extraction_root:
-        shutil.rmtree(_extraction_root.pop(), ignore_errors=True)
+        _extraction_root.pop().cleanup()
 
 
 atexit.register(remove_extractions)

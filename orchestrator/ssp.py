@@ -14,15 +14,17 @@ bindings (inline or .ssv, with prefix) are applied; every construct we do not su
 is reported by name.
 """
 
-import hashlib
-import tempfile
+import functools
+import os
+import re
 import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
 from lxml import etree
 
-from .scenario import ScenarioError, check
+from .archive import ArchiveError, inside, private_folder, safe_extract
+from .scenario import ScenarioError, check, finite
 from .system import Component, Connection, Experiment, System, Variant
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -45,13 +47,45 @@ def _text(value):
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def validate(root):
+@functools.lru_cache(maxsize=None)
+def _schema(name):
+    """One of the SSP 1.0 schemas FMPy ships, parsed once."""
+    import fmpy.ssp
+    return etree.XMLSchema(file=os.path.join(os.path.dirname(fmpy.ssp.__file__),
+                                             "schema", name))
+
+
+def validate(root, source="SystemStructure.ssd", schema="SystemStructureDescription.xsd"):
     """Raise ScenarioError with the schema's complaints if ``root`` is not SSP 1.0."""
-    from fmpy.ssp.ssd import validate_tree
+    checker = _schema(schema)
+    if not checker.validate(root):
+        errors = list(checker.error_log)
+        shown = "; ".join(f"line {e.line}: {' '.join(e.message.split())}"
+                          for e in errors[:3])
+        more = f" (and {len(errors) - 3} more)" if len(errors) > 3 else ""
+        raise ScenarioError(f"{source}: not valid SSP 1.0: {shown}{more}")
+
+
+def _parse(data, source):
+    """XML from bytes with no entity expansion, DTD or network access."""
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
+                             huge_tree=False, remove_comments=True)
     try:
-        validate_tree(root, "SystemStructureDescription.xsd")
-    except Exception as e:  # noqa: BLE001 - fmpy raises a bare Exception
-        raise ScenarioError(str(e).replace("\n", "; ")) from None
+        root = etree.fromstring(data, parser)
+    except etree.XMLSyntaxError as e:
+        raise ScenarioError(f"{source}: not well-formed XML: "
+                            f"{' '.join(str(e).split())}") from None
+    if root is None:
+        raise ScenarioError(f"{source}: empty XML document")
+    return root
+
+
+def _read(path, shown):
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as e:
+        raise ScenarioError(f"{shown}: cannot read: {e.strerror}") from None
 
 
 # -- export ---------------------------------------------------------------------------
@@ -103,7 +137,8 @@ def export(system: System, path) -> Path:
             for var, value in comp.values.items():
                 p = etree.SubElement(params, _q("ssv", "Parameter"), name=var)
                 _typed(p, "ssv", variables[var].type, value=value)
-    connections = etree.SubElement(ssd_system, _q("ssd", "Connections"))
+    connections = etree.SubElement(ssd_system, _q("ssd", "Connections")) \
+        if system.connections else None
     for c in system.connections:
         conn = etree.SubElement(connections, _q("ssd", "Connection"),
                                 startElement=c.source, startConnector=c.source_variable,
@@ -164,15 +199,50 @@ def export(system: System, path) -> Path:
 
 # -- import ---------------------------------------------------------------------------
 
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
+def _attr(element, name, where, default=None, required=False):
+    value = element.get(name)
+    if value is None:
+        if required:
+            raise ScenarioError(f"{where}: needs the attribute {name!r}")
+        return default
+    return value
+
+
+def _real(text, where, what="value"):
+    try:
+        value = float(text.strip())
+    except (AttributeError, ValueError):
+        raise ScenarioError(f"{where}: {what} must be a number, not {text!r}") from None
+    if not finite(value):
+        raise ScenarioError(f"{where}: {what} = {text!r} is not a finite number")
+    return value
+
+
+def _integer(text, where, what="value"):
+    if not isinstance(text, str) or not _INTEGER.fullmatch(text.strip()):
+        raise ScenarioError(f"{where}: {what} must be a whole number, not {text!r}")
+    return int(text.strip())
+
+
+def _boolean(text, where, what="value"):
+    low = text.strip() if isinstance(text, str) else text
+    if low not in ("true", "false", "1", "0"):
+        raise ScenarioError(f"{where}: {what} must be true or false, not {text!r}")
+    return low in ("true", "1")
+
+
 def _value(element, where):
     kind = etree.QName(element).localname
-    text = element.get("value")
+    text = _attr(element, "value", where, required=True)
     if kind == "Real":
-        return float(text)
+        return _real(text, where)
     if kind == "Integer":
-        return int(text)
+        return _integer(text, where)
     if kind == "Boolean":
-        return text.strip().lower() in ("true", "1")
+        return _boolean(text, where)
     if kind == "String":
         return text
     raise ScenarioError(f"{where}: parameter type {kind} is not supported")
@@ -208,34 +278,52 @@ def _unsupported(root, source):
     return found
 
 
-def _extracted(path: Path) -> Path:
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-    folder = Path(tempfile.gettempdir()) / f"astftsmc-ssp-{digest}"
-    if not (folder / "SystemStructure.ssd").is_file():
-        with zipfile.ZipFile(path) as z:
-            z.extractall(folder)
-    return folder
-
-
 def load(path, step=None) -> System:
     """An .ssp archive, or a SystemStructure.ssd in its folder, as a System.
 
-    ``step`` is the communication step for files without our annotation (SSP 1.0
-    has no place for one)."""
+    An archive is unpacked (every member checked, see :mod:`orchestrator.archive`)
+    into a private folder of this load that the System's ``close()`` removes (use
+    ``with ssp.load(path) as system:``); every file the .ssd names must lie inside the
+    archive (or the .ssd's folder). ``step`` is the communication step for files
+    without our annotation (SSP 1.0 has no place for one)."""
     path = Path(path)
     source = str(path)
+    if path.is_dir():
+        raise ScenarioError(f"{source}: is a folder; give the .ssp file or the "
+                            "SystemStructure.ssd in it")
     if not path.exists():
         raise ScenarioError(f"{source}: no such file")
+    if path.suffix.lower() != ".ssp":
+        return _load(path.parent, _read(path, source), source, path.stem, step, None)
+    workspace = private_folder("astftsmc-ssp-")
     try:
-        if path.suffix.lower() == ".ssp":
-            folder = _extracted(path)
-            root = etree.parse(str(folder / "SystemStructure.ssd")).getroot()
-        else:
-            folder = path.parent
-            root = etree.parse(str(path)).getroot()
-    except (zipfile.BadZipFile, KeyError, etree.XMLSyntaxError, OSError) as e:
-        raise ScenarioError(f"{source}: not a readable SSP: {e}") from None
-    validate(root)
+        try:
+            safe_extract(path, workspace.path)
+        except ArchiveError as e:
+            text = str(e)
+            raise ScenarioError(text if text.startswith(source) else
+                                f"{source}: {text}") from None
+        ssd = workspace.path / "SystemStructure.ssd"
+        if not ssd.is_file():
+            raise ScenarioError(f"{source}: not an SSP: the archive has no "
+                                "SystemStructure.ssd")
+        return _load(workspace.path, _read(ssd, f"{source}: SystemStructure.ssd"),
+                     source, path.stem, step, workspace)
+    except BaseException:
+        workspace.cleanup()
+        raise
+
+
+def _load(folder, data, source, stem, step, workspace) -> System:
+    root = _parse(data, source)
+    if etree.QName(root).namespace != SSD or \
+            etree.QName(root).localname != "SystemStructureDescription":
+        raise ScenarioError(f"{source}: not an SSP system structure description (root "
+                            f"element {etree.QName(root).localname!r})")
+    if root.get("version") == "1.1" or root.get("version", "").startswith("2."):
+        raise ScenarioError(f"{source}: SSP version {root.get('version')!r} is not "
+                            "supported; this loader reads SSP 1.0")
+    validate(root, source)
     unsupported = _unsupported(root, source)
     if unsupported:
         raise ScenarioError(f"{source}: not supported: " + "; ".join(unsupported))
@@ -244,64 +332,105 @@ def load(path, step=None) -> System:
     for comp in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
         name = comp.get("name")
         where = f"{source}: component {name!r}"
-        fmu = (folder / comp.get("source")).resolve()
+        if not name or "." in name or "->" in name or name != name.strip():
+            raise ScenarioError(f"{where}: a component name must be non-empty, without "
+                                "'.', '->' or surrounding spaces")
+        if name in components:
+            raise ScenarioError(f"{where}: appears twice")
+        fmu = inside(folder, comp.get("source"), where, "source")
         if not fmu.is_file():
-            raise ScenarioError(f"{where}: no FMU at {comp.get('source')!r}")
+            raise ScenarioError(f"{where}: no FMU at {comp.get('source')!r} in the "
+                                "archive")
         values = {}
         for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             prefix = binding.get("prefix", "")
             sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
             if binding.get("source") is not None:
-                ssv = folder / binding.get("source")
+                reference = binding.get("source")
+                ssv = inside(folder, reference, where, "parameter file")
+                shown = f"{source}: {reference}"
                 if not ssv.is_file():
-                    raise ScenarioError(f"{where}: no parameter file "
-                                        f"{binding.get('source')!r}")
-                sets.append(etree.parse(str(ssv)).getroot())
+                    raise ScenarioError(f"{where}: no parameter file {reference!r} in "
+                                        "the archive")
+                pset = _parse(_read(ssv, shown), shown)
+                validate(pset, shown, "SystemStructureParameterValues.xsd")
+                sets.append(pset)
             for pset in sets:
                 for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
                     name_ = p.get("name")
                     if prefix and name_.startswith(prefix):
                         name_ = name_[len(prefix):]
                     typed = [e for e in p if isinstance(e.tag, str)]
+                    if not typed:
+                        raise ScenarioError(f"{where}: parameter {name_!r} has no value")
                     values[name_] = _value(typed[0], f"{where}: parameter {name_!r}")
         components[name] = Component(name, fmu, values)
 
     connections = []
     for conn in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
         t = conn.find("ssc:LinearTransformation", NS)
+        ends = [conn.get(k) for k in ("startElement", "startConnector", "endElement",
+                                      "endConnector")]
+        where = f"{source}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}"
         connections.append(Connection(
-            conn.get("startElement"), conn.get("startConnector"), conn.get("endElement"),
-            conn.get("endConnector"),
-            float(t.get("factor", 1.0)) if t is not None else 1.0,
-            float(t.get("offset", 0.0)) if t is not None else 0.0, t is not None))
+            *ends,
+            _real(t.get("factor", "1.0"), where, "factor") if t is not None else 1.0,
+            _real(t.get("offset", "0.0"), where, "offset") if t is not None else 0.0,
+            t is not None))
 
     default = root.find("ssd:DefaultExperiment", NS)
-    start = float(default.get("startTime", 0.0)) if default is not None else 0.0
-    stop = float(default.get("stopTime", 1.0)) if default is not None else 1.0
+    where = f"{source}: ssd:DefaultExperiment"
+    start = _real(default.get("startTime", "0.0"), where, "startTime") \
+        if default is not None else 0.0
+    stop = _real(default.get("stopTime", "1.0"), where, "stopTime") \
+        if default is not None else 1.0
     master = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                        f"[@type='{ANNOTATION}']/m:Master", NS)
     algorithm, order, record, variants, feedthrough = "gauss-seidel", None, None, {}, True
     if master is not None:
-        step = float(master.get("step")) if step is None else step
+        where = f"{source}: annotation {ANNOTATION}"
+        if step is None and master.get("step") is not None:
+            step = _real(master.get("step"), where, "step")
         algorithm = master.get("algorithm", algorithm)
-        feedthrough = master.get("feedthrough", "true") == "true"
+        feedthrough = _boolean(master.get("feedthrough", "true"), where, "feedthrough")
         for m in master.findall("m:Component", NS):
-            components[m.get("name")].step_multiple = int(m.get("stepMultiple"))
-        order = tuple(m.get("component") for m in master.findall("m:Order", NS)) or None
-        record = tuple(m.get("variable") for m in master.findall("m:Record", NS)) or None
+            if m.get("name") not in components:
+                raise ScenarioError(f"{where}: m:Component names no component: "
+                                    f"{m.get('name')!r}")
+            components[m.get("name")].step_multiple = _integer(
+                _attr(m, "stepMultiple", where, required=True), where,
+                f"stepMultiple of {m.get('name')!r}")
+        order = tuple(_attr(m, "component", where, required=True)
+                      for m in master.findall("m:Order", NS)) or None
+        record = tuple(_attr(m, "variable", where, required=True)
+                       for m in master.findall("m:Record", NS)) or None
         for v in master.findall("m:Variant", NS):
-            fmu = (folder / v.get("source")).resolve() if v.get("source") else None
-            variants[v.get("label")] = Variant(
-                v.get("label"), v.get("component"), fmu,
-                {e.get("name"): _value(e, f"{source}: variant {v.get('label')!r}")
-                 for e in v if isinstance(e.tag, str)})
+            label = _attr(v, "label", where, required=True)
+            vwhere = f"{source}: variant {label!r}"
+            if v.get("component") not in components:
+                raise ScenarioError(f"{vwhere}: component must be one of "
+                                    f"{list(components)}, not {v.get('component')!r}")
+            fmu = None
+            if v.get("source") is not None:
+                fmu = inside(folder, v.get("source"), vwhere, "source")
+                if not fmu.is_file():
+                    raise ScenarioError(f"{vwhere}: no FMU at {v.get('source')!r} in "
+                                        "the archive")
+            values = {}
+            for e in v:
+                if isinstance(e.tag, str):
+                    values[_attr(e, "name", vwhere, required=True)] = _value(e, vwhere)
+            variants[label] = Variant(label, v.get("component"), fmu, values)
     if step is None:
         raise ScenarioError(f"{source}: SSP 1.0 gives no communication step and the "
                             "file has none of ours: pass --step")
-    system = System(name=root.get("name") or path.stem, components=components,
+    system = System(name=root.get("name") or stem, components=components,
                     connections=connections,
                     experiment=Experiment(start, stop, step, algorithm, order,
                                           feedthrough),
-                    record=record, source=source, variants=variants)
+                    record=record, source=source, variants=variants,
+                    workspace=workspace)
     check(system)
+    for label in variants:
+        check(system.with_variant(label))
     return system

@@ -70,6 +70,22 @@ class System:
     record: tuple | None = None        # "component.variable"; None: every output
     source: str = "<python>"           # where the description came from, for messages
     variants: dict = field(default_factory=dict)   # label -> Variant
+    #: what the loader unpacked for this system (an SSP's private folder, see
+    #: orchestrator.archive.PrivateFolder), shared by every copy made with replace();
+    #: close() removes it. ``with ssp.load(path) as system:`` does so on every path.
+    workspace: object = field(default=None, compare=False, repr=False)
+
+    def close(self):
+        """Remove what the loader unpacked (the FMUs of an SSP); safe to call twice."""
+        if self.workspace is not None:
+            self.workspace.cleanup()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
 
     def with_experiment(self, **changes):
         return replace(self, experiment=replace(self.experiment, **changes))

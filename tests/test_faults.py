@@ -1,0 +1,97 @@
+"""Faults during a run, as a user meets them on the command line: a signal, a plant
+refusing a step, and many runs in one process (issue: reliability)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy.util import read_csv
+
+from orchestrator.api import run
+from orchestrator.scenario import load
+from orchestrator.slave import _extraction_root
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def _cli(*args, **kwargs):
+    return subprocess.Popen([sys.executable, "-m", "orchestrator", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            **kwargs)
+
+
+def test_sigterm_to_a_running_run_keeps_every_row_and_exits_143(tmp_path, fmu_dir):
+    out = tmp_path / "case2.csv"
+    p = _cli("run", SCENARIOS / "case2.toml", "--fmu-dir", fmu_dir, "--stop-time", 3600,
+             "--output-file", out)
+    time.sleep(5.0)                 # loaded and stepping: an hour takes far longer
+    assert p.poll() is None
+    p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 143, stderr
+    assert "Traceback" not in stderr
+    assert "interrupted by SIGTERM at t=" in stderr
+    rows = read_csv(str(out))
+    n = len(rows)
+    assert 1 < n < 3_600_001
+    assert np.all(rows["time"] == np.arange(n) / 1000)        # every row, in order
+    assert np.all(np.isfinite(rows["plant.theta"]))
+    meta = out.with_suffix(".json").read_text()
+    assert "interrupted by SIGTERM" in meta
+
+
+def test_gimbal_lock_mid_run_names_the_plant_and_the_angle(tmp_path, fmu_paths):
+    """The plant is instantiated before the reference, whose logger FMPy's proxy
+    would keep: the plant's reason still reaches the plant's error, and a refused
+    step is a failure, not a request to terminate."""
+    scenario = tmp_path / "lock.toml"
+    scenario.write_text(f'''
+[experiment]
+stop_time = 2.0
+step = 0.001
+[components.plant]
+fmu = "{fmu_paths["QuadrotorAttitude"]}"
+parameters = {{ theta0 = 1.45, u_theta = 0.5 }}
+[components.reference]
+fmu = "{fmu_paths["AttitudeReference"]}"
+''')
+    p = _cli("run", scenario, "--output-file", tmp_path / "lock.csv")
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 1, (stdout, stderr)
+    message = stderr.strip().splitlines()[-1]
+    assert message.startswith("error: plant: fmi2DoStep at t=")
+    assert "returned discard" in message and "gimbal lock" in message
+    assert "theta=" in message and "cos_theta_min=0.05" in message
+    assert "terminate" not in stdout + stderr
+    rows = read_csv(str(tmp_path / "lock.csv"))
+    assert np.all(np.abs(np.cos(rows["plant.theta"])) >= 0.05)
+
+
+def _rss_kib():
+    with open(f"/proc/{os.getpid()}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+
+
+def test_fifty_runs_in_one_process_leave_nothing_and_do_not_grow(fmu_dir):
+    """Each FMU file is unpacked once per process (then reused) and removed at exit;
+    fifty short Case 2 runs add no folder after the first and grow the RSS by less
+    than 10 % after the first ten (measured here: 3 %, about 75 KiB a run)."""
+    system = load(SCENARIOS / "case2.toml", fmu_dir)
+    rss = []
+    folders = []
+    for i in range(50):
+        r = run(system, stop_time=0.02)
+        assert r.error is None and len(r.rows) == 21
+        root = Path(_extraction_root[0].path)
+        folders.append(sorted(p.name for p in root.iterdir()))
+        rss.append(_rss_kib())
+    assert all(f == folders[0] for f in folders)
+    assert len(folders[0]) == len({c.fmu for c in system.components.values()})
+    print(f"RSS after 10 runs {rss[9]} KiB, after 50 {rss[-1]} KiB")
+    assert rss[-1] < 1.10 * rss[9], rss
