@@ -10,6 +10,8 @@ Modules, one concept each (section numbers refer to ``shared/spec/astftsmc.md``)
 - :mod:`astftsmc.signals`    reference and disturbance signals as pure functions of time
 - :mod:`astftsmc.paper`      the paper's parameter sets and result tables (section 5)
 - :mod:`astftsmc.reference_sim` the monolithic closed-loop reference simulator
+- :mod:`astftsmc.step_kernels` each FMU's communication step and outputs as one function
+- :mod:`astftsmc.compiled`   their C99 twin (``csrc/``): build, load, ctypes binding
 
 The per-step functions take and return plain floats (tuples of floats): no numpy, no
 allocation beyond the returned tuple, so the FMUs need nothing but Python and the

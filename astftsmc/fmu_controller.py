@@ -1,23 +1,27 @@
 """What every controller FMU shares: the port contract's inputs and torques, the
 continuous-time state integrated with RK4 inside the FMU, and input interpolation.
 
-A subclass declares its gains and diagnostics and provides ``law(meas, ref, x)``
-returning ((u_phi, u_theta, u_psi), (s_phi, s_theta, s_psi), state derivative),
-``start_state(meas)`` and ``parameter_problems()``. Bundled into each FMU with the
-equations (see fmus/build.py).
+A subclass names its law (``law_id``, one of astftsmc.step_kernels' laws), declares
+its gains and diagnostics and provides ``freeze()`` (the law's gains and J, and for
+ASTFTSMC the observer switch: the arguments of step_kernels.law_parameters),
+``start_state(meas)`` and ``parameter_problems()``. The step and the outputs are
+step_kernels.controller_step / controller_outputs, compiled or Python (parameter
+``kernel``). Bundled into each FMU with the equations (see fmus/build.py).
 """
+
+from operator import attrgetter
 
 from .control import AXES
 from .fmu_support import DeclaredSlave
-from .integrate import rk4_step, substeps
+from .step_kernels import (EXTRAPOLATE, HOLD, PYTHON, RAMP_FROM_PREVIOUS,
+                           law_parameters)
 from pythonfmu.variables import Integer
 
 MEASURED = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 REFERENCE = tuple(f"{ax}_ref" for ax in AXES) + tuple(f"d{ax}_ref" for ax in AXES) \
     + tuple(f"dd{ax}_ref" for ax in AXES)
 
-#: input_interpolation values
-HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE = 0, 1, 2
+_READ_INPUTS = attrgetter(*MEASURED, *REFERENCE)
 
 
 def axis_references(*axes):
@@ -40,14 +44,17 @@ class ControllerSlave(DeclaredSlave):
 
     torque_dependencies = MODEL_BASED_TORQUE_DEPENDENCIES
     sliding_variable = "sliding variable s"
+    law_id = None                 # set by subclasses: step_kernels.ASTFTSMC_LAW ...
 
     def __init__(self, J, **kwargs):
         super().__init__(**kwargs)
         self._state = None        # None until initialization ends
         self._frozen = None       # the parameters, fixed at the end of initialization
-        self._cache = None        # (u, s) for the current inputs and state
+        self._params = None       # ... and flat, as the kernels take them
+        self._cache = None        # the output vector for the current inputs and state
         self._last_inputs = None  # (time, inputs) of the previous communication point
         self._start_time = 0.0
+        self._state_outputs = []  # (state index, transform or None), output order
         for name, value in zip(("Jxx", "Jyy", "Jzz"), J):
             self.parameter(name, value, f"the controller's model of {name} (may differ "
                            "from the plant's)", "kg.m2")
@@ -60,35 +67,29 @@ class ControllerSlave(DeclaredSlave):
                        "plant); 2 extrapolate the last two communication points' "
                        "inputs (host sets the inputs of the step's start, e.g. Jacobi)",
                        kind=Integer)
+        self.declare_kernel()
         for name in MEASURED:
             self.declare(name, "input", f"measured {name}",
-                         "rad" if name in AXES else "rad/s", start=0.0,
-                         setter=self._input_setter(name))
+                         "rad" if name in AXES else "rad/s", start=0.0, invalidates=True)
         for name, unit in zip(REFERENCE, ("rad",) * 3 + ("rad/s",) * 3 + ("rad/s2",) * 3):
             self.declare(name, "input", f"reference {name}", unit, start=0.0,
-                         setter=self._input_setter(name))
+                         invalidates=True)
         for i, ax in enumerate(AXES):
             self.declare(f"u_{ax}", "output", f"control torque about the {ax} body axis",
-                         "N.m", depends_on=self.torque_dependencies[ax],
-                         getter=lambda i=i: self._outputs()[0][i])
+                         "N.m", depends_on=self.torque_dependencies[ax], vector_index=i)
         if self.sliding_variable:
             for i, ax in enumerate(AXES):
                 self.declare(f"s_{ax}", "output", f"{self.sliding_variable} for {ax}",
                              "rad/s", depends_on=(ax, f"d{ax}", f"{ax}_ref", f"d{ax}_ref"),
-                             getter=lambda i=i: self._outputs()[1][i])
+                             vector_index=3 + i)
 
     # -- for subclasses ------------------------------------------------------------
 
     def state_output(self, name, index, description, unit=None, transform=None):
         """An output that is component ``index`` of the state (optionally mapped)."""
-        if transform is None:
-            getter = lambda: self._x()[index]  # noqa: E731
-        else:
-            getter = lambda: transform(self._x()[index])  # noqa: E731
-        self.declare(name, "output", description, unit, getter=getter)
-
-    def law(self, meas, ref, x):
-        raise NotImplementedError
+        position = (6 if self.sliding_variable else 3) + len(self._state_outputs)
+        self._state_outputs.append((index, transform))
+        self.declare(name, "output", description, unit, vector_index=position)
 
     def start_state(self, meas):
         raise NotImplementedError
@@ -106,25 +107,33 @@ class ControllerSlave(DeclaredSlave):
 
     # -- machinery -------------------------------------------------------------------
 
-    def _input_setter(self, name):
-        def set_input(value):
-            setattr(self, name, value)
-            self._cache = None
-        return set_input
+    def inputs_changed(self):
+        self._cache = None
 
     def _inputs(self):
-        return tuple(getattr(self, n) for n in MEASURED + REFERENCE)
+        return _READ_INPUTS(self)
 
     def _x(self):
         if self._state is None:
             return self.start_state(self._inputs()[:6])
         return self._state
 
-    def _outputs(self):
-        if self._cache is None or self._state is None:
-            v = self._inputs()
-            u, s, _ = self.law(v[:6], v[6:], self._x())
-            self._cache = (u, s)
+    def output_vector(self):
+        """u, then s (if the law has one), then the state outputs in declaration
+        order, from one kernel call; cached until an input or the state changes.
+        Before initialization ends: from the parameters and start state as they are,
+        with the Python kernels (no kernel is chosen yet)."""
+        if self._cache is not None and self._state is not None:
+            return self._cache
+        if self._state is None:
+            kernels, params = PYTHON, law_parameters(self.law_id, *self.freeze())
+        else:
+            kernels, params = self.kernels, self._params
+        x = self._x()
+        u, s = kernels.controller_outputs(self.law_id, params, x, self._inputs())
+        states = tuple(x[i] if transform is None else transform(x[i])
+                       for i, transform in self._state_outputs)
+        self._cache = u + s + states if self.sliding_variable else u + states
         return self._cache
 
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -141,44 +150,23 @@ class ControllerSlave(DeclaredSlave):
         if self.input_interpolation not in (HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE):
             problems.append(f"input_interpolation={self.input_interpolation!r} must be "
                             "0, 1 or 2")
+        problems += self.kernel_problems()
         if problems:
             self.refuse(problems)
         self._frozen = self.freeze()
+        self._params = law_parameters(self.law_id, *self._frozen)
         self._state = self._x()
         self._cache = None
         self._last_inputs = (self._start_time, self._inputs())
-
-    def _input_ramp(self, t, step):
-        """(inputs at t, their slope) over the step, by ``input_interpolation``.
-
-        Held inputs make a high-order sliding-mode observer chase a staircase: its
-        fractional powers react to the jump at every communication point. A ramp keeps
-        the measurement consistent with x1' = x2 + d1 to second order.
-        """
-        current = self._inputs()
-        t_last, last = self._last_inputs
-        mode = self.input_interpolation
-        if mode == RAMP_FROM_PREVIOUS:
-            return last, tuple((c - p) / step for p, c in zip(last, current))
-        if mode == EXTRAPOLATE and t > t_last:
-            return current, tuple((c - p) / (t - t_last) for p, c in zip(last, current))
-        return current, (0.0,) * len(current)
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
-        n = substeps(step_size, self.internal_step)
-        h = step_size / n
-        start, slope = self._input_ramp(current_time, step_size)
-        held = not any(slope)
-        law = self.law
-
-        def rates(tau, x):
-            v = start if held else tuple(a + tau * b for a, b in zip(start, slope))
-            return law(v[:6], v[6:], x)[2]
-
-        x = self._state
-        for k in range(n):
-            x = rk4_step(rates, k * h, x, h)   # tau: time since the step's start
-        self._state = x
+        current = self._inputs()
+        t_last, last = self._last_inputs
+        self._state = self.kernels.controller_step(
+            self.law_id, self._params, self._state, last, current,
+            self.input_interpolation, current_time, t_last, step_size,
+            self.internal_step)
         self._cache = None
-        self._last_inputs = (current_time, self._inputs())
+        self._last_inputs = (current_time, current)
         return True

@@ -5,11 +5,24 @@ them through :meth:`DeclaredSlave.declare`, and the build (``fmus/model_descript
 writes them into modelDescription.xml. This module is bundled into every FMU under a
 content-hashed package name, so FMUs built from different versions of it can share one
 process (pythonfmu issue #228: the first import of a module name wins).
+
+Every FMU steps with one of two interchangeable kernel sets
+(:mod:`astftsmc.step_kernels`): the compiled C kernels bundled in the FMU's
+``binaries/<platform>/`` (default) or the Python reference, chosen by the String
+parameter ``kernel`` when initialization ends. An FMU computes all its outputs in one
+kernel call (:meth:`DeclaredSlave.output_vector`, cached until an input or the state
+changes), and its fmi2GetReal/fmi2SetReal take a precomputed path per list of
+value references, since pythonfmu would otherwise call one Python getter per variable.
 """
+
+from operator import itemgetter
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
-from pythonfmu.variables import Real
+from pythonfmu.variables import Real, String
+
+from . import compiled
+from .step_kernels import KERNELS, PYTHON
 
 #: Units used by the ports, as exponents of SI base units and a factor (FMI 2.0
 #: BaseUnit: value in SI = factor * value + offset).
@@ -39,13 +52,21 @@ class DeclaredSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.declared = {}
+        self.kernels = PYTHON     # until exit_initialization_mode chooses
+        self._vector_index = {}   # value reference -> index into output_vector()
+        self._plain_reals = {}    # value reference -> (attribute, invalidates)
+        self._get_plans = {}      # tuple of value references -> getter of all
+        self._set_plans = {}
 
     def declare(self, name, causality, description, unit=None, start=None, kind=Real,
-                depends_on=(), getter=None, setter=None):
+                depends_on=(), getter=None, setter=None, vector_index=None,
+                invalidates=False):
         """Register one variable; parameters are fixed, Real inputs/outputs continuous.
 
         Start values come from the attribute of the same name, which must exist for
-        parameters and inputs.
+        parameters and inputs. An output with ``vector_index`` i is
+        ``output_vector()[i]``; setting an input declared with ``invalidates`` calls
+        :meth:`inputs_changed`.
         """
         if causality in ("parameter", "input") and start is not None:
             setattr(self, name, start)
@@ -54,13 +75,112 @@ class DeclaredSlave(Fmi2Slave):
             variability = Fmi2Variability.fixed
         elif kind is not Real:
             variability = Fmi2Variability.discrete
-        self.register_variable(kind(name, causality=getattr(Fmi2Causality, causality),
-                                    description=description, variability=variability,
-                                    getter=getter, setter=setter))
+        if vector_index is not None:
+            getter = lambda: self.output_vector()[vector_index]  # noqa: E731
+        if invalidates and setter is None:
+            def setter(value, name=name):
+                setattr(self, name, value)
+                self.inputs_changed()
+        own_setter = setter is not None
+        var = kind(name, causality=getattr(Fmi2Causality, causality),
+                   description=description, variability=variability,
+                   getter=getter, setter=setter)
+        self.register_variable(var)
         self.declared[name] = dict(unit=unit, depends_on=tuple(depends_on))
+        if vector_index is not None:
+            self._vector_index[var.value_reference] = vector_index
+        if kind is Real and causality in ("parameter", "input") and \
+                (invalidates or not own_setter):
+            self._plain_reals[var.value_reference] = (name, invalidates)
 
     def parameter(self, name, start, description, unit=None, kind=Real):
         self.declare(name, "parameter", description, unit, start=start, kind=kind)
+
+    # -- outputs in one kernel call, and a fast fmi2GetReal / fmi2SetReal --------------
+
+    def output_vector(self):
+        """Every output declared with a ``vector_index``, from one kernel call."""
+        raise NotImplementedError
+
+    def inputs_changed(self):
+        """Called after an input declared with ``invalidates`` was set."""
+
+    def get_real(self, vrs):
+        plan = self._get_plans.get(tuple(vrs))
+        if plan is None:
+            plan = self._get_plan(tuple(vrs))
+        return plan()
+
+    def _get_plan(self, vrs):
+        index = self._vector_index
+        if vrs and all(vr in index for vr in vrs):
+            vector = self.output_vector
+            if len(vrs) == 1:
+                i = index[vrs[0]]
+                plan = lambda: [vector()[i]]  # noqa: E731
+            else:
+                pick = itemgetter(*(index[vr] for vr in vrs))
+                plan = lambda: list(pick(vector()))  # noqa: E731
+        else:
+            # pythonfmu's own loop: same types, and the same TypeError or KeyError
+            plan = lambda: Fmi2Slave.get_real(self, list(vrs))  # noqa: E731
+        return self._remember(self._get_plans, vrs, plan)
+
+    def set_real(self, vrs, values):
+        plan = self._set_plans.get(tuple(vrs))
+        if plan is None:
+            plan = self._set_plan(tuple(vrs))
+        plan(values)
+
+    def _set_plan(self, vrs):
+        plain = self._plain_reals
+        if not all(vr in plain for vr in vrs):
+            plan = lambda values: Fmi2Slave.set_real(self, list(vrs), values)  # noqa
+            return self._remember(self._set_plans, vrs, plan)
+        names = tuple(plain[vr][0] for vr in vrs)
+        invalidates = any(plain[vr][1] for vr in vrs)
+        attributes = self.__dict__
+
+        def plan(values):
+            attributes.update(zip(names, values))
+            if invalidates:
+                self.inputs_changed()
+        return self._remember(self._set_plans, vrs, plan)
+
+    @staticmethod
+    def _remember(plans, vrs, plan):
+        if len(plans) > 256:      # a host with ever new lists: keep memory bounded
+            plans.clear()
+        plans[vrs] = plan
+        return plan
+
+    # -- the kernel parameter -----------------------------------------------------------
+
+    def declare_kernel(self):
+        self.declare("kernel", "parameter", 'step kernel: "compiled" (C99, bundled '
+                     'in binaries/<platform>/; if it is missing or cannot load here the '
+                     'FMU logs a warning once and runs "python") or "python" (the '
+                     'readable reference in astftsmc.step_kernels; same results)',
+                     start="compiled", kind=String)
+
+    def kernel_problems(self):
+        if self.kernel in KERNELS:
+            return []
+        return [f"kernel={self.kernel!r} must be " + " or ".join(map(repr, KERNELS))]
+
+    def choose_kernels(self):
+        """self.kernels by the ``kernel`` parameter: the compiled kernels bundled with
+        this FMU, or with one warning naming the reason, the Python ones."""
+        self.kernels = PYTHON
+        if self.kernel == "python":
+            return
+        try:
+            if not self.resources:
+                raise compiled.KernelUnavailable("the host gave no resources folder")
+            self.kernels = compiled.load(compiled.bundled_library(self.resources))
+        except compiled.KernelUnavailable as e:
+            self.log(f"{self.instance_name}: compiled kernel not used, running the "
+                     f"Python kernel: {e}", Fmi2Status.warning)
 
     def refuse(self, problems):
         """Log each reason at error level, then raise: the host sees an FMI error."""
@@ -73,11 +193,11 @@ PLANT_AXES = ("phi", "theta", "psi")
 PLANT_STATES = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 
 
-def declare_plant_contract(slave, J, x0, euler_state, body_rates):
+def declare_plant_contract(slave, J, x0):
     """The plant port contract on ``slave``: parameters Jxx, Jyy, Jzz, phi0 .. dpsi0,
-    internal_step; inputs u_*, d1_*, d2_*; outputs phi .. dpsi from
-    ``euler_state()`` (6 values) and p, q, r from ``body_rates()``. Outputs are states:
-    no same-instant dependencies."""
+    internal_step, kernel; inputs u_*, d1_*, d2_*; outputs phi .. dpsi, p, q, r, the
+    nine values of ``slave.output_vector()``. Outputs are states: no same-instant
+    dependencies."""
     for name, value in zip(("Jxx", "Jyy", "Jzz"), J):
         slave.parameter(name, value, f"principal moment of inertia {name}", "kg.m2")
     for name, value in zip(PLANT_STATES, x0):
@@ -85,6 +205,7 @@ def declare_plant_contract(slave, J, x0, euler_state, body_rates):
                         "rad" if name in PLANT_AXES else "rad/s")
     slave.parameter("internal_step", 1e-4, "longest RK4 step inside a communication "
                     "step", "s")
+    slave.declare_kernel()
     for ax in PLANT_AXES:
         slave.declare(f"u_{ax}", "input", f"control torque about the {ax} body axis",
                       "N.m", start=0.0)
@@ -97,13 +218,17 @@ def declare_plant_contract(slave, J, x0, euler_state, body_rates):
     for i, name in enumerate(PLANT_STATES):
         slave.declare(name, "output",
                       f"Euler angle {name}" if i < 3 else f"Euler angle rate {name}",
-                      "rad" if i < 3 else "rad/s", getter=lambda i=i: euler_state()[i])
+                      "rad" if i < 3 else "rad/s", vector_index=i)
     for i, name in enumerate(("p", "q", "r")):
         slave.declare(name, "output", f"body rate {name} = (Psi x2)[{i}]", "rad/s",
-                      getter=lambda i=i: body_rates()[i])
+                      vector_index=6 + i)
+
+
+_PLANT_INPUTS = tuple(itemgetter(*(f"{k}_{ax}" for ax in PLANT_AXES))
+                      for k in ("u", "d1", "d2"))
 
 
 def plant_inputs(slave):
     """(u, d1, d2) as three tuples, read once per step."""
-    return tuple(tuple(getattr(slave, f"{k}_{ax}") for ax in PLANT_AXES)
-                 for k in ("u", "d1", "d2"))
+    attributes = slave.__dict__
+    return tuple(get(attributes) for get in _PLANT_INPUTS)

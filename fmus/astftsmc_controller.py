@@ -8,10 +8,11 @@ inputs (direct feedthrough: recomputed from the inputs set at the current instan
 gains and estimates are states.
 """
 
-from astftsmc.control import (AXES, ASTFTSMCGains, astftsmc_law, gain_problems,
-                              initial_state, super_twisting_gain)
+from astftsmc.control import (AXES, ASTFTSMCGains, gain_problems, initial_state,
+                              super_twisting_gain)
 from astftsmc.fmu_controller import ControllerSlave
 from astftsmc.paper import CASE2
+from astftsmc.step_kernels import ASTFTSMC_LAW
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import Boolean
 
@@ -44,6 +45,7 @@ class ASTFTSMC(ControllerSlave):
                    "sliding mode attitude controller (ASTFTSMC), paper eqs. 6-11")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=1e-3)
     sliding_variable = "sliding variable s (eq. 7)"
+    law_id = ASTFTSMC_LAW
 
     def __init__(self, **kwargs):
         super().__init__(CASE2.J_controller, **kwargs)
@@ -71,10 +73,6 @@ class ASTFTSMC(ControllerSlave):
     def freeze(self):
         gains = ASTFTSMCGains(**{n: getattr(self, n) for n in ASTFTSMCGains._fields})
         return gains, (self.Jxx, self.Jyy, self.Jzz), bool(self.observer_feedback)
-
-    def law(self, meas, ref, x):
-        gains, J, feedback = self.frozen
-        return astftsmc_law(*meas, ref, x, gains, *J, feedback)
 
     def start_state(self, meas):
         # Spec (assumed): z10 = x1(0), z20 = x2(0) from the measurement at start.

@@ -12,10 +12,11 @@ alpha(0) its K1(0). Defaults: the paper's Case 2. Outputs K1_* = alpha and
 K2_* = 2 eps alpha keep the controller port contract.
 """
 
-from astftsmc.baselines import ASTNTSMCGains, astntsmc_law
+from astftsmc.baselines import ASTNTSMCGains
 from astftsmc.control import AXES
 from astftsmc.fmu_controller import ControllerSlave
 from astftsmc.paper import CASE2, astntsmc_settings
+from astftsmc.step_kernels import ASTNTSMC_LAW
 from pythonfmu.default_experiment import DefaultExperiment
 
 _DOCS = dict(beta_phi="terminal surface gain beta for phi", beta_theta="terminal "
@@ -34,6 +35,7 @@ class ASTNTSMC(ControllerSlave):
                    "authors' exact law was not available)")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=1e-3)
     sliding_variable = "sliding variable s = e + (1/beta) sig(ed)^(p/q)"
+    law_id = ASTNTSMC_LAW
 
     def __init__(self, **kwargs):
         super().__init__(CASE2.J_controller, **kwargs)
@@ -52,10 +54,6 @@ class ASTNTSMC(ControllerSlave):
     def freeze(self):
         return (ASTNTSMCGains(**{n: getattr(self, n) for n in ASTNTSMCGains._fields}),
                 (self.Jxx, self.Jyy, self.Jzz))
-
-    def law(self, meas, ref, x):
-        gains, J = self.frozen
-        return astntsmc_law(*meas, ref, x, gains, *J)
 
     def start_state(self, meas):
         return (0.0, self.alpha_phi0, 0.0, self.alpha_theta0, 0.0, self.alpha_psi0)

@@ -6,10 +6,11 @@ c = q (assumed). Defaults: the paper's robustness test. Keeps the controller por
 contract, so it swaps for ASTFTSMC with nothing else changed.
 """
 
-from astftsmc.baselines import ASTSMCGains, astsmc_law
+from astftsmc.baselines import ASTSMCGains
 from astftsmc.control import AXES, super_twisting_gain
 from astftsmc.fmu_controller import ControllerSlave
 from astftsmc.paper import ASTSMC_ROBUSTNESS, CASE2
+from astftsmc.step_kernels import ASTSMC_LAW
 from pythonfmu.default_experiment import DefaultExperiment
 
 _DOCS = dict(c_phi="linear surface gain c for phi", c_theta="linear surface gain c "
@@ -26,6 +27,7 @@ class ASTSMC(ControllerSlave):
     description = "Adaptive super-twisting sliding mode attitude controller (ASTSMC)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=30.0, step_size=1e-3)
     sliding_variable = "sliding variable s = (x2 - x1d') + c e"
+    law_id = ASTSMC_LAW
 
     def __init__(self, **kwargs):
         super().__init__(CASE2.J_controller, **kwargs)
@@ -45,10 +47,6 @@ class ASTSMC(ControllerSlave):
     def freeze(self):
         return (ASTSMCGains(**{n: getattr(self, n) for n in ASTSMCGains._fields}),
                 (self.Jxx, self.Jyy, self.Jzz))
-
-    def law(self, meas, ref, x):
-        gains, J = self.frozen
-        return astsmc_law(*meas, ref, x, gains, *J)
 
     def start_state(self, meas):
         return (0.0, self.K1_phi0, 0.0, self.K1_theta0, 0.0, self.K1_psi0)

@@ -1,13 +1,16 @@
 """AttitudeReference: the attitude reference and its derivatives as an FMI 2.0 CS FMU.
 
 Per axis x_ref(t) = offset + amplitude sin(omega t + phase), with the first and second
-derivatives computed analytically (``astftsmc.signals.harmonic``), not by differencing.
-Defaults are the paper's Cases 1 and 2 (0.1 cos t, 0.1 sin t, 0.1 sin t).
+derivatives computed analytically (``astftsmc.signals.harmonic``), not by differencing;
+all nine outputs in one call of astftsmc.step_kernels.reference_outputs, compiled or
+Python (parameter ``kernel``). Defaults are the paper's Cases 1 and 2 (0.1 cos t,
+0.1 sin t, 0.1 sin t).
 """
 
 from astftsmc.fmu_support import DeclaredSlave
 from astftsmc.paper import CASE2
-from astftsmc.signals import Harmonic, harmonic
+from astftsmc.signals import Harmonic
+from astftsmc.step_kernels import PYTHON
 from pythonfmu.default_experiment import DefaultExperiment
 
 AXES = ("phi", "theta", "psi")
@@ -27,22 +30,42 @@ class AttitudeReference(DeclaredSlave):
                            "rad/s")
             self.parameter(f"{ax}_phase", h.phase, f"phase of {ax}_ref (pi/2: cosine)",
                            "rad")
+        self.declare_kernel()
         for order, (prefix, unit) in enumerate((("", "rad"), ("d", "rad/s"),
                                                 ("dd", "rad/s2"))):
             for i, ax in enumerate(AXES):
                 self.declare(f"{prefix}{ax}_ref", "output",
                              ("reference ", "first derivative of reference ",
                               "second derivative of reference ")[order] + ax, unit,
-                             getter=lambda i=i, order=order: harmonic(
-                                 self._time, self._harmonic(i))[order])
+                             vector_index=3 * order + i)
         self._time = 0.0
+        self._harmonics = None  # fixed at the end of initialization
+        self._outputs = None    # (time, output_vector() at that time)
 
     def _harmonic(self, i):
         ax = AXES[i]
         return Harmonic(*(getattr(self, f"{ax}_{f}") for f in Harmonic._fields))
 
+    def output_vector(self):
+        """x_ref, then x_ref', then x_ref'' per axis at the current time."""
+        if self._harmonics is None:
+            harmonics = tuple(self._harmonic(i) for i in range(3))
+            return PYTHON.reference_outputs(self._time, harmonics)
+        if self._outputs is None or self._outputs[0] != self._time:
+            self._outputs = (self._time,
+                             self.kernels.reference_outputs(self._time, self._harmonics))
+        return self._outputs[1]
+
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._time = start_time
+
+    def exit_initialization_mode(self):
+        problems = self.kernel_problems()
+        if problems:
+            self.refuse(problems)
+        self._harmonics = tuple(self._harmonic(i) for i in range(3))
+        self._outputs = None
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
         self._time = current_time + step_size

@@ -9,9 +9,17 @@ package. So no two kinds of FMU share a module: not even identical equations, si
 package imported from one FMU's folder would look for the submodules another FMU needs
 in that folder, which hosts such as ``fmpy.simulate_fmu`` delete after the run.
 Instances of one FMU share its modules, which are the same code.
+
+Compiled kernels: the C99 sources ``astftsmc/csrc/`` are compiled once per build
+(astftsmc.compiled.compile_library, the system ``cc`` or $CC) and the library is added
+to every FMU as ``binaries/<platform>/astftsmc_kernels_<source hash>.<ext>``, beside
+pythonfmu's binary, for the platform built on. The sources travel in the bundled core
+too (so its hash covers them, and the FMU knows the library's name). Without a
+compiler the FMUs are built without the library and run their Python kernels.
 """
 
 import argparse
+import atexit
 import hashlib
 import importlib.util
 import re
@@ -25,6 +33,7 @@ from fmpy.validation import validate_fmu
 from pythonfmu.builder import FmuBuilder
 
 import astftsmc
+from astftsmc import compiled
 from astftsmc.fmu_support import UNITS
 
 from .documentation import index_html
@@ -50,7 +59,12 @@ FMUS = {
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
 CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.py",
                 "signals.py", "paper.py", "integrate.py", "fmu_support.py",
-                "fmu_controller.py", "baselines.py", "rigid_body.py")
+                "fmu_controller.py", "baselines.py", "rigid_body.py", "step_kernels.py",
+                "compiled.py") + tuple(f"csrc/{s}" for s in compiled.SOURCES)
+
+#: build_fmu's default: compile the kernels of ``core_dir`` (once per process and
+#: source hash), or build without them if there is no compiler.
+AUTO = "auto"
 
 _IMPORT = re.compile(r"^(\s*(?:from|import)\s+)astftsmc\b", re.MULTILINE)
 
@@ -79,6 +93,7 @@ def stage(script: Path, work: Path, core_dir: Path = CORE_DIR):
     core_name = core_package_name(script, core_dir)
     staged_core = work / core_name
     staged_core.mkdir()
+    (staged_core / "csrc").mkdir()
     for module in CORE_MODULES:
         shutil.copy2(core_dir / module, staged_core / module)
     text = _IMPORT.sub(lambda m: m.group(1) + core_name, script.read_text())
@@ -106,23 +121,72 @@ def _instantiate(staged: Path, model: str):
     return getattr(module, model)(instance_name="build", resources=str(staged.parent))
 
 
-def _replace_model_description(fmu: Path, xml: bytes):
+def _rewrite_zip(fmu: Path, replace=None, add=None):
+    """Rewrite the archive with some entries' content replaced and others added."""
+    replace, add = dict(replace or {}), dict(add or {})
     with zipfile.ZipFile(fmu) as src:
-        entries = [(info, src.read(info)) for info in src.infolist()]
+        entries = [(info.filename, src.read(info)) for info in src.infolist()]
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
-        for info, data in entries:
-            if info.filename == "modelDescription.xml":
-                data = xml
-            dst.writestr(info.filename, data, zipfile.ZIP_DEFLATED)
+        for name, data in entries:
+            if name not in add:
+                dst.writestr(name, replace.get(name, data), zipfile.ZIP_DEFLATED)
+        for name, data in add.items():
+            dst.writestr(name, data, zipfile.ZIP_DEFLATED)
+
+
+_KERNEL_LIBRARIES = {}     # source hash -> compiled library (or the CompilerError)
+
+
+def kernel_library(core_dir: Path = CORE_DIR) -> Path:
+    """The compiled kernels of ``core_dir``/csrc, compiled once per process into a
+    temporary folder; raises compiled.CompilerError."""
+    digest = compiled.source_hash(Path(core_dir) / "csrc")
+    if digest not in _KERNEL_LIBRARIES:
+        out = tempfile.mkdtemp(prefix="astftsmc_kernels_")
+        atexit.register(shutil.rmtree, out, True)
+        try:
+            _KERNEL_LIBRARIES[digest] = compiled.compile_library(
+                out, csrc=Path(core_dir) / "csrc")
+        except compiled.CompilerError as e:
+            _KERNEL_LIBRARIES[digest] = e
+    result = _KERNEL_LIBRARIES[digest]
+    if isinstance(result, Exception):
+        raise result
+    return result
+
+
+def _reproduces_python(library: Path, core_name: str) -> bool:
+    """Whether the compiled kernels give the bundled core's Python kernels' results
+    (step_kernels.disagreements); if not (an equation changed on one side only), the
+    library is left out and the FMU runs the Python kernels, with a printed warning."""
+    kernels = importlib.import_module(f"{core_name}.step_kernels")
+    binding = importlib.import_module(f"{core_name}.compiled")
+    try:
+        differ = kernels.disagreements(binding.load(library))
+    except binding.KernelUnavailable as e:
+        differ = [str(e)]
+    if differ:
+        print(f"warning: the compiled kernels at {library} do not reproduce the Python "
+              f"kernels bundled as {core_name} ({', '.join(differ)}): left out",
+              file=sys.stderr)
+    return not differ
 
 
 def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
-              core_dir: Path = CORE_DIR, script: Path | None = None) -> Path:
+              core_dir: Path = CORE_DIR, script: Path | None = None,
+              library=AUTO) -> Path:
     """Build, complete and validate one FMU; returns its path. Raises BuildError.
 
     ``core_dir`` is the equations package to bundle (another version of it, in tests);
-    ``script`` an FMU script other than ours (test FMUs), whose class is ``model``.
+    ``script`` an FMU script other than ours (test FMUs), whose class is ``model``;
+    ``library`` the compiled kernels to bundle: AUTO (compiled from ``core_dir``, or
+    none without a compiler), a path, or None (none: the FMU runs Python kernels).
     """
+    if library == AUTO:
+        try:
+            library = kernel_library(core_dir)
+        except compiled.CompilerError:
+            library = None
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     fmu = output_dir / f"{model}.fmu"
@@ -132,6 +196,8 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
                                                core_dir)
         _forget(staged.stem, core_name)
         slave = _instantiate(staged, model)
+        if library is not None and not _reproduces_python(library, core_name):
+            library = None
         docs = work / "documentation"
         docs.mkdir()
         (docs / "index.html").write_text(index_html(
@@ -146,16 +212,22 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             xml = z.read("modelDescription.xml")
         starts = {v.name: v.getter() for v in slave.vars.values()
                   if v.causality.name in ("parameter", "input")}
-        _replace_model_description(fmu, complete(xml, slave.declared, UNITS,
-                                                 astftsmc.__version__, starts))
+        add = {}
+        if library is not None:
+            library = Path(library)
+            add[f"binaries/{compiled.platform_folder()}/{library.name}"] = \
+                library.read_bytes()
+        _rewrite_zip(fmu, replace={"modelDescription.xml": complete(
+            xml, slave.declared, UNITS, astftsmc.__version__, starts)}, add=add)
     problems = validate_fmu(str(fmu))
     if problems:
         raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))
     return fmu
 
 
-def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS)) -> list:
-    return [build_fmu(m, output_dir) for m in models]
+def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS),
+              library=AUTO) -> list:
+    return [build_fmu(m, output_dir, library=library) for m in models]
 
 
 def make_parser():
@@ -174,9 +246,14 @@ def make_parser():
 def build_from_args(args):
     """Build what ``args`` asks for; 0 if everything built and validated."""
     failed = 0
+    try:
+        library = kernel_library()
+    except compiled.CompilerError as e:
+        print(f"compiled kernels skipped ({e}): the FMUs will run their Python kernels")
+        library = None
     for model in args.models or FMUS:
         try:
-            fmu = build_fmu(model, args.output_dir)
+            fmu = build_fmu(model, args.output_dir, library=library)
         except BuildError as e:
             print(f"error: {e}", file=sys.stderr)
             failed += 1

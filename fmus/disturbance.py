@@ -8,12 +8,14 @@ Each of the six outputs has its own profile (``astftsmc.signals.disturbance``):
 A(t) is ``amplitude`` until the first of ``schedule_n`` breakpoints, then
 ``schedule_A<k>`` from ``schedule_t<k>`` on (the paper's robustness test). n(t) is
 band-limited noise, reproducible from ``noise_seed`` at any host step. The outputs are
-functions of time only. Defaults are the paper's Case 2.
+functions of time only (astftsmc.step_kernels.disturbance_outputs, compiled or Python:
+parameter ``kernel``). Defaults are the paper's Case 2.
 """
 
 from astftsmc.fmu_support import DeclaredSlave
 from astftsmc.paper import CASE2
-from astftsmc.signals import SCHEDULE_POINTS, DisturbanceProfile, disturbance
+from astftsmc.signals import SCHEDULE_POINTS, DisturbanceProfile
+from astftsmc.step_kernels import PYTHON
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import Integer
 
@@ -62,14 +64,15 @@ class Disturbance(DeclaredSlave):
                                f"breakpoint {k}", "s")
                 self.parameter(f"{out}_schedule_A{k}", a_k, f"{out}: sine amplitude "
                                f"from breakpoint {k} on", unit)
-        for out in OUTPUTS:
+        self.declare_kernel()
+        for i, out in enumerate(OUTPUTS):
             self.declare(out, "output",
                          ("mismatched disturbance " if out.startswith("d1") else
                           "matched disturbance ") + out,
-                         "rad/s" if out.startswith("d1") else "rad/s2",
-                         getter=lambda out=out: disturbance(self._time, self._profile(out)))
+                         "rad/s" if out.startswith("d1") else "rad/s2", vector_index=i)
         self._time = 0.0
-        self._profiles = None   # fixed at the end of initialization
+        self._profiles = None   # fixed at the end of initialization, in OUTPUTS order
+        self._outputs = None    # (time, output_vector() at that time)
 
     def _read_profile(self, out):
         get = lambda field: getattr(self, f"{out}_{field}")  # noqa: E731
@@ -79,10 +82,15 @@ class Disturbance(DeclaredSlave):
         return DisturbanceProfile(**{f: get(f) for f in _DOCS}, schedule=schedule,
                                   noise_seed=get("noise_seed"))
 
-    def _profile(self, out):
+    def output_vector(self):
+        """The six outputs at the current time, one kernel call per time."""
         if self._profiles is None:
-            return self._read_profile(out)
-        return self._profiles[out]
+            profiles = tuple(self._read_profile(out) for out in OUTPUTS)
+            return PYTHON.disturbance_outputs(self._time, profiles)
+        if self._outputs is None or self._outputs[0] != self._time:
+            self._outputs = (self._time,
+                             self.kernels.disturbance_outputs(self._time, self._profiles))
+        return self._outputs[1]
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._time = start_time
@@ -101,9 +109,12 @@ class Disturbance(DeclaredSlave):
                     not getattr(self, f"{out}_noise_sample_time") > 0.0:
                 problems.append(f"{out}_noise_sample_time must be positive when "
                                 f"{out}_noise_std is not 0")
+        problems += self.kernel_problems()
         if problems:
             self.refuse(problems)
-        self._profiles = {out: self._read_profile(out) for out in OUTPUTS}
+        self._profiles = tuple(self._read_profile(out) for out in OUTPUTS)
+        self._outputs = None
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
         self._time = current_time + step_size

@@ -27,6 +27,18 @@ fmi2ExitInitializationMode with a logged reason.</li>
 <li>The FMU has <code>canHandleVariableCommunicationStepSize</code>; inside a step it
 integrates with fixed-step RK4 (see <code>internal_step</code>) with inputs held.</li>
 </ul>
+<h2>Compiled and Python kernels (parameter <code>kernel</code>)</h2>
+<p>Each communication step (every RK4 substep, the input ramp, the law or the
+dynamics) and each evaluation of the outputs is one call of a kernel. With
+<code>kernel = "compiled"</code> (the default) that is a C99 function in
+<code>binaries/&lt;platform&gt;/astftsmc_kernels_&lt;hash&gt;</code>, compiled when the
+FMU was built (without contraction or fast-math) and called through
+<code>ctypes</code>; with <code>kernel = "python"</code> it is the readable Python
+reference (<code>astftsmc.step_kernels</code> in <code>resources/</code>). The two give
+the same numbers (bit for bit where measured). If the compiled library is missing or
+cannot be loaded on this platform the FMU logs one warning naming the reason and the
+path when initialization ends, and runs the Python kernel. Any other value of
+<code>kernel</code> is refused in fmi2ExitInitializationMode.</p>
 """
 
 

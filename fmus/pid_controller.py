@@ -10,10 +10,11 @@ Keeps the controller port contract's inputs and torques (no sliding variable and
 adaptive gains to report).
 """
 
-from astftsmc.baselines import PIDGains, pid_law
+from astftsmc.baselines import PIDGains
 from astftsmc.control import AXES
 from astftsmc.fmu_controller import ControllerSlave
 from astftsmc.paper import CASE2, pid_settings
+from astftsmc.step_kernels import PID_LAW
 from pythonfmu.default_experiment import DefaultExperiment
 
 
@@ -22,6 +23,7 @@ class CascadedPID(ControllerSlave):
     description = "Cascaded attitude PID: angle P loop, rate PI loop with feed-forward"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=1e-3)
     sliding_variable = None
+    law_id = PID_LAW
     torque_dependencies = {ax: (ax, f"d{ax}", f"{ax}_ref", f"d{ax}_ref", f"dd{ax}_ref")
                            for ax in AXES}
 
@@ -41,10 +43,6 @@ class CascadedPID(ControllerSlave):
     def freeze(self):
         return (PIDGains(**{n: getattr(self, n) for n in PIDGains._fields}),
                 (self.Jxx, self.Jyy, self.Jzz))
-
-    def law(self, meas, ref, x):
-        gains, J = self.frozen
-        return pid_law(*meas, ref, x, gains, *J)
 
     def start_state(self, meas):
         return (0.0, 0.0, 0.0)

@@ -2,17 +2,17 @@
 
 Integrates x1' = x2 + d1, x2' = f(x) + g(x) U + d2 between communication points with
 fixed-step RK4 at ``internal_step`` (the step is split into equal substeps no longer
-than it), inputs held over the step. Outputs are states: they depend on no input
-within an instant, so the plant breaks every algebraic loop it is part of.
+than it), inputs held over the step: astftsmc.step_kernels.plant_step, compiled or
+Python (parameter ``kernel``). Outputs are states: they depend on no input within an
+instant, so the plant breaks every algebraic loop it is part of.
 """
 
 from math import cos
 
-from astftsmc.dynamics import body_rates, plant_rates
 from astftsmc.fmu_support import (PLANT_STATES as STATES, DeclaredSlave,
                                   declare_plant_contract, plant_inputs)
-from astftsmc.integrate import rk4_step, substeps
 from astftsmc.paper import CASE2
+from astftsmc.step_kernels import PYTHON
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
@@ -25,21 +25,26 @@ class QuadrotorAttitude(DeclaredSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        declare_plant_contract(self, CASE2.J_plant, tuple(CASE2.x1_0) + tuple(CASE2.x2_0),
-                               self._x, self._body_rates)
+        declare_plant_contract(self, CASE2.J_plant, tuple(CASE2.x1_0) + tuple(CASE2.x2_0))
         self.parameter("cos_theta_min", 0.05, "the plant stops (gimbal lock) when "
                        "|cos(theta)| falls below this")
         self._state = None      # None until initialization ends: outputs follow *0
+        self._outputs = None    # output_vector() of the state, once computed
         self._stopped = None    # the reason, once gimbal lock stopped the plant
+        self._J = None
 
     def _x(self):
         if self._state is None:
             return tuple(getattr(self, f"{n}0") for n in STATES)
         return self._state
 
-    def _body_rates(self):
-        phi, theta, _, dphi, dtheta, dpsi = self._x()
-        return body_rates(phi, theta, dphi, dtheta, dpsi)
+    def output_vector(self):
+        """phi .. dpsi, p, q, r (step_kernels.plant_outputs), once per state."""
+        if self._state is None:
+            return PYTHON.plant_outputs(self._x())
+        if self._outputs is None:
+            self._outputs = self.kernels.plant_outputs(self._state)
+        return self._outputs
 
     def _gimbal_lock(self, t, theta):
         if abs(cos(theta)) < self.cos_theta_min:
@@ -58,31 +63,28 @@ class QuadrotorAttitude(DeclaredSlave):
         lock = self._gimbal_lock(0.0, self.theta0)
         if lock:
             problems.append(lock)
+        problems += self.kernel_problems()
         if problems:
             self.refuse(problems)
         self._state = self._x()
+        self._outputs = None
+        self._J = (self.Jxx, self.Jyy, self.Jzz)
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
         if self._stopped:
             self.log(self._stopped, Fmi2Status.error)
             return False
-        n = substeps(step_size, self.internal_step)
-        h = step_size / n
         u, d1, d2 = plant_inputs(self)
-        args = u + d1 + d2 + (self.Jxx, self.Jyy, self.Jzz)
-
-        def rates(t, x):
-            return plant_rates(*x, *args)
-
-        x = self._state
-        for k in range(n):
-            x = rk4_step(rates, 0.0, x, h)
-            lock = self._gimbal_lock(current_time + (k + 1) * h, x[1])
-            if lock:
-                # Discard the step: the outputs stay those of current_time, the last
-                # time the host was told of, and every later step is refused.
-                self._stopped = lock
-                self.log(lock, Fmi2Status.error)
-                return False
+        x, lock = self.kernels.plant_step(self._state, u, d1, d2, self._J, current_time,
+                                          step_size, self.internal_step,
+                                          self.cos_theta_min)
+        if lock:
+            # Discard the step: the outputs stay those of current_time, the last
+            # time the host was told of, and every later step is refused.
+            self._stopped = self._gimbal_lock(*lock)
+            self.log(self._stopped, Fmi2Status.error)
+            return False
         self._state = x
+        self._outputs = None
         return True

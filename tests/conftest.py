@@ -9,37 +9,54 @@ import pytest
 
 from fmus.build import FMUS, build_all
 
-#: The monolithic Case 2 reference (pure Python, RK4 at 1e-4 s, rows every 1 ms, 20 s)
-#: that several test files compare against. It takes about 40 s of one core, so it is
-#: computed once, in a process of its own started when the session starts, on the
-#: core the rest of the suite leaves idle.
-_CASE2_REFERENCE = """
+#: Long computations several tests compare against, each run once per session in a
+#: process of its own, on the core the rest of the suite leaves idle. name -> (script
+#: writing its result to argv[1], whether it needs the session's FMUs as argv[2]).
+_JOBS = {
+    # the monolithic Case 2 reference: pure Python, RK4 at 1e-4 s, rows every 1 ms,
+    # 20 s (about 40 s of one core)
+    "case2_reference": ("""
 import sys, numpy as np
 from astftsmc.paper import CASE2
 from astftsmc.reference_sim import simulate
 np.save(sys.argv[1], simulate(CASE2, step=1e-4, output_interval=1e-3))
-"""
+""", False),
+    # Case 2 co-simulated with every FMU on its Python kernel (about 35 s)
+    "case2_python_kernels": ("""
+import sys, numpy as np
+from orchestrator.api import run
+r = run("scenarios/case2.toml", fmu_dir=sys.argv[2], values={f"{c}.kernel": "python"
+        for c in ("controller", "plant", "reference", "disturbance")})
+assert r.error is None, r.error
+np.save(sys.argv[1], r.rows)
+""", True),
+}
+_wanted = set()
 _background = {}
 
 
-def pytest_collection_finish(session):
-    """Start the background reference if any collected test needs it."""
+def _start(name, *args):
     import tempfile
     from pathlib import Path
-    if not any("case2_reference" in getattr(item, "fixturenames", ())
-               for item in session.items):
-        return
-    folder = Path(tempfile.mkdtemp(prefix="astftsmc-case2-reference-"))
-    path = folder / "case2.npy"
-    _background["case2"] = (subprocess.Popen([sys.executable, "-c", _CASE2_REFERENCE,
-                                              str(path)]), path)
+    path = Path(tempfile.mkdtemp(prefix=f"astftsmc-{name}-")) / "result.npy"
+    root = Path(__file__).resolve().parent.parent
+    _background[name] = (subprocess.Popen([sys.executable, "-c", _JOBS[name][0],
+                                           str(path), *map(str, args)], cwd=root), path)
 
 
-@pytest.fixture(scope="session")
-def case2_reference():
-    """Case 2, monolithic pure-Python RK4 at 1e-4, rows every 1 ms (20 s)."""
-    process, path = _background["case2"]
-    assert process.wait() == 0, "the background Case 2 reference failed"
+def pytest_collection_finish(session):
+    """Note the background jobs the collected tests need; start those that need no
+    FMUs (the others start once the FMUs are built)."""
+    for item in session.items:
+        _wanted.update(n for n in getattr(item, "fixturenames", ()) if n in _JOBS)
+    for name in _wanted:
+        if not _JOBS[name][1]:
+            _start(name)
+
+
+def _result(name):
+    process, path = _background[name]
+    assert process.wait() == 0, f"the background job {name} failed"
     result = np.load(path)
     path.unlink()
     path.parent.rmdir()
@@ -47,9 +64,24 @@ def case2_reference():
 
 
 @pytest.fixture(scope="session")
+def case2_reference():
+    """Case 2, monolithic pure-Python RK4 at 1e-4, rows every 1 ms (20 s)."""
+    return _result("case2_reference")
+
+
+@pytest.fixture(scope="session")
+def case2_python_kernels(fmu_dir):
+    """The rows of Case 2 (scenarios/case2.toml) with every FMU on its Python kernel."""
+    return _result("case2_python_kernels")
+
+
+@pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)
+    for name in _wanted:
+        if _JOBS[name][1]:
+            _start(name, out)
     return out
 
 

@@ -114,3 +114,35 @@ def refusal(path, values, name="refusing"):
     finally:
         s.free()
     return info.value
+
+
+# -- computing an independent reference once per test session ----------------------
+
+def _key(value):
+    if isinstance(value, dict):
+        return tuple(sorted((k, _key(v)) for k, v in value.items()))
+    if isinstance(value, (list, tuple)):
+        return tuple(_key(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return (value.shape, value.dtype.str, value.tobytes())
+    if callable(value):
+        return id(value)
+    return value
+
+
+def memoized(function):
+    """``function`` remembering its results by the values of its arguments (dicts,
+    lists and arrays by content): a reference that several tests (or both kernels'
+    runs of one test) compare against is computed once. Results come back as copies,
+    so no test can change another's."""
+    import copy
+    import functools
+    results = {}
+
+    @functools.wraps(function)
+    def remembered(*args, **kwargs):
+        key = (_key(args), _key(kwargs))
+        if key not in results:
+            results[key] = function(*args, **kwargs)
+        return copy.deepcopy(results[key])
+    return remembered

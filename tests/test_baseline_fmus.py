@@ -30,7 +30,8 @@ import pytest
 from fmpy import read_model_description
 
 from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
-                         psi_matrix, refusal, run, same_instant_reactions, sig)
+                         memoized, psi_matrix, refusal, run, same_instant_reactions,
+                         sig)
 
 AXES = ("phi", "theta", "psi")
 MEASURED = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
@@ -291,14 +292,15 @@ BASELINES = {
 def test_declared_defaults_are_the_documented_ones(fmu_paths, model):
     """Every parameter's start value in modelDescription.xml is the value written
     above from the spec and the gain rules, and no other parameter exists (besides
-    input_interpolation, 0 = held). pythonfmu 0.7.0 writes Real starts with 16
+    input_interpolation, 0 = held, and kernel, "compiled"). pythonfmu 0.7.0 writes Real starts with 16
     significant digits ('.16g'), which does not round-trip every double (5/3 is
     written 1.666666666666667): hence a relative 1e-15, not equality."""
     _, _, default, _ = BASELINES[model]
     md = read_model_description(str(fmu_paths[model]))
     params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
-    assert set(params) == set(default) | {"input_interpolation"}
+    assert set(params) == set(default) | {"input_interpolation", "kernel"}
     assert int(params["input_interpolation"].start) == 0
+    assert params["kernel"].start == "compiled"
     for name, value in default.items():
         assert float(params[name].start) == pytest.approx(value, rel=1e-15, abs=0), name
 
@@ -352,6 +354,7 @@ def check_no_sign_trap(model, P, u0):
 
 
 T, H = 0.5, 1e-3
+KERNELS = ("compiled", "python")    # the FMUs' kernel parameter
 
 
 @pytest.fixture(scope="module")
@@ -363,18 +366,22 @@ def inputs_at_grid():
 
 @pytest.fixture(scope="module")
 def baseline_runs(fmu_paths, inputs_at_grid):
-    """(model, 'default' | 'custom') -> FMU outputs. The default run sets no
-    parameter at all (only the input table)."""
+    """(model, 'default' | 'custom', kernel) -> FMU outputs. The default run with the
+    compiled kernel sets no parameter at all (only the input table); the Python
+    kernel's runs add kernel = "python" and nothing else."""
     t, table, _ = inputs_at_grid
     runs = {}
     for model, (_, outputs, _, custom) in BASELINES.items():
         for label, start in (("default", {}), ("custom", custom)):
-            result = run(fmu_paths[model], T, H, table, start)
-            np.testing.assert_array_equal(result["time"], t)
-            runs[model, label] = columns(result, outputs)
+            for kernel in KERNELS:
+                values = start if kernel == "compiled" else dict(start, kernel=kernel)
+                result = run(fmu_paths[model], T, H, table, values)
+                np.testing.assert_array_equal(result["time"], t)
+                runs[model, label, kernel] = columns(result, outputs)
     return runs
 
 
+@memoized
 def reference(model, P, inputs, torque=None, **timing):
     make, _, _, _ = BASELINES[model]
     built = make(P) if torque is None else make(P, torque)
@@ -412,17 +419,20 @@ def _report(label, model, got, ref):
 TOL = 1e-12
 
 
+@pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("label", ["default", "custom"])
 @pytest.mark.parametrize("model", BASELINES)
-def test_baseline_matches_spec_reference(model, label, baseline_runs, inputs_at_grid):
+def test_baseline_matches_spec_reference(model, label, kernel, baseline_runs,
+                                         inputs_at_grid):
     """u (and s, K1, K2 / the rate-error integrals) of the FMU against the reference
     written from the spec, with its documented defaults (no parameter set) or with
-    non-default values of every parameter set through start_values."""
+    non-default values of every parameter set through start_values; with the
+    compiled kernels (the default) and with the Python ones."""
     _, _, default, custom = BASELINES[model]
     P = default if label == "default" else custom
     _, _, u = inputs_at_grid
     check_no_sign_trap(model, P, u[0])
-    got = baseline_runs[model, label]
+    got = baseline_runs[model, label, kernel]
     ref = reference(model, P, u)
     d = _report(f"{model} {label}", model, got, ref)
     assert np.max(d) < TOL
@@ -461,7 +471,7 @@ def test_baseline_parameters_are_applied(model, baseline_runs, inputs_at_grid):
     u = J a per axis (not N x2 + J Psi a)."""
     _, _, default, custom = BASELINES[model]
     _, _, u = inputs_at_grid
-    got = baseline_runs[model, "custom"]
+    got = baseline_runs[model, "custom", "compiled"]
     other = reference(model, dict(default, internal_step=custom["internal_step"]), u)
     off = np.max(np.abs(got[:, 0:3] - other[:, 0:3]))
     paper_J = dict(zip(("Jxx", "Jyy", "Jzz"), J_PAPER))

@@ -33,7 +33,7 @@ from fmpy import read_model_description
 from fmpy.util import read_csv
 
 from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
-                         psi_matrix, refusal, run, sig, substep_count)
+                         memoized, psi_matrix, refusal, run, sig, substep_count)
 
 AXES = ("phi", "theta", "psi")
 PLANT_INPUTS = tuple(f"u_{a}" for a in AXES) + tuple(f"d1_{a}" for a in AXES) \
@@ -46,6 +46,18 @@ CONTROLLER_INPUTS = MEASURED + REFERENCE
 CONTROLLER_OUTPUTS = tuple(f"{k}_{a}" for k in ("u", "s", "K1", "K2", "d1_hat", "d2_hat")
                            for a in AXES)
 DISTURBANCES = tuple(f"d1_{a}" for a in AXES) + tuple(f"d2_{a}" for a in AXES)
+
+
+@pytest.fixture(params=["compiled", "python"])
+def kernel(request):
+    """The FMUs' ``kernel`` parameter: the tests that take this fixture run with the
+    compiled kernels (the default: nothing set) and with the Python ones."""
+    return request.param
+
+
+def with_kernel(start_values, kernel):
+    """The start values, plus kernel = "python" for the Python kernel's run."""
+    return start_values if kernel == "compiled" else dict(start_values, kernel=kernel)
 
 
 # ----------------------------------------------------------------------------------
@@ -97,6 +109,7 @@ def plant_rhs(x, U, d1, d2, J):
     return np.concatenate([x2 + d1, x2dot])
 
 
+@memoized
 def plant_reference(t, u_table, x0, J, internal_step, hold_end=False):
     """Rows (phi..dpsi, p, q, r) at the communication points, FMPy's input timing."""
     def advance(x, u, step):
@@ -155,7 +168,7 @@ def _plant_x0_J(start):
     return x0, np.array([start["Jxx"], start["Jyy"], start["Jzz"]])
 
 
-def test_plant_matches_independent_rk4_reference(fmu_paths):
+def test_plant_matches_independent_rk4_reference(fmu_paths, kernel):
     """Plant under simulate_fmu with inputs, non-default J and start values, against
     our RK4 of the spec equations at the same substep with the same held inputs: all
     nine outputs, p, q, r included."""
@@ -163,7 +176,7 @@ def test_plant_matches_independent_rk4_reference(fmu_paths):
     t = comm_grid(T, h)
     table = input_table(t, plant_inputs(t))
     start = dict(PLANT_START, internal_step=internal_step)
-    result = run(fmu_paths["QuadrotorAttitude"], T, h, table, start)
+    result = run(fmu_paths["QuadrotorAttitude"], T, h, table, with_kernel(start, kernel))
     np.testing.assert_array_equal(result["time"], t)
 
     x0, J = _plant_x0_J(start)
@@ -219,17 +232,18 @@ def test_plant_honours_internal_step(fmu_paths):
     assert min(others[2], others[5], fine) > 1e3 * max(same, 1e-12)
 
 
-def test_plant_refuses_gimbal_lock(fmu_paths):
+def test_plant_refuses_gimbal_lock(fmu_paths, kernel):
     """Spec section 1: the plant refuses to continue when |cos(theta)| drops below
     cos_theta_min. Started at theta0 = 1.3 rad with dtheta0 = 3 rad/s it crosses
     acos(0.05) = 1.5208 rad at t ~ 0.0736 s; FMPy sees fmi2Discard + terminated and
     returns a truncated result (no exception), so the host must check the last time."""
     result = run(fmu_paths["QuadrotorAttitude"], 0.3, 1e-3,
-                 start_values=dict(theta0=1.3, dtheta0=3.0))
+                 start_values=with_kernel(dict(theta0=1.3, dtheta0=3.0), kernel))
     assert result["time"][-1] < 0.08
     assert np.all(np.abs(np.cos(result["theta"])) >= 0.05)
     with pytest.raises(Exception):          # already locked at the start: refused
-        run(fmu_paths["QuadrotorAttitude"], 0.1, 1e-3, start_values=dict(theta0=1.56))
+        run(fmu_paths["QuadrotorAttitude"], 0.1, 1e-3,
+            start_values=with_kernel(dict(theta0=1.56), kernel))
 
 
 # ----------------------------------------------------------------------------------
@@ -345,6 +359,7 @@ def controller_inputs_at(t):
     return columns(input_table(t, controller_inputs(t)), CONTROLLER_INPUTS)
 
 
+@memoized
 def controller_reference(t, P, **timing):
     return emulate_fmpy(t, controller_inputs_at(t), *controller_reference_model(P),
                         **timing)
@@ -384,11 +399,11 @@ def _report(label, got, ref):
 CONTROLLER_TOL = 1e-7
 
 
-def test_controller_defaults_are_case2_and_match_reference(fmu_paths):
+def test_controller_defaults_are_case2_and_match_reference(fmu_paths, kernel):
     """Controller with its default parameters (only inputs given) against the spec
     reference with the paper's Case 2 gains: proves both the defaults and the law."""
     got, ref = controller_run_and_reference(fmu_paths["ASTFTSMC"], CASE2_CONTROLLER,
-                                            0.5, 1e-3, {})
+                                            0.5, 1e-3, with_kernel({}, kernel))
     d = _report("controller Case 2 defaults", got, ref)
     assert np.max(d) < CONTROLLER_TOL
     # FMPy's timing matters for the feedthrough outputs: recording u(t_{k+1}) with the
@@ -403,11 +418,12 @@ def test_controller_defaults_are_case2_and_match_reference(fmu_paths):
     assert np.max(np.abs(got[-1, 6:9] - got[0, 6:9])) > 0.1   # K1
 
 
-def test_controller_custom_gains_match_reference(fmu_paths):
+def test_controller_custom_gains_match_reference(fmu_paths, kernel):
     """Non-default gains, observer constants, controller J and internal_step, all set
     through start_values, against the reference with the same values."""
     got, ref = controller_run_and_reference(fmu_paths["ASTFTSMC"], CUSTOM_CONTROLLER,
-                                            0.5, 1e-3, CUSTOM_CONTROLLER)
+                                            0.5, 1e-3,
+                                            with_kernel(CUSTOM_CONTROLLER, kernel))
     d = _report("controller custom gains", got, ref)
     assert np.max(d) < CONTROLLER_TOL
     # K1_psi0 = 0.5 < Km: K1_psi must grow at eta = 0.8 from the start.
@@ -419,16 +435,18 @@ def test_controller_custom_gains_match_reference(fmu_paths):
     assert np.max(np.abs(got[:, 0:3] - case2[:, 0:3])) > 1e-2
 
 
-def test_controller_without_observer_feedback(fmu_paths):
+def test_controller_without_observer_feedback(fmu_paths, kernel):
     """observer_feedback=False: the hats still run (and are reported) but are zero
     inside s and U. Matches the reference with that switch, differs from True."""
     T, h = 0.5, 1e-3
     on = dict(CUSTOM_CONTROLLER, internal_step=5e-4)
     off = dict(on, observer_feedback=False)
-    got_off, ref_off = controller_run_and_reference(fmu_paths["ASTFTSMC"], off, T, h, off)
+    got_off, ref_off = controller_run_and_reference(fmu_paths["ASTFTSMC"], off, T, h,
+                                                    with_kernel(off, kernel))
     d = _report("controller observer_feedback=False", got_off, ref_off)
     assert np.max(d) < CONTROLLER_TOL
-    got_on, ref_on = controller_run_and_reference(fmu_paths["ASTFTSMC"], on, T, h, on)
+    got_on, ref_on = controller_run_and_reference(fmu_paths["ASTFTSMC"], on, T, h,
+                                                  with_kernel(on, kernel))
     assert np.max(np.abs(got_on - ref_on)) < CONTROLLER_TOL
     # The switch changes the torques and the surface noticeably, ...
     assert np.max(np.abs(got_on[:, 0:3] - got_off[:, 0:3])) > 1e-2
@@ -505,6 +523,7 @@ def controller_host_reference(P, mode, times, init_inputs, step_inputs, ramp=inp
     return np.array(rows)
 
 
+@memoized
 def controller_reference_interpolated(t, P, mode, inputs=None, end_inputs=False):
     """The controller reference under FMPy's loop with input_interpolation = mode.
 
@@ -613,7 +632,7 @@ def _first_step_held(mode, t, step, t_last, last, current):
 
 
 @pytest.mark.parametrize("mode", [RAMP_FROM_PREVIOUS, EXTRAPOLATE])
-def test_controller_input_interpolation_under_a_custom_host(mode, fmu_paths):
+def test_controller_input_interpolation_under_a_custom_host(mode, fmu_paths, kernel):
     """What FMPy cannot exercise, driven through orchestrator.slave.Slave: unequal
     steps (1, 2, 0.5, 1.5 ms repeated, so t - t_last differs from the step), and the
     end-of-step inputs set before each doStep (Gauss-Seidel timing: u(t_{k+1}) before
@@ -631,7 +650,7 @@ def test_controller_input_interpolation_under_a_custom_host(mode, fmu_paths):
     slave = Slave(fmu_paths["ASTFTSMC"], "ctrl")
     try:
         slave.setup(0.0)
-        slave.set(P)
+        slave.set(with_kernel(P, kernel))
         slave.enter_initialization()
         slave.set(dict(zip(CONTROLLER_INPUTS, u[0])))
         slave.exit_initialization()
@@ -712,7 +731,7 @@ def test_disturbance_defaults_are_case2(fmu_paths):
     assert diff < SIGNAL_TOL
 
 
-def test_disturbance_robustness_amplitude_schedule(fmu_paths):
+def test_disturbance_robustness_amplitude_schedule(fmu_paths, kernel):
     """Robustness test: d2 = A(t) sin t, A = 0 (t < 10), 0.1 (10 <= t < 20), 0.5 after,
     by the schedule parameters only; d1 = 0. The grid contains t = 10 and t = 20
     exactly, so the [t >= t_k] side of each breakpoint is checked too."""
@@ -720,7 +739,7 @@ def test_disturbance_robustness_amplitude_schedule(fmu_paths):
              **_every("d2", amplitude=0.0, omega=1.0, phase=0.0, schedule_n=2,
                       schedule_t1=10.0, schedule_A1=0.1, schedule_t2=20.0,
                       schedule_A2=0.5)}
-    r = _disturbance(fmu_paths, 25.0, 0.05, start)
+    r = _disturbance(fmu_paths, 25.0, 0.05, with_kernel(start, kernel))
     t = r["time"]
     assert 10.0 in t and 20.0 in t
     A = np.where(t < 10, 0.0, np.where(t < 20, 0.1, 0.5))
@@ -751,11 +770,12 @@ def test_disturbance_step_offset_and_phase(fmu_paths):
 NOISE = _every("d2", amplitude=0.0, noise_std=0.02, noise_sample_time=0.01)
 
 
-def test_disturbance_noise_reproducible_across_host_steps(fmu_paths):
+def test_disturbance_noise_reproducible_across_host_steps(fmu_paths, kernel):
     """Same seed: identical values at the common times of two host steps (1 ms and
     4 ms); different seed: a different signal. Noise is a function of (seed, t)."""
     start = {**_every("d1", amplitude=0.0), **NOISE, "d2_phi_noise_seed": 7,
              "d2_theta_noise_seed": 7, "d2_psi_noise_seed": 8}
+    start = with_kernel(start, kernel)
     fine = _disturbance(fmu_paths, 2.0, 1e-3, start)
     coarse = _disturbance(fmu_paths, 2.0, 4e-3, start)
     common = fine[::4]
@@ -812,12 +832,12 @@ REF_PARAMS = {"phi": dict(offset=0.1, amplitude=0.3, omega=2.0, phase=0.4),
               "psi": dict(offset=0.5, amplitude=0.7, omega=0.5, phase=math.pi / 2)}
 
 
-def test_attitude_reference_analytic_and_consistent(fmu_paths):
+def test_attitude_reference_analytic_and_consistent(fmu_paths, kernel):
     """x_ref = offset + A sin(wt + phase), x' = A w cos(.), x'' = -A w^2 sin(.), for
     non-default parameters on every axis; then a loose finite-difference check."""
     start = {f"{ax}_{k}": v for ax, p in REF_PARAMS.items() for k, v in p.items()}
     h, T = 1e-3, 2.0
-    r = run(fmu_paths["AttitudeReference"], T, h, start_values=start)
+    r = run(fmu_paths["AttitudeReference"], T, h, start_values=with_kernel(start, kernel))
     t = r["time"]
     np.testing.assert_array_equal(t, comm_grid(T, h))
     for ax, p in REF_PARAMS.items():

@@ -1,0 +1,281 @@
+"""Each FMU's whole communication step, and its outputs, as one function.
+
+These are the readable reference kernels: composed from the per-equation functions of
+this package (:func:`~astftsmc.integrate.rk4_step`, :func:`~astftsmc.dynamics.plant_rates`,
+:func:`~astftsmc.control.astftsmc_law`, ...) and lifted out of the FMUs' ``do_step``
+and getters with exactly the floating-point operations, in the same order, that the
+FMUs performed before, so an FMU running them gives its former results bit for bit.
+``astftsmc/csrc/`` holds their C99 twin (:mod:`astftsmc.compiled` binds it), with
+the same signatures at the Python level; :data:`PYTHON` and a loaded
+:class:`astftsmc.compiled.CompiledKernels` are interchangeable.
+
+Arguments are plain floats and tuples of floats; every kernel returns tuples.
+Controller laws are named by a number (:data:`ASTFTSMC_LAW` ...) and take their
+parameters as one flat tuple of floats (:func:`law_parameters`), the layout the C
+kernels read.
+"""
+
+from functools import lru_cache
+from math import cos, pi
+
+from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
+                        astsmc_law, pid_law)
+from .control import ASTFTSMCGains, astftsmc_law
+from .dynamics import body_rates, plant_rates
+from .integrate import rk4_step, substeps
+from .rigid_body import euler_from_quaternion, euler_rates, normalized, rigid_body_rates
+from .signals import DisturbanceProfile, SCHEDULE_POINTS, disturbance, harmonic
+
+#: The values of the FMUs' ``kernel`` parameter.
+KERNELS = ("compiled", "python")
+
+#: Controller laws, numbered as the C kernels know them.
+ASTFTSMC_LAW, ASTSMC_LAW, ASTNTSMC_LAW, PID_LAW = 0, 1, 2, 3
+#: law -> (gains type, controller states)
+LAWS = {ASTFTSMC_LAW: (ASTFTSMCGains, 21), ASTSMC_LAW: (ASTSMCGains, 6),
+        ASTNTSMC_LAW: (ASTNTSMCGains, 6), PID_LAW: (PIDGains, 3)}
+
+#: input_interpolation values (see :func:`input_ramp`)
+HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE = 0, 1, 2
+
+
+def law_parameters(law, gains, J, observer_feedback=True):
+    """The flat parameter tuple of a law: the gains in their NamedTuple's order, then
+    Jxx, Jyy, Jzz, and for ASTFTSMC the observer feedback switch as 1.0 or 0.0."""
+    params = tuple(float(v) for v in gains) + tuple(float(v) for v in J)
+    if law == ASTFTSMC_LAW:
+        params += (1.0 if observer_feedback else 0.0,)
+    return params
+
+
+@lru_cache(maxsize=64)
+def law_function(law, params):
+    """(meas, ref, x) -> ((u), (s), state derivative) of a law with its parameters."""
+    gains_type, _ = LAWS[law]
+    n = len(gains_type._fields)
+    g = gains_type(*params[:n])
+    Jxx, Jyy, Jzz = params[n:n + 3]
+    if law == ASTFTSMC_LAW:
+        feedback = params[n + 3] != 0.0
+        return lambda meas, ref, x: astftsmc_law(*meas, ref, x, g, Jxx, Jyy, Jzz,
+                                                 feedback)
+    law_of = {ASTSMC_LAW: astsmc_law, ASTNTSMC_LAW: astntsmc_law, PID_LAW: pid_law}[law]
+    return lambda meas, ref, x: law_of(*meas, ref, x, g, Jxx, Jyy, Jzz)
+
+
+# -- controllers (eqs. 6-11 and the baselines of spec section 4) ------------------------
+
+def input_ramp(mode, t, step, t_last, last, current):
+    """(inputs at the step's start, their slope) over [t, t + step], by the FMU
+    parameter ``input_interpolation``: 0 held, 1 ramp from the previous communication
+    point's inputs ``last`` to ``current``, 2 extrapolate from (t_last, last) through
+    (t, current).
+
+    Held inputs make a high-order sliding-mode observer chase a staircase: its
+    fractional powers react to the jump at every communication point. A ramp keeps
+    the measurement consistent with x1' = x2 + d1 to second order.
+    """
+    if mode == RAMP_FROM_PREVIOUS:
+        return last, tuple((c - p) / step for p, c in zip(last, current))
+    if mode == EXTRAPOLATE and t > t_last:
+        return current, tuple((c - p) / (t - t_last) for p, c in zip(last, current))
+    return current, (0.0,) * len(current)
+
+
+def controller_step(law, params, x, last, current, mode, t, t_last, step,
+                    internal_step):
+    """The controller state after one communication step [t, t + step].
+
+    ``x``: the law's state (ASTFTSMC: z10, z11, z12, z20, z21, w, K1 per axis, the
+    observer of eq. 6 and the super-twisting and adaptive gains of eqs. 9-10);
+    ``last``/``current``: the 15 inputs (phi .. dpsi, then the references with their
+    derivatives) of the previous and of this communication point, ramped by
+    :func:`input_ramp`; RK4 with :func:`~astftsmc.integrate.substeps` equal substeps
+    no longer than ``internal_step``, every stage seeing the inputs of its own time.
+    """
+    n = substeps(step, internal_step)
+    h = step / n
+    start, slope = input_ramp(mode, t, step, t_last, last, current)
+    held = not any(slope)
+    f = law_function(law, params)
+
+    def rates(tau, x):
+        v = start if held else tuple(a + tau * b for a, b in zip(start, slope))
+        return f(v[:6], v[6:], x)[2]
+
+    for k in range(n):
+        x = rk4_step(rates, k * h, x, h)   # tau: time since the step's start
+    return x
+
+
+def controller_outputs(law, params, x, inputs):
+    """((u_phi, u_theta, u_psi), (s_phi, s_theta, s_psi)) of the law (eq. 8 and the
+    surface of eq. 7 for ASTFTSMC) at state ``x`` and the 15 ``inputs``; for the PID
+    the second triple is its rate error."""
+    u, s, _ = law_function(law, params)(inputs[:6], inputs[6:], x)
+    return u, s
+
+
+# -- plants --------------------------------------------------------------------------
+
+def plant_step(x, u, d1, d2, J, t0, step, internal_step, cos_theta_min):
+    """One communication step of the Euler-angle plant (eqs. 1-5): RK4 of
+    x1' = x2 + d1, x2' = f + g U + d2 with u, d1, d2 held, in equal substeps no
+    longer than ``internal_step``.
+
+    Returns (new state, None), or, when |cos(theta)| falls below ``cos_theta_min``
+    after a substep (gimbal lock, spec section 1), (``x`` unchanged, (t, theta)) with
+    the time and the angle of that substep: the whole step is discarded.
+    """
+    n = substeps(step, internal_step)
+    h = step / n
+    args = tuple(u) + tuple(d1) + tuple(d2) + tuple(J)
+
+    def rates(t, x):
+        return plant_rates(*x, *args)
+
+    y = x
+    for k in range(n):
+        y = rk4_step(rates, 0.0, y, h)
+        if abs(cos(y[1])) < cos_theta_min:
+            return x, (t0 + (k + 1) * h, y[1])
+    return y, None
+
+
+def plant_outputs(x):
+    """(phi, theta, psi, dphi, dtheta, dpsi, p, q, r): the state and the body rates
+    w = Psi(Theta) x2 (eq. 1)."""
+    phi, theta, _, dphi, dtheta, dpsi = x
+    return tuple(x) + body_rates(phi, theta, dphi, dtheta, dpsi)
+
+
+def unwrapped_angles(x, previous):
+    """Z-Y-X Euler angles of the quaternion x[:4], each moved by a multiple of 2 pi to
+    the branch nearest its ``previous`` value (continuous across +-pi)."""
+    out = []
+    for a, prev in zip(euler_from_quaternion(*x[:4]), previous):
+        a += 2.0 * pi * round((prev - a) / (2.0 * pi))
+        out.append(a)
+    return tuple(out)
+
+
+def quaternion_step(x, angles, u, d1, d2, J, step, internal_step):
+    """One communication step of the rigid-body plant (astftsmc.rigid_body): RK4 of
+    the quaternion and body rates with inputs held, the quaternion renormalized after
+    each substep. Returns (new state, its unwrapped Euler angles)."""
+    n = substeps(step, internal_step)
+    h = step / n
+    u0, u1, u2 = u
+    d1, d2 = tuple(d1), tuple(d2)
+    Jxx, Jyy, Jzz = J
+
+    def rates(t, x):
+        return rigid_body_rates(*x, u0, u1, u2, d1, d2, Jxx, Jyy, Jzz)
+
+    for _ in range(n):
+        x = rk4_step(rates, 0.0, x, h)
+        x = normalized(*x[:4]) + x[4:]
+    return x, unwrapped_angles(x, angles)
+
+
+def quaternion_outputs(x, angles):
+    """The plant port contract's (phi .. psi, dphi .. dpsi, p, q, r) of the rigid-body
+    state: the unwrapped angles, their rates (inverse kinematic map), the body rates."""
+    return tuple(angles) + euler_rates(angles[0], angles[1], *x[4:]) + tuple(x[4:])
+
+
+# -- signals -----------------------------------------------------------------------------
+
+def disturbance_outputs(t, profiles):
+    """(d1_phi, d1_theta, d1_psi, d2_phi, d2_theta, d2_psi) at t, one
+    :class:`~astftsmc.signals.DisturbanceProfile` each (at most SCHEDULE_POINTS
+    breakpoints)."""
+    return tuple(disturbance(t, p) for p in profiles)
+
+
+def reference_outputs(t, harmonics):
+    """(phi_ref, theta_ref, psi_ref, dphi_ref, ..., ddpsi_ref) at t of three
+    :class:`~astftsmc.signals.Harmonic`, derivatives analytic."""
+    values = [harmonic(t, h) for h in harmonics]
+    return tuple(v[order] for order in range(3) for v in values)
+
+
+class PythonKernels:
+    """The kernels of this module as one object, interchangeable with a loaded
+    :class:`astftsmc.compiled.CompiledKernels`."""
+    name = "python"
+    controller_step = staticmethod(controller_step)
+    controller_outputs = staticmethod(controller_outputs)
+    plant_step = staticmethod(plant_step)
+    plant_outputs = staticmethod(plant_outputs)
+    quaternion_step = staticmethod(quaternion_step)
+    quaternion_outputs = staticmethod(quaternion_outputs)
+    disturbance_outputs = staticmethod(disturbance_outputs)
+    reference_outputs = staticmethod(reference_outputs)
+
+
+PYTHON = PythonKernels()
+
+__all__ = ["KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
+           "controller_outputs", "controller_step", "disturbance_outputs",
+           "input_ramp", "law_parameters", "plant_outputs", "plant_step",
+           "quaternion_outputs", "quaternion_step", "reference_outputs",
+           "unwrapped_angles"]
+
+
+def self_check_calls(n=8, seed=1):
+    """(kernel name, arguments) of a few deterministic calls of every kernel, from the
+    paper's settings with pseudo-random states: what a build compares between the
+    compiled kernels and these, so that a library that does not reproduce its Python
+    reference (a changed equation on one side only) is never shipped."""
+    import random
+    from .paper import ASTSMC_ROBUSTNESS, CASE2, astntsmc_settings, pid_settings
+    rnd = random.Random(seed)
+    J = CASE2.J_controller
+    laws = ((ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True)),
+            (ASTSMC_LAW, law_parameters(ASTSMC_LAW, ASTSMC_ROBUSTNESS[0], J)),
+            (ASTNTSMC_LAW, law_parameters(ASTNTSMC_LAW, astntsmc_settings(CASE2)[0], J)),
+            (PID_LAW, law_parameters(PID_LAW, pid_settings(CASE2), J)))
+
+    def values(k, scale=0.5):
+        return tuple(rnd.uniform(-scale, scale) for _ in range(k))
+
+    profiles = tuple(DisturbanceProfile(*values(4), step_time=0.5, step_height=0.1,
+                                        schedule=((1.0, 0.2),), noise_std=0.01,
+                                        noise_seed=i) for i in range(6))
+    harmonics = tuple(_harmonic(*values(4)) for _ in range(3))
+    calls = []
+    for k in range(n):
+        for law, params in laws:
+            x = tuple(v + 2.0 for v in values(LAWS[law][1]))
+            inputs = values(15)
+            calls.append(("controller_step", (law, params, x, values(15), inputs, k % 3,
+                                              0.01, 0.009, 1e-3, 1e-4)))
+            calls.append(("controller_outputs", (law, params, x, inputs)))
+        x, u, d1, d2 = values(6), values(3), values(3), values(3)
+        calls.append(("plant_step", (x, u, d1, d2, J, 0.0, 1e-3, 1e-4, 0.05)))
+        calls.append(("plant_outputs", (x,)))
+        q = _quaternion(*x[:3]) + x[3:]
+        calls.append(("quaternion_step", (q, x[:3], u, d1, d2, J, 1e-3, 1e-4)))
+        calls.append(("quaternion_outputs", (q, x[:3])))
+        t = rnd.uniform(0.0, 2.0)
+        calls.append(("disturbance_outputs", (t, profiles)))
+        calls.append(("reference_outputs", (t, harmonics)))
+    return calls
+
+
+def disagreements(kernels, reference=PYTHON):
+    """The names of the kernels whose results differ from ``reference``'s on
+    :func:`self_check_calls` (compared exactly: measured bit-identical)."""
+    return sorted({name for name, args in self_check_calls()
+                   if getattr(kernels, name)(*args) != getattr(reference, name)(*args)})
+
+
+def _harmonic(*fields):
+    from .signals import Harmonic
+    return Harmonic(*fields)
+
+
+def _quaternion(phi, theta, psi):
+    from .rigid_body import quaternion_from_euler
+    return quaternion_from_euler(phi, theta, psi)
