@@ -39,6 +39,7 @@ initialization and the exchange, and one per communication point, after the
 exchange of that point: outputs are read after every input of that point is set.
 """
 
+import ctypes
 import math
 import signal
 import time as wallclock
@@ -222,8 +223,15 @@ class _Bus:
 def _unchecked(slave, name):
     """The FMU's C function ``name`` as a ctypes function of its own without
     argument types: called with ready ctypes arguments it skips their conversion,
-    about half the cost of a get or set (FMPy's bound functions stay as they are)."""
-    function = slave._fmu.dll[name]
+    about half the cost of a get or set (FMPy's bound functions stay as they are).
+
+    A pythonfmu FMU's functions start by taking the GIL: called through ``PyDLL``
+    the GIL is simply kept, instead of released by ctypes and taken back at once.
+    Other FMUs' functions release it, so Python threads (Dask's) run meanwhile."""
+    dll = slave._fmu.dll
+    if (slave.model_description.generationTool or "").startswith("PythonFMU"):
+        dll = ctypes.PyDLL(dll._name, handle=dll._handle)
+    function = dll[name]
     function.restype = c_int
     return function
 
@@ -250,6 +258,7 @@ class _Set:
     target = factor * source + offset (SSP's linear transformation)."""
 
     def __init__(self, slave, kind, call, refs, bus, sources, factors, offsets):
+        self.spec = (slave, kind, call, refs, bus, sources, factors, offsets)
         self.slave, self.n = slave, len(refs)
         self.call = f"fmi2Set{call}"
         self.function = _unchecked(slave, self.call)
@@ -277,6 +286,16 @@ class _Set:
             identity and source_kinds == [kind])
         self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
                      c_size_t(len(refs)), self.pointer)
+
+    @staticmethod
+    def merged(sets):
+        """One set of all the inputs of ``sets`` (one component and kind), sorted by
+        source slot so that contiguous sources are passed directly."""
+        slave, kind, call, _, bus = sets[0].spec[:5]
+        rows = sorted((s for op in sets for s in zip(*op.spec[3:4] + op.spec[5:])),
+                      key=lambda row: row[1])
+        refs, sources, factors, offsets = (list(column) for column in zip(*rows))
+        return _Set(slave, kind, call, refs, bus, sources, factors, offsets)
 
     def _gather_for(self, plain):
         values, index = self.values, self.source_index
@@ -325,12 +344,29 @@ class _Set:
         return True
 
 
+def _merge_adjacent_sets(ops):
+    """The operations with each run of sets into one component and kind made one
+    call (the plan may set a component's inputs in several blocks in a row)."""
+    merged = []
+    for op in ops:
+        last = merged[-1] if merged else None
+        if isinstance(op, _Set) and isinstance(last, list) and \
+                last[0].slave is op.slave and last[0].kind == op.kind:
+            last.append(op)
+        else:
+            merged.append([op] if isinstance(op, _Set) else op)
+    return tuple((_Set.merged(op) if len(op) > 1 else op[0]) if isinstance(op, list)
+                 else op for op in merged)
+
+
 class _Step:
     """fmi2DoStep of one component from t_(k+1-m) over m base steps."""
 
     def __init__(self, slave, multiple, grid):
         self.slave, self.m, self.grid = slave, multiple, grid
-        self.function = slave.raw["fmi2DoStep"]
+        self.function = _unchecked(slave, "fmi2DoStep")
+        self.function.argtypes = (c_void_p, c_double, c_double, c_int)
+        self.component = c_void_p(slave.component)
 
     def run(self, k):
         slave, grid = self.slave, self.grid
@@ -338,7 +374,7 @@ class _Step:
         t = grid.time(start)
         h = grid.time(k + 1) - t             # t_(k+m) - t_k, as hosts pass it
         slave.time = t
-        status = self.function(slave.component, t, h, 1)
+        status = self.function(self.component, t, h, 1)
         if status or slave.messages:
             slave.step_status(status)
         slave.time = t + h
@@ -614,7 +650,7 @@ class Master:
                     set_(blocks)
         for _, _, blocks in self.unplanned_ops:
             get(blocks)
-        return tuple(ops), frozenset(stale), frozenset(unsynced)
+        return _merge_adjacent_sets(ops), frozenset(stale), frozenset(unsynced)
 
     # -- initialization and steps -------------------------------------------------
 
@@ -680,14 +716,14 @@ class Master:
         # to the next once known, so a step costs no lookup
         current = schedule(0, frozenset(), frozenset())
         sample, progress, every = self.recorder.sample, self.progress, self.progress_every
-        real = self.bus.arrays["Real"]
+        real = memoryview(self.bus.arrays["Real"])      # sum() of it: the fastest test
         for k in range(grid.n_steps):
             if self.stop_requested:
                 raise MasterError(f"{self.stop_requested} at t={grid.time(k):.9g} s")
             for op in current[0]:
                 op.run(k)
             self.time = grid.time(k + 1)
-            total = real.sum()
+            total = sum(real)
             if total - total != 0.0:            # a NaN or an inf somewhere (or overflow)
                 self._refuse_non_finite()
             sample(self.time)

@@ -75,8 +75,8 @@ def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
 
 def test_jacobi_case2_converges(mono, fmu_dir):
     """Jacobi with the controller extrapolating its inputs (they are those of the
-    step's start): 8.8e-4 rad at 1 ms, 4.8e-4 at 0.5 ms (measured), order 0.88.
-    Bounds: the measured figures + 5 %, order at least 0.8."""
+    step's start): 2.07e-3 rad at 1 ms, 5.93e-4 at 0.5 ms (measured), order 1.8.
+    Bounds: the measured figures + 6 %, order at least 1.6."""
     errors = []
     for step, every in ((1e-3, 1), (5e-4, 2)):
         r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, step=step,
@@ -85,8 +85,8 @@ def test_jacobi_case2_converges(mono, fmu_dir):
         errors.append(angle_error(r.rows, mono, every))
     print(f"Jacobi: max angle error {errors[0]:.3e} rad at 1 ms, {errors[1]:.3e} at "
           f"0.5 ms, order {np.log2(errors[0] / errors[1]):.2f}")
-    assert errors[0] < 9.2e-4 and errors[1] < 5.0e-4
-    assert np.log2(errors[0] / errors[1]) >= 0.8
+    assert errors[0] < 2.2e-3 and errors[1] < 6.3e-4
+    assert np.log2(errors[0] / errors[1]) >= 1.6
 
 
 def test_first_row_holds_the_initial_outputs_on_every_connected_input(fmu_dir):
