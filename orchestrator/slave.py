@@ -21,6 +21,7 @@ import atexit
 import itertools
 import logging
 import os
+import sys
 import tempfile
 import weakref
 from pathlib import Path
@@ -94,6 +95,15 @@ def remove_extractions():
 
 
 atexit.register(remove_extractions)
+
+
+def _drop_repeated_paths():
+    """pythonfmu puts an FMU's resources folder at the front of sys.path at every
+    instantiation; with FMUs unpacked once per process the same folders come again
+    and again. Keep the first of each, so that sys.path (and every import's search)
+    does not grow run after run."""
+    seen = set()
+    sys.path[:] = [p for p in sys.path if not (p in seen or seen.add(p))]
 _claim = fmi2CallbackFunctions()
 
 
@@ -147,6 +157,7 @@ class Slave:
         self._fatal = False
         self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
                    loggingOn=True)
+        _drop_repeated_paths()
         #: the FMU's C functions by FMI name (argument types bound), and its instance
         self.raw = self._fmu._functions
         self.component = self._fmu.component

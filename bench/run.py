@@ -1,0 +1,573 @@
+"""The benchmark suite (issue 8, item 4): every speed and memory figure, one command.
+
+    python bench/run.py [--only A,C,...] [--quick] [--json PATH] [--skip-d1]
+
+Prints one row per figure (id, what, value, unit, target, PASS/FAIL) under a header
+with the machine and the git commit, and writes the same as JSON (default
+``results/bench/bench.json``). Every figure is a rate or a ratio measured side by side
+in this run; nothing is asserted. ``--quick`` shortens every run (Case 2 over 2 s,
+2000 chain steps, one repeat) and skips D, so a check takes well under a minute.
+
+A  Case 2 through the orchestrator, real-time factor = simulated s / wall s.
+   warm: in this process, after a short Case 2 run that loads every module and FMU
+   once, ``orchestrator.api.run(scenarios/case2.toml)`` (FMUs from build/fmus), timed
+   around the call (loading, initialization, stepping and recording included).
+   cold: a fresh ``python -m orchestrator run scenarios/case2.toml --output-file
+   <tmp>``, wall time from spawn to exit: interpreter start, imports, FMU loading,
+   the run, metrics and the CSV written.
+B  the FMUs' String parameter ``kernel`` ("compiled", the default, or "python").
+   (i) the warm Case 2 run with every component's kernel = "python", wall time over
+   the compiled run's; (ii) per FMU step: the plant and the controller FMU alone,
+   each driven by fmpy.fmi2.FMU2Slave in a tight loop of setReal(inputs), doStep,
+   getReal(outputs), time per step with each kernel and python / compiled (target:
+   at least 30). FMUs without a ``kernel`` variable give n/a with the reason.
+C  master cost per communication step on a chain source -> gain -> gain -> gain
+   (y = sin t, then y = k u, direct feedthrough) of four native C FMUs
+   (bench/fmus/chain.c) and of four trivial pythonfmu FMUs (bench/fmus/*.py), 1 ms x
+   20000 steps, every tool on the same exported SSP (orchestrator.ssp.export):
+   - ours: orchestrator.api.run of the System in Gauss-Seidel, Jacobi, and Jacobi
+     with feedthrough = false (libcosim's exchange); recording every output each step.
+     "loop" per step = the time between the first progress callback (after step k0:
+     1, or 100 if the master reports every 100 steps) and the last (after step n),
+     over n - k0 (loading, initialization and the first k0 steps excluded); "total"
+     per step = RunResult.wall_time / n (loading included).
+   - libcosim: CosimExecution.from_ssp_file (timed apart: loading), step(1) (timed
+     apart: initialization and step 1), then step(n - 1) timed: "loop" per step. A
+     buffered time-series observer records every output of every slave at every step,
+     as our recorder does.
+   - FMPy's SSP runner: fmpy.ssp.simulation.simulate_ssp with step_size = 1 ms; it
+     cannot separate loading, so its per step is wall / rows returned (it records one
+     row per step of every connector, inputs and parameters included).
+   Ratios: ours "loop" / libcosim "loop" (target <= 1.0) and ours "total" / FMPy's
+   total (target <= 0.5), each of our three modes. Nothing is subtracted. A 200-step
+   run of ours first pays the one-off imports of the chain's FMUs for every tool (they
+   share this process); then each tool runs ``repeats`` times interleaved, and the
+   fastest repeat counts (the machine is shared; the JSON keeps every repeat).
+D  ``orchestrator.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) and its
+   speed-up over ``workers=1`` (target >= 1.8); ``--skip-d1`` skips the 1-worker run.
+E  peak resident memory (ru_maxrss from os.wait4) of A's cold subprocess against the
+   size of what it recorded (rows x columns x 8 bytes of the result CSV, read back):
+   peak / (3 x data + 200 MB), target <= 1.
+"""
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+CASE2 = REPO / "scenarios" / "case2.toml"
+DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
+FIGURES = "ABCDE"
+MB = 1024 * 1024
+PYTHON_KERNELS = {f"{c}.kernel": "python"
+                  for c in ("plant", "controller", "disturbance", "reference")}
+
+
+# -- rows and settings -----------------------------------------------------------------
+
+@dataclass
+class Row:
+    id: str
+    what: str
+    value: float | None            # None: not measured (note says why)
+    unit: str
+    target: tuple | None = None    # (">=" | "<=" | "<", threshold) or None: no target
+    note: str = ""
+
+    @property
+    def status(self):
+        if self.value is None:
+            return "n/a"
+        if self.target is None:
+            return "-"
+        op, bound = self.target
+        ok = {">=": self.value >= bound, "<=": self.value <= bound,
+              "<": self.value < bound}[op]
+        return "PASS" if ok else "FAIL"
+
+    def as_dict(self):
+        return {**asdict(self), "status": self.status,
+                "target": None if self.target is None else " ".join(map(str, self.target))}
+
+
+@dataclass
+class Settings:
+    quick: bool
+    stop_time: float          # Case 2 horizon for A, B (i) and E
+    warmup_time: float        # the warm-up run before A warm
+    chain_steps: int          # C
+    fmu_steps: int            # B (ii)
+    repeats: int              # C and B (ii): fastest of this many
+    skip_d1: bool
+    tmp: Path = None
+    cache: dict = field(default_factory=dict)     # results shared between figures
+    details: dict = field(default_factory=dict)   # everything measured, for the JSON
+
+    @classmethod
+    def of(cls, args, tmp):
+        if args.quick:
+            return cls(True, 2.0, 0.5, 2000, 500, 1, args.skip_d1, tmp)
+        return cls(False, 20.0, 2.0, 20000, 5000, 3, args.skip_d1, tmp)
+
+
+def timed(f, *args, **kwargs):
+    """(wall seconds, result) of one call."""
+    start = time.perf_counter()
+    result = f(*args, **kwargs)
+    return time.perf_counter() - start, result
+
+
+def log(message):
+    """Progress on stderr (the table goes to stdout)."""
+    print(f"  {message}", file=sys.stderr, flush=True)
+
+
+def na(id_, what, unit, reason, target=None):
+    return Row(id_, what, None, unit, target, reason)
+
+
+# -- machine ---------------------------------------------------------------------------
+
+def cpu_model():
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def git_commit():
+    def git(*args):
+        try:
+            return subprocess.run(["git", *args], cwd=REPO, capture_output=True,
+                                  text=True).stdout.strip()
+        except OSError:             # no git on this machine
+            return ""
+    commit = git("rev-parse", "HEAD") or "unknown"
+    dirty = git("status", "--porcelain", "--untracked-files=no")
+    return commit + (" (uncommitted changes)" if dirty else "")
+
+
+def machine():
+    return {"cpu": cpu_model(), "cores": os.cpu_count(),
+            "python": platform.python_version(), "platform": platform.platform(),
+            "load_average_at_start": [round(x, 2) for x in os.getloadavg()]}
+
+
+# -- A: Case 2 real-time factor, warm and cold -------------------------------------------
+
+def warm_case2(s: Settings, values=None):
+    """Wall time of one Case 2 run in this process (after a warm-up), or raise."""
+    from orchestrator.api import run
+    if "warmed" not in s.cache:
+        run(CASE2, stop_time=s.warmup_time)
+        s.cache["warmed"] = True
+    wall, result = timed(run, CASE2, stop_time=s.stop_time, values=values)
+    if result.error is not None:
+        raise RuntimeError(f"Case 2 stopped early: {result.error}")
+    log(f"Case 2 in this process{' (python kernels)' if values else ''}: {wall:.1f} s")
+    return wall, result
+
+
+def cold_case2(s: Settings):
+    """A fresh ``python -m orchestrator run`` of Case 2: wall time, peak RSS (bytes)
+    and the recorded result's size (bytes); cached, E reads the same run."""
+    if "cold" in s.cache:
+        return s.cache["cold"]
+    from fmpy.util import read_csv
+    out = s.tmp / "cold" / "case2.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    command = [sys.executable, "-m", "orchestrator", "run", str(CASE2), "--output-file",
+               str(out), "--stop-time", repr(s.stop_time)]
+    with open(out.parent / "stdout.txt", "w") as so, open(out.parent / "stderr.txt",
+                                                          "w") as se:
+        start = time.perf_counter()
+        proc = subprocess.Popen(command, cwd=REPO, stdout=so, stderr=se)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(command[1:4])} exited {proc.returncode}: "
+                           + (out.parent / "stderr.txt").read_text().strip()[-300:])
+    log(f"Case 2 in a fresh process: {wall:.1f} s, peak RSS "
+        f"{usage.ru_maxrss / 1024:.0f} MB")
+    rows = read_csv(str(out))
+    cold = {"wall_s": wall, "peak_rss_bytes": usage.ru_maxrss * 1024,
+            "rows": len(rows), "columns": len(rows.dtype.names),
+            "data_bytes": len(rows) * len(rows.dtype.names) * 8,
+            "command": " ".join(command)}
+    s.cache["cold"] = cold
+    return cold
+
+
+def figure_a(s: Settings):
+    rows = []
+    what = f"Case 2 ({s.stop_time:g} s), real-time factor"
+    try:
+        wall, result = warm_case2(s)
+        s.cache["compiled_wall"] = wall
+        s.details["A_warm"] = {"wall_s": wall, "rows": len(result.rows),
+                               "warmup_stop_time_s": s.warmup_time}
+        rows.append(Row("A.warm", f"{what}, warm", s.stop_time / wall, "x", (">=", 20)))
+    except Exception as e:  # noqa: BLE001 - a figure that fails is reported, not raised
+        rows.append(na("A.warm", f"{what}, warm", "x", f"{type(e).__name__}: {e}",
+                       (">=", 20)))
+    try:
+        cold = cold_case2(s)
+        s.details["A_cold"] = cold
+        rows.append(Row("A.cold", f"{what}, cold (fresh process)",
+                        s.stop_time / cold["wall_s"], "x", (">=", 10)))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("A.cold", f"{what}, cold (fresh process)", "x",
+                       f"{type(e).__name__}: {e}", (">=", 10)))
+    return rows
+
+
+# -- B: compiled kernels against the Python kernels ------------------------------------
+
+class NoKernel(Exception):
+    """The FMU has no ``kernel`` parameter."""
+
+
+def _inputs(n_inputs, steps, h):
+    """Distinct small inputs per step, computed before timing."""
+    import math
+    return [[0.01 * (i + 1) * math.sin(k * h + i) for i in range(n_inputs)]
+            for k in range(steps)]
+
+
+def fmu_step_time(fmu_path, kernel, steps, unzip_dir, h=1e-3):
+    """Seconds per setReal(inputs) / doStep / getReal(outputs) of one FMU alone."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(fmu_path))
+    variables = {v.name: v for v in md.modelVariables}
+    if "kernel" not in variables:
+        raise NoKernel(f"{Path(fmu_path).name} has no variable 'kernel'")
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path), unzipdir=unzip_dir),
+                    modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=f"bench_{kernel}")
+    ins = [v.valueReference for v in md.modelVariables
+           if v.causality == "input" and v.type == "Real"]
+    outs = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Real"]
+    values = _inputs(len(ins), steps, h)
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.setString([variables["kernel"].valueReference], [kernel])
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        set_real, do_step, get_real = fmu.setReal, fmu.doStep, fmu.getReal
+        start = time.perf_counter()
+        for k in range(steps):
+            set_real(ins, values[k])
+            do_step(k * h, h)
+            get_real(outs)
+        wall = time.perf_counter() - start
+        fmu.terminate()
+    finally:
+        # no freeLibrary: unloading a pythonfmu binary can crash the process later
+        # (see orchestrator/slave.py, Slave.free)
+        fmu.fmi2FreeInstance(fmu.component)
+    return wall / steps
+
+
+def figure_b(s: Settings):
+    from orchestrator.scenario import DEFAULT_FMU_DIR
+    rows = []
+    what = f"Case 2 ({s.stop_time:g} s) wall, python / compiled kernels"
+    try:
+        compiled = s.cache.get("compiled_wall") or warm_case2(s)[0]
+        python, _ = warm_case2(s, values=PYTHON_KERNELS)
+        s.details["B_case2"] = {"compiled_wall_s": compiled, "python_wall_s": python}
+        rows.append(Row("B.case2", what, python / compiled, "x"))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("B.case2", what, "x", f"{type(e).__name__}: {e}"))
+    for key, model in (("plant", "QuadrotorAttitude"), ("controller", "ASTFTSMC")):
+        fmu = DEFAULT_FMU_DIR / f"{model}.fmu"
+        label = f"{key} FMU ({model}) per step"
+        try:
+            times = {"compiled": [], "python": []}
+            for r in range(s.repeats):
+                for kernel in times:
+                    times[kernel].append(fmu_step_time(
+                        fmu, kernel, s.fmu_steps, s.tmp / f"B_{key}_{kernel}_{r}"))
+            best = {k: min(v) for k, v in times.items()}
+            s.details[f"B_{key}"] = {"steps": s.fmu_steps, "seconds_per_step": times}
+            rows += [Row(f"B.{key}.compiled", f"{label}, compiled kernel",
+                         best["compiled"] * 1e6, "us"),
+                     Row(f"B.{key}.python", f"{label}, python kernel",
+                         best["python"] * 1e6, "us"),
+                     Row(f"B.{key}.ratio", f"{label}, python / compiled",
+                         best["python"] / best["compiled"], "x", (">=", 30))]
+        except Exception as e:  # noqa: BLE001
+            rows.append(na(f"B.{key}.ratio", f"{label}, python / compiled", "x",
+                           f"{type(e).__name__}: {e}", (">=", 30)))
+    return rows
+
+
+# -- C: master cost per step on the chains ---------------------------------------------
+
+OUR_MODES = (("gs", "Gauss-Seidel", "gauss-seidel", True),
+             ("jac", "Jacobi", "jacobi", True),
+             ("jac-noft", "Jacobi, feedthrough=false", "jacobi", False))
+
+
+def ours_per_step(system):
+    """(loop s/step, total s/step) of our master on ``system``."""
+    from orchestrator.api import run
+    n = round((system.experiment.stop_time - system.experiment.start_time)
+              / system.experiment.step)
+    marks = []                  # (k, time) of the first and the latest progress call
+
+    def progress(k, total):
+        mark = (k, time.perf_counter())
+        if marks:
+            marks[1:] = [mark]
+        else:
+            marks.append(mark)
+    result = run(system, progress=progress)
+    if result.error is not None or len(result.rows) != n + 1:
+        raise RuntimeError(f"our master: {result.error or f'{len(result.rows)} rows'}")
+    if len(marks) < 2 or marks[-1][0] != n:
+        raise RuntimeError(f"our master: progress was called at {[k for k, _ in marks]}")
+    (k0, t0), (k1, t1) = marks
+    return (t1 - t0) / (k1 - k0), result.wall_time / n
+
+
+def libcosim_per_step(ssp_path, steps, step_ns=1_000_000):
+    """libcosim on the SSP: (loop s/step, load s, init + first step s), every output
+    recorded at every step by a buffered time-series observer."""
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    load, ex = timed(CosimExecution.from_ssp_file, str(ssp_path), step_size=step_ns)
+    observer = CosimObserver.create_time_series(buffer_size=steps + 1)
+    ex.add_observer(observer)
+    for info in ex.slave_infos():
+        for v in ex.slave_variables(info.index):
+            if v.causality == CosimVariableCausality.OUTPUT.value:
+                observer.start_time_series(info.index, v.reference, CosimVariableType.REAL)
+    first, ok1 = timed(ex.step, 1)
+    loop, ok = timed(ex.step, steps - 1)
+    if not (ok1 and ok):
+        raise RuntimeError("libcosim: a step failed")
+    return loop / (steps - 1), load, first
+
+
+def fmpy_ssp_per_step(ssp_path, steps, step=1e-3):
+    """FMPy's SSP runner: wall / rows (loading included; it cannot be separated)."""
+    from fmpy.ssp.simulation import simulate_ssp
+    wall, rows = timed(simulate_ssp, str(ssp_path), stop_time=steps * step, step_size=step)
+    return wall / len(rows), len(rows)
+
+
+def measure_chain(s: Settings, kind, fmus):
+    """Every tool on one chain, ``repeats`` times interleaved: {tool: [s/step ...]}."""
+    from chains import chain_system
+    from orchestrator import ssp
+    n = s.chain_steps
+    systems = {mode: chain_system(fmus, f"{kind}_chain", n, algorithm=alg, feedthrough=ft)
+               for mode, _, alg, ft in OUR_MODES}
+    ssp_path = ssp.export(systems["gs"], s.tmp / f"{kind}_chain.ssp")
+    m = {"ssp": str(ssp_path), "steps": n, "libcosim_load_s": [], "libcosim_first_s": [],
+         "fmpy_rows": None, **{f"ours_{mode}_{w}": [] for mode, *_ in OUR_MODES
+                               for w in ("loop", "total")},
+         "libcosim_loop": [], "fmpy_total": []}
+    ours_per_step(chain_system(fmus, f"{kind}_warmup", 200))   # one-off imports
+    for _ in range(s.repeats):
+        for mode, *_ in OUR_MODES:
+            loop, total = ours_per_step(systems[mode])
+            m[f"ours_{mode}_loop"].append(loop)
+            m[f"ours_{mode}_total"].append(total)
+        loop, load, first = libcosim_per_step(ssp_path, n)
+        m["libcosim_loop"].append(loop)
+        m["libcosim_load_s"].append(load)
+        m["libcosim_first_s"].append(first)
+        total, m["fmpy_rows"] = fmpy_ssp_per_step(ssp_path, n)
+        m["fmpy_total"].append(total)
+        log(f"{kind} chain, repeat {len(m['fmpy_total'])}: ours GS "
+            f"{m['ours_gs_loop'][-1] * 1e6:.0f} us, libcosim {loop * 1e6:.0f} us, "
+            f"FMPy SSP {total * 1e6:.0f} us per step")
+    return m
+
+
+def chain_rows(kind, label, m):
+    best = {k: min(v) * 1e6 for k, v in m.items() if isinstance(v, list)
+            and k not in ("libcosim_load_s", "libcosim_first_s")}
+    p = f"C.{kind}"
+    rows = [Row(f"{p}.libcosim", f"{label}: libcosim per step (loop)",
+                best["libcosim_loop"], "us"),
+            Row(f"{p}.fmpy", f"{label}: FMPy SSP runner per step (total)",
+                best["fmpy_total"], "us")]
+    for mode, name, *_ in OUR_MODES:
+        rows += [Row(f"{p}.{mode}", f"{label}: ours {name} per step (loop)",
+                     best[f"ours_{mode}_loop"], "us"),
+                 Row(f"{p}.{mode}/lc", f"{label}: ours {name} / libcosim (loop)",
+                     best[f"ours_{mode}_loop"] / best["libcosim_loop"], "x", ("<=", 1.0)),
+                 Row(f"{p}.{mode}/fmpy", f"{label}: ours {name} / FMPy SSP (total)",
+                     best[f"ours_{mode}_total"] / best["fmpy_total"], "x", ("<=", 0.5))]
+    return rows
+
+
+def figure_c(s: Settings):
+    from chains import build_in_subprocess
+    rows = []
+    for kind, label, builder in (("c", "native chain", "native"),
+                                 ("py", "pythonfmu chain", "pythonfmu")):
+        try:
+            fmus = build_in_subprocess(builder, s.tmp / f"{kind}_fmus")
+            m = measure_chain(s, kind, fmus)
+            s.details[f"C_{kind}"] = m
+            rows += chain_rows(kind, label, m)
+        except Exception as e:  # noqa: BLE001
+            rows.append(na(f"C.{kind}", f"{label}: master cost per step", "us",
+                           f"{type(e).__name__}: {e}"))
+    return rows
+
+
+# -- D: reproduce on 2 workers and on 1 --------------------------------------------------
+
+def figure_d(s: Settings):
+    from orchestrator.study import reproduce
+    rows = []
+    walls = {}
+    for workers in (2, 1):
+        if workers == 1 and s.skip_d1:
+            break
+        try:
+            wall, result = timed(reproduce, s.tmp / f"reproduce_w{workers}",
+                                 workers=workers)
+            walls[workers] = {"wall_s": wall, "campaign_wall_s": result["wall_time"]}
+            log(f"reproduce on {workers} worker(s): {wall:.1f} s")
+        except Exception as e:  # noqa: BLE001
+            walls[workers] = {"error": f"{type(e).__name__}: {e}"}
+    s.details["D"] = walls
+    w2, w1 = walls.get(2, {}), walls.get(1, {})
+    what2 = "reproduce wall time, 2 workers"
+    rows.append(Row("D.w2", what2, w2["wall_s"], "s", ("<", 20)) if "wall_s" in w2
+                else na("D.w2", what2, "s", w2.get("error", "not run"), ("<", 20)))
+    if "wall_s" in w1:
+        rows.append(Row("D.w1", "reproduce wall time, 1 worker", w1["wall_s"], "s"))
+    what = "reproduce speed-up, 2 workers / 1"
+    if "wall_s" in w1 and "wall_s" in w2:
+        rows.append(Row("D.speedup", what, w1["wall_s"] / w2["wall_s"], "x", (">=", 1.8)))
+    else:
+        rows.append(na("D.speedup", what, "x", "skipped (--skip-d1)" if s.skip_d1
+                       else w1.get("error", w2.get("error", "not run")), (">=", 1.8)))
+    return rows
+
+
+# -- E: peak memory of A against the recorded data --------------------------------------
+
+def figure_e(s: Settings):
+    try:
+        cold = cold_case2(s)
+    except Exception as e:  # noqa: BLE001
+        return [na("E.ratio", "A cold: peak RSS / (3 x data + 200 MB)", "x",
+                   f"{type(e).__name__}: {e}", ("<=", 1.0))]
+    s.details["E"] = cold
+    peak, data = cold["peak_rss_bytes"], cold["data_bytes"]
+    return [Row("E.peak", "A cold: peak RSS", peak / MB, "MB"),
+            Row("E.data", f"A cold: recorded data ({cold['rows']} rows x "
+                          f"{cold['columns']} columns x 8 B)", data / MB, "MB"),
+            Row("E.ratio", "A cold: peak RSS / (3 x data + 200 MB)",
+                peak / (3 * data + 200 * MB), "x", ("<=", 1.0))]
+
+
+# -- table and main --------------------------------------------------------------------
+
+def fmt(value):
+    if value is None:
+        return "n/a"
+    return f"{value:.3g}" if abs(value) < 1000 else f"{value:.0f}"
+
+
+def print_table(header, rows, out=sys.stdout):
+    for line in header:
+        print(line, file=out)
+    widths = (max([len(r.id) for r in rows] + [2]), max([len(r.what) for r in rows] + [4]))
+    print(f"{'id':{widths[0]}}  {'what':{widths[1]}}  {'value':>8}  {'unit':5} "
+          f"{'target':9} status", file=out)
+    for r in rows:
+        target = "-" if r.target is None else f"{r.target[0]} {r.target[1]:g}"
+        print(f"{r.id:{widths[0]}}  {r.what:{widths[1]}}  {fmt(r.value):>8}  {r.unit:5} "
+              f"{target:9} {r.status}", file=out)
+    notes = [r for r in rows if r.note]
+    if notes:
+        print("notes:", file=out)
+        for r in notes:
+            print(f"  {r.id}: {r.note}", file=out)
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default=FIGURES,
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E)")
+    parser.add_argument("--quick", action="store_true",
+                        help="short runs, one repeat, D skipped unless --only names it")
+    parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
+                        help=f"where to write the results (default: {DEFAULT_JSON})")
+    parser.add_argument("--skip-d1", action="store_true",
+                        help="D: skip the 1-worker reproduce (no speed-up figure)")
+    args = parser.parse_args(argv)
+    only = [f.strip().upper() for f in args.only.replace(",", " ").split()]
+    only = [c for f in only for c in f]
+    bad = [f for f in only if f not in FIGURES]
+    if bad:
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E)")
+    args.figures = [f for f in FIGURES if f in only]
+    if args.quick and args.only == FIGURES:
+        args.figures.remove("D")
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    for path in (str(REPO), str(HERE)):        # the project, then bench/chains.py
+        if path not in sys.path:
+            sys.path.insert(0, path)
+    figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e}
+    info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
+            "figures_run": args.figures}
+    m = info["machine"]
+    header = [f"bench/run.py{' --quick' if args.quick else ''}: figures "
+              f"{', '.join(args.figures)}",
+              f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, load "
+              f"{' '.join(map(str, m['load_average_at_start']))} at start",
+              f"commit:  {info['commit']}"]
+    rows = []
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="astftsmc_bench_") as tmp:
+        s = Settings.of(args, Path(tmp))
+        info["settings"] = {k: v for k, v in asdict(s).items()
+                            if k not in ("tmp", "cache", "details")}
+        for f in args.figures:
+            print(f"[{time.perf_counter() - started:6.1f} s] figure {f} ...",
+                  file=sys.stderr, flush=True)
+            rows += figures[f](s)
+    info["wall_s"] = time.perf_counter() - started
+    header.append(f"wall:    {info['wall_s']:.0f} s for the whole suite")
+    print_table(header, rows)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps({**info, "rows": [r.as_dict() for r in rows],
+                                     "details": s.details}, indent=2, default=str))
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
