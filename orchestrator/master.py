@@ -51,6 +51,7 @@ import numpy as np
 
 from astftsmc.integrate import StepGrid
 
+from . import stepper
 from .recording import Recorder
 from .slave import FMUError, Slave, claim_logger
 from .system import System
@@ -240,7 +241,7 @@ class _Get:
     """fmi2Get<kind> of a contiguous block of one component's bus slots."""
 
     def __init__(self, slave, kind, call, refs, bus, offset):
-        self.slave = slave
+        self.slave, self.kind = slave, kind
         self.call = f"fmi2Get{call}"
         self.function = _unchecked(slave, self.call)
         self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
@@ -251,6 +252,35 @@ class _Get:
         status = self.function(*self.args)
         if status or slave.messages:
             slave.check(status, self.call)
+
+    def c_op(self, keep):
+        """This call for the compiled step loop (None: it cannot take it)."""
+        kind = {"fmi2GetReal": stepper.GET_REAL, "fmi2GetInteger": stepper.GET_INT}
+        if self.call not in kind or self.kind == "Boolean":
+            return None
+        component, refs, n, target = self.args
+        return stepper.Op(kind=kind[self.call], function=_address(self.function),
+                          component=component, refs=refs, n=n,
+                          values=ctypes.cast(target, c_void_p))
+
+
+def _address(function):
+    return ctypes.cast(function, c_void_p).value
+
+
+def _c_longs(values, keep):
+    array = np.ascontiguousarray(values, dtype=_C_LONG)
+    keep.append(array)
+    return array.ctypes.data_as(POINTER(ctypes.c_long))
+
+
+def _c_doubles(values, keep):
+    array = np.ascontiguousarray(values, dtype=np.float64)
+    keep.append(array)
+    return array.ctypes.data_as(POINTER(c_double))
+
+
+_C_LONG = np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")
 
 
 class _Set:
@@ -333,6 +363,27 @@ class _Set:
         if status or slave.messages:
             slave.check(status, self.call)
 
+    def c_op(self, keep):
+        """This call for the compiled step loop (None: it cannot take it)."""
+        kinds = {k for k, _ in self.spec[5]}
+        identity = not (self.factors != 1.0).any() and not (self.offsets != 0.0).any()
+        if self.kind == "Real" and kinds == {"Real"}:
+            code = stepper.SET_REAL
+        elif self.kind == "Integer" and kinds == {"Integer"} and identity:
+            code = stepper.SET_INT
+        else:
+            return None
+        component, refs, n, pointer = self.args
+        op = stepper.Op(kind=code, function=_address(self.function),
+                        component=component, refs=refs, n=n,
+                        values=ctypes.cast(pointer, c_void_p))
+        if self.direct is None:
+            op.gather = _c_longs(self.source_index, keep)
+            if not identity:
+                op.factor = _c_doubles(self.factors, keep)
+                op.offset = _c_doubles(self.offsets, keep)
+        return op
+
     def run_if_changed(self):
         """Set only if a value differs from the last set (initialization's test of
         having settled); True if it did."""
@@ -378,6 +429,10 @@ class _Step:
         if status or slave.messages:
             slave.step_status(status)
         slave.time = t + h
+
+    def c_op(self, keep):
+        return stepper.Op(kind=stepper.STEP, function=_address(self.function),
+                          component=self.component, multiple=self.m)
 
 
 _running = weakref.WeakSet()         # the Masters in a run, for stop_on_signals
@@ -430,8 +485,10 @@ class Master:
 
     progress_every = 100
 
-    def __init__(self, system: System, progress=None):
+    def __init__(self, system: System, progress=None, compiled_loop=True):
         self.system = system
+        self.compiled_loop = compiled_loop   # False: the Python loop, the reference
+        self.loop_used = None
         self.progress = progress
         self.slaves = {}
         self.recorder = None
@@ -593,7 +650,8 @@ class Master:
         self.reads_of = {n: {(n, v) for b in layout[n] for v in b} for n in names}
 
         self.recorder = Recorder(("time",) + tuple(record), self.grid.n_steps + 1)
-        self.recorder.bind([self.slot[key] for key in record_index], self.bus.arrays)
+        self.record_slots = [self.slot[key] for key in record_index]
+        self.recorder.bind(self.record_slots, self.bus.arrays)
 
     # -- the schedule of one base step ---------------------------------------------
 
@@ -698,8 +756,10 @@ class Master:
                     changed |= op.run_if_changed()
         return changed
 
-    def _loop(self):
-        grid = self.grid
+    def _schedules(self):
+        """(the first base step's schedule, advance): a schedule is [operations, key
+        of the next, the next schedule once known]; advance(schedule) gives the next,
+        compiling it the first time."""
         period = math.lcm(*self.multiple.values())
         due_at = [frozenset(n for n, m in self.multiple.items() if (r + 1) % m == 0)
                   for r in range(period)]
@@ -712,9 +772,28 @@ class Master:
                 schedules[key] = [ops, ((residue + 1) % period, *after), None]
             return schedules[key]
 
-        # after initialization every slot and input is current; each schedule links
-        # to the next once known, so a step costs no lookup
-        current = schedule(0, frozenset(), frozenset())
+        def advance(entry):
+            if entry[2] is None:
+                entry[2] = schedule(*entry[1])
+            return entry[2]
+
+        # after initialization every slot and input is current
+        return schedule(0, frozenset(), frozenset()), advance
+
+    def _loop(self):
+        first, advance = self._schedules()
+        library = stepper.library() if self.compiled_loop else None
+        chain = self._compiled_chain(first, advance) if library else None
+        if chain is None:
+            self.loop_used = "python"
+            self._loop_python(first, advance)
+        else:
+            self.loop_used = "compiled"
+            self._loop_compiled(library, *chain)
+
+    def _loop_python(self, current, advance):
+        """The readable reference of the step loop (csrc/stepper.c is its twin)."""
+        grid = self.grid
         sample, progress, every = self.recorder.sample, self.progress, self.progress_every
         real = memoryview(self.bus.arrays["Real"])      # sum() of it: the fastest test
         for k in range(grid.n_steps):
@@ -729,6 +808,95 @@ class Master:
             sample(self.time)
             if progress and ((k + 1) % every == 0 or k + 1 == grid.n_steps):
                 progress(k + 1, grid.n_steps)
-            if current[2] is None:
-                current[2] = schedule(*current[1])
-            current = current[2]
+            current = advance(current)
+
+    # -- the compiled step loop -----------------------------------------------------
+
+    def _compiled_chain(self, first, advance, limit=4096):
+        """The schedules from ``first`` on, until they repeat, as the C loop's
+        arrays: (entries, C schedules, what they point to); None if an operation is
+        one the C loop does not take (Boolean ports, transformed or mixed-type
+        Integer sets) or the schedules do not repeat within ``limit``."""
+        if self.bus.arrays["Boolean"].any() or any(
+                kind == "Boolean" for kind, _ in self.slot.values()):
+            return None
+        entries, index = [], {}
+        entry = first
+        while id(entry) not in index:
+            if len(entries) == limit:
+                return None
+            index[id(entry)] = len(entries)
+            entries.append(entry)
+            entry = advance(entry)
+        keep = []
+        schedules = (stepper.Schedule * len(entries))()
+        for i, e in enumerate(entries):
+            ops = [op.c_op(keep) for op in e[0]]
+            if any(op is None for op in ops):
+                return None
+            array = (stepper.Op * max(len(ops), 1))(*ops)
+            keep.append(array)
+            schedules[i].ops = array
+            schedules[i].n_ops = len(ops)
+            schedules[i].next = index[id(e[2])]
+        return entries, schedules, keep
+
+    def _loop_compiled(self, library, entries, schedules, keep):
+        """The step loop in C, a chunk of ``progress_every`` steps per call; back in
+        Python between chunks (signals, progress) and at any status but fmi2OK."""
+        grid, rec = self.grid, self.recorder
+        if len(rec.buffer) < rec.count + grid.n_steps:
+            rec.reserve(rec.count + grid.n_steps)
+        real, integer = self.bus.arrays["Real"], self.bus.arrays["Integer"]
+        columns = {"Real": ([], []), "Integer": ([], [])}
+        for column, (kind, i) in enumerate(self.record_slots, start=1):
+            columns[kind][0].append(i)
+            columns[kind][1].append(column)
+        run = stepper.Run(
+            start_ticks=grid.start_ticks, step_ticks=grid.step_ticks,
+            real_bus=real.ctypes.data_as(POINTER(c_double)), n_real=len(real),
+            int_bus=integer.ctypes.data_as(POINTER(c_int)),
+            rows=rec.buffer.ctypes.data_as(POINTER(c_double)),
+            n_columns=rec.buffer.shape[1],
+            record_real=_c_longs(columns["Real"][0], keep),
+            record_real_column=_c_longs(columns["Real"][1], keep),
+            n_record_real=len(columns["Real"][0]),
+            record_int=_c_longs(columns["Integer"][0], keep),
+            record_int_column=_c_longs(columns["Integer"][1], keep),
+            n_record_int=len(columns["Integer"][0]))
+        current, k, op = c_int(0), ctypes.c_long(0), c_int(0)
+        row = ctypes.c_long(rec.count)
+        refs = [ctypes.byref(x) for x in (run, current, k, op, row)]
+        n, every = grid.n_steps, self.progress_every
+        while k.value < n:
+            if self.stop_requested:
+                raise MasterError(f"{self.stop_requested} at t={grid.time(k.value):.9g} s")
+            end = min(n, (k.value // every + 1) * every)
+            status = library.stepper_run_steps(refs[0], schedules, refs[1], refs[2], end,
+                                               refs[3], refs[4])
+            rec.count = row.value
+            self.time = grid.time(k.value)
+            if status == stepper.NON_FINITE:      # C found one with isfinite()
+                self.time = grid.time(k.value + 1)
+                self._refuse_non_finite()
+                raise MasterError(f"a non-finite output at t={self.time:.9g} s")
+            if status:
+                self._compiled_status(status, entries[current.value][0][op.value],
+                                      k.value)
+                op.value += 1          # a warning, logged: the call ran, go on
+                continue
+            for slave in self.slaves.values():
+                slave.time = self.time
+                if slave.messages:
+                    slave.check(0, "an FMI call")
+            if self.progress:
+                self.progress(k.value, n)
+
+    def _compiled_status(self, status, op, k):
+        """Report the FMI status the C loop stopped at, as the Python loop would:
+        raises, or returns for a warning (logged)."""
+        if isinstance(op, _Step):
+            op.slave.time = self.grid.time(k + 1 - op.m)
+            op.slave.step_status(status)
+        else:
+            op.slave.check(status, op.call)

@@ -44,9 +44,14 @@ class Recorder:
         self.error = None
 
     def _grow(self):
-        bigger = np.empty((2 * len(self.buffer), len(self.columns)))
-        bigger[:self.count] = self.buffer[:self.count]
-        self.buffer = bigger
+        self.reserve(2 * len(self.buffer))
+
+    def reserve(self, rows):
+        """Room for ``rows`` rows in all (the rows so far are kept)."""
+        if rows > len(self.buffer):
+            bigger = np.empty((rows, len(self.columns)))
+            bigger[:self.count] = self.buffer[:self.count]
+            self.buffer = bigger
 
     def row(self, values):
         if self.count == len(self.buffer):

@@ -1,0 +1,139 @@
+/* The master's base steps in C: the compiled twin of the loop in
+ * orchestrator/master.py (Master._loop_python), which stays the readable reference.
+ *
+ * A schedule is the list of FMI calls of one base step (doStep, fmi2Get*, fmi2Set*),
+ * compiled once in Python; schedules link to the next one. This file runs them over
+ * many steps with no Python in between: each call's status is checked, the Real
+ * outputs are tested for NaN and inf after each step's exchange, and one row is
+ * recorded per communication point. On anything but fmi2OK it returns to Python,
+ * saying where, and Python reports it (and, for a warning, resumes after it).
+ *
+ * Times are those of master.py: t_k = (start_ticks + k step_ticks) / 1e9, integer
+ * nanoseconds converted exactly and divided once, so every double is the same.
+ * C99, no FMI header needed: the FMI 2.0 types are spelled out (fmi2Component is a
+ * void pointer, fmi2ValueReference an unsigned int, fmi2Real a double, fmi2Integer
+ * and fmi2Boolean an int, fmi2Status an int-sized enum). */
+#include <math.h>
+#include <stddef.h>
+
+enum { STEP = 0, GET_REAL = 1, GET_INT = 2, SET_REAL = 3, SET_INT = 4 };
+#define NON_FINITE (-1)
+
+typedef int (*do_step_fn)(void *, double, double, int);
+typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
+typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
+typedef int (*get_int_fn)(void *, const unsigned int *, size_t, int *);
+typedef int (*set_int_fn)(void *, const unsigned int *, size_t, const int *);
+
+typedef struct {
+    int kind;
+    void *function;           /* the FMU's fmi2DoStep, fmi2Get* or fmi2Set* */
+    void *component;
+    const unsigned int *refs;
+    size_t n;
+    void *values;             /* get: its slots in the bus; set: the values passed */
+    const long *gather;       /* set: the source slot of each value; NULL: values is
+                                 the bus itself (contiguous sources) */
+    const double *factor;     /* set: value = factor * source + offset; NULL: 1, 0 */
+    const double *offset;
+    long multiple;            /* step: the component steps every `multiple` steps */
+} stepper_op;
+
+typedef struct {
+    const stepper_op *ops;
+    int n_ops;
+    int next;                 /* the schedule of the following base step */
+} stepper_schedule;
+
+typedef struct {
+    long long start_ticks, step_ticks;
+    const double *real_bus;
+    long n_real;
+    const int *int_bus;
+    double *rows;
+    long n_columns;
+    const long *record_real, *record_real_column;
+    long n_record_real;
+    const long *record_int, *record_int_column;
+    long n_record_int;
+} stepper_run;
+
+int stepper_abi_version(void) { return 1; }
+
+static double grid_time(const stepper_run *r, long k)
+{
+    return (double)(r->start_ticks + (long long)k * r->step_ticks) / 1e9;
+}
+
+static int run_op(const stepper_run *r, const stepper_op *o, long k)
+{
+    size_t i;
+    switch (o->kind) {
+    case STEP: {
+        double t = grid_time(r, k + 1 - o->multiple);
+        double h = grid_time(r, k + 1) - t;
+        return ((do_step_fn)o->function)(o->component, t, h, 1);
+    }
+    case GET_REAL:
+        return ((get_real_fn)o->function)(o->component, o->refs, o->n, (double *)o->values);
+    case GET_INT:
+        return ((get_int_fn)o->function)(o->component, o->refs, o->n, (int *)o->values);
+    case SET_REAL:
+        if (o->gather) {
+            double *v = (double *)o->values;
+            for (i = 0; i < o->n; i++)
+                v[i] = o->factor ? o->factor[i] * r->real_bus[o->gather[i]] + o->offset[i]
+                                 : r->real_bus[o->gather[i]];
+        }
+        return ((set_real_fn)o->function)(o->component, o->refs, o->n,
+                                          (const double *)o->values);
+    case SET_INT:
+        if (o->gather) {
+            int *v = (int *)o->values;
+            for (i = 0; i < o->n; i++)
+                v[i] = r->int_bus[o->gather[i]];
+        }
+        return ((set_int_fn)o->function)(o->component, o->refs, o->n,
+                                         (const int *)o->values);
+    }
+    return 4;                 /* an operation we do not know: fmi2Fatal */
+}
+
+/* Base steps *k .. k_end - 1, from schedule *current and its operation *op (0 at a
+ * step's start). Returns 0 once k_end is reached; else the status of the call that
+ * did not return fmi2OK (*op is then that call: fmi2Warning means it ran), or
+ * NON_FINITE when a Real output is NaN or infinite after the exchange of step *k
+ * (before its row). *row counts the rows recorded. */
+int stepper_run_steps(const stepper_run *r, const stepper_schedule *schedules,
+                      int *current, long *k, long k_end, int *op, long *row)
+{
+    while (*k < k_end) {
+        const stepper_schedule *s = &schedules[*current];
+        double *out, t, sum = 0.0;
+        long i;
+        for (; *op < s->n_ops; (*op)++) {
+            int status = run_op(r, &s->ops[*op], *k);
+            if (status != 0)
+                return status;
+        }
+        for (i = 0; i < r->n_real; i++)
+            sum += r->real_bus[i];
+        if (sum - sum != 0.0) {             /* a NaN or an inf, or an overflow */
+            for (i = 0; i < r->n_real; i++)
+                if (!isfinite(r->real_bus[i]))
+                    return NON_FINITE;
+        }
+        t = grid_time(r, *k + 1);
+        out = r->rows + (*row) * r->n_columns;
+        out[0] = t;
+        for (i = 0; i < r->n_record_real; i++)
+            out[r->record_real_column[i]] = r->real_bus[r->record_real[i]];
+        for (i = 0; i < r->n_record_int; i++)
+            out[r->record_int_column[i]] = (double)r->int_bus[r->record_int[i]];
+        (*row)++;
+        *op = 0;
+        *current = s->next;
+        (*k)++;
+    }
+    return 0;
+}

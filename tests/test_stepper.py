@@ -1,0 +1,138 @@
+"""The compiled step loop (orchestrator/csrc/stepper.c) against the master's Python
+loop, its readable reference: the same rows, bit for bit, and the same errors, on
+every kind of system the master runs (both algorithms, without feedthrough,
+multi-rate, transformations, Integer ports, a failing FMU, a terminate request, a
+non-finite output, a stop request)."""
+
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import needs
+from orchestrator import stepper
+from orchestrator.api import apply_overrides, load_system
+from orchestrator.master import Master
+from orchestrator.system import Component, Connection, Experiment, System
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    """The compiled loop must be there wherever a C compiler is (always under CI)."""
+    needs.program("cc", "gcc")
+    assert stepper.library() is not None, "a C compiler is here but the loop failed"
+
+
+@pytest.fixture(scope="module")
+def c_fmus(tmp_path_factory):
+    import test_foreign_fmus as foreign
+    cc = needs.program("cc", "gcc")
+    out = tmp_path_factory.mktemp("stepper_c_fmus")
+    paths = {}
+    for model in ("Gain", "Counter", "Stopper"):
+        lib = out / f"{model}.so"
+        subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-DMODEL_{model.upper()}",
+                        f"-I{foreign.HEADERS}", "-o", str(lib), str(foreign.SOURCE)],
+                       check=True)
+        paths[model] = out / f"{model}.fmu"
+        with zipfile.ZipFile(paths[model], "w") as z:
+            z.writestr("modelDescription.xml", foreign.model_description(model))
+            z.write(lib, f"binaries/linux64/{model}.so")
+    return paths
+
+
+def both(system, stop_at=None):
+    """(Python loop's result, compiled loop's result, loop the second one used)."""
+    results = []
+    for compiled_loop in (False, True):
+        master = Master(system, compiled_loop=compiled_loop)
+        if stop_at is not None:
+            def progress(k, n, master=master):
+                if k >= stop_at:
+                    master.stop_requested = "stopped by the test"
+            master.progress = progress
+        results.append(master.run())
+        used = master.loop_used
+    return results[0], results[1], used
+
+
+def assert_same(a, b):
+    assert a.rows.dtype.names == b.rows.dtype.names and len(a.rows) == len(b.rows)
+    for name in a.rows.dtype.names:
+        np.testing.assert_array_equal(a.rows[name], b.rows[name], err_msg=name)
+    assert str(a.error) == str(b.error) and a.terminated == b.terminated
+    assert a.order == b.order
+
+
+@pytest.mark.parametrize("changes", [dict(), dict(algorithm="jacobi"),
+                                     dict(algorithm="jacobi", feedthrough=False),
+                                     dict(feedthrough=False)])
+def test_case2_is_the_same_with_either_loop(compiled, fmu_dir, changes):
+    system = apply_overrides(load_system(SCENARIOS / "case2.toml", fmu_dir),
+                             stop_time=1.0, **changes)
+    a, b, used = both(system)
+    assert used == "compiled" and a.error is None
+    assert_same(a, b)
+
+
+def test_multi_rate_order_and_transformations(compiled, probe_fmu, fmu_paths):
+    system = System(
+        "mixed", {"ref": Component("ref", fmu_paths["AttitudeReference"]),
+                  "a": Component("a", probe_fmu, {"gain": 2.0}, 3),
+                  "b": Component("b", probe_fmu, {}, 2)},
+        [Connection("ref", "phi_ref", "a", "x", 57.3, 1.5, True),
+         Connection("a", "y", "b", "x")],
+        Experiment(stop_time=0.06, step=1e-3, order=("b", "ref", "a")))
+    a, b, used = both(system)
+    assert used == "compiled" and a.error is None
+    assert_same(a, b)
+
+
+def test_integer_ports_and_a_terminate_request(compiled, c_fmus):
+    """Integer connections run compiled; Boolean ports fall back to the Python loop
+    (same rows either way); a terminate request ends both alike."""
+    counters = System(
+        "counters", {"a": Component("a", c_fmus["Counter"]),
+                     "b": Component("b", c_fmus["Counter"])},
+        [Connection("a", "n", "b", "inc")], Experiment(stop_time=0.02, step=1e-3),
+        record=("a.n", "b.n"))
+    a, b, used = both(counters)
+    assert used == "compiled" and list(b.rows["b.n"])[-1] == sum(range(21))   # GS: 1 + ... + 20
+    assert_same(a, b)
+    counters.connections.append(Connection("a", "odd", "b", "enable"))
+    counters.record = None                       # every output: Booleans too
+    a, b, used = both(counters)
+    assert used == "python"
+    assert_same(a, b)
+    stopper = System("stop", {"s": Component("s", c_fmus["Stopper"], {"stop_at": 0.0105}),
+                              "g": Component("g", c_fmus["Gain"])},
+                     [Connection("s", "t", "g", "u")], Experiment(stop_time=1.0, step=1e-3))
+    a, b, used = both(stopper)
+    assert used == "compiled" and a.terminated.startswith("s asked to terminate")
+    assert_same(a, b)
+
+
+def test_failures_stop_both_alike(compiled, probe_fmu, fmu_paths):
+    failing = System("fail", {"ref": Component("ref", fmu_paths["AttitudeReference"]),
+                              "p": Component("p", probe_fmu, {"fail_at_step": 21})},
+                     [Connection("ref", "phi_ref", "p", "x")],
+                     Experiment(stop_time=0.05, step=1e-3))
+    a, b, used = both(failing)
+    assert used == "compiled" and "refusing doStep 21 at t=0.02 s" in str(a.error)
+    assert_same(a, b)
+    nan = System("nan", {"p": Component("p", probe_fmu, {"nan_at": 0.013})}, [],
+                 Experiment(stop_time=0.05, step=1e-3), record=("p.y",))
+    a, b, used = both(nan)
+    assert str(a.error).startswith("p.y = nan at t=0.013 s")
+    assert_same(a, b)
+
+
+def test_a_stop_request_ends_both_at_the_same_point(compiled, fmu_dir):
+    system = apply_overrides(load_system(SCENARIOS / "case2.toml", fmu_dir), stop_time=2.0)
+    a, b, used = both(system, stop_at=500)
+    assert used == "compiled" and str(a.error) == "stopped by the test at t=0.5 s"
+    assert_same(a, b)
