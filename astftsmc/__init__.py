@@ -1,9 +1,10 @@
 """Observer-based ASTFTSMC quadrotor attitude control: the mathematics, once.
 
-Modules, one concept each (section numbers refer to ``shared/spec/astftsmc.md``):
+Modules, one concept each (section numbers refer to ``docs/mathematics.md``, the
+mathematics as implemented; the FMUs' ports are ``docs/ports.md``):
 
 - :mod:`astftsmc.sig`        the odd power ``sig(y)^p`` and ``sign``
-- :mod:`astftsmc.dynamics`   the attitude plant, paper eqs. 1-5 (spec section 1)
+- :mod:`astftsmc.dynamics`   the attitude plant, paper eqs. 1-5 (section 1)
 - :mod:`astftsmc.observer`   the finite-time disturbance observer, eq. 6 (section 2)
 - :mod:`astftsmc.control`    sliding surface, control law, super-twisting and gain
   adaptation, eqs. 7-11 (section 3)

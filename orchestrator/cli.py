@@ -1,10 +1,16 @@
 """Command line front end: ``python -m orchestrator`` (console script ``astftsmc``).
 
-- ``run SCENARIO`` co-simulates a scenario file and writes the result CSV (readable
-  by ``fmpy.util.read_csv``), a metadata file beside it, and optionally a figure.
-- ``describe SCENARIO`` prints its components, ports and connections.
+- ``run SCENARIO`` co-simulates a scenario file (or one of its ``--variant``) and
+  writes the result CSV (readable by ``fmpy.util.read_csv``), a metadata file beside
+  it, and optionally a figure; a closed-loop result's metrics are printed, beside the
+  paper's Tables 2 and 3 where the run covers the paper's windows.
 - ``reference CASE`` runs the monolithic reference simulation of one of the paper's
   cases, with the same outputs.
+- ``compare`` and ``reproduce`` run campaigns (the paper's study) on Dask workers,
+  with progress on stderr.
+- ``describe FILE`` prints an FMU's ports and parameters, or a scenario's components,
+  connections and variants; ``doc FMU`` writes out and opens its embedded page.
+- ``export-ssp`` writes a scenario as an SSP archive.
 
 User mistakes end in one line on stderr and exit status 1 (2 for bad options);
 an FMU failing mid-run still writes the rows before it. ``--debug`` adds the
@@ -19,25 +25,56 @@ import time
 import traceback
 from pathlib import Path
 
+
 from astftsmc.paper import CASES, PAPER_TABLES
 
-from .metrics import AXES, paper_metrics
+from .metrics import AXES, PAPER_SUM_HORIZON, paper_comparison
 from .recording import unqualified, write
 
 
-def _print_metrics(result, case_name, out):
-    full = paper_metrics(result)
-    paper_style = paper_metrics(result, horizon=12.0, sample_time=1e-3)
+def _span(t0, t1):
+    return f"{t0:g}-{t1:g} s"
+
+
+def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
+    """The paper's four metrics of a closed-loop result, beside the paper's Table 2 or
+    3 only where the run covers the window the paper's value is taken over (see
+    :func:`orchestrator.metrics.paper_comparison`)."""
+    case = CASES.get(case_name)
+    paper = PAPER_TABLES.get((case_name, controller))
+    c = paper_comparison(result, case.stop_time if case else None)
+    table = {("case1", "ASTFTSMC"): "Table 2", ("case1", "ASTNTSMC"): "Table 2",
+             ("case2", "ASTFTSMC"): "Table 3", ("case2", "ASTNTSMC"): "Table 3"}.get(
+                 (case_name, controller), "the paper")
+    mean_window = c["mean_window"]
     print(f"tracking metrics, mean of {', '.join(AXES)} "
-          f"(MSE, EV over all {full['samples']} rows; ISE, IAE as the paper's sums over "
-          f"{paper_style['samples']} samples, Ts = 1 ms, 0-12 s):", file=out)
-    paper = PAPER_TABLES.get((case_name, "ASTFTSMC"))
+          f"(MSE, EV over {_span(*mean_window)}, {c['mean']['samples']} rows; ISE, IAE "
+          f"as the paper's sums over {c['sums']['samples']} samples, Ts = 1 ms, "
+          f"{_span(*c['sum_window'])}):", file=out)
     for name in ("MSE", "EV", "ISE", "IAE"):
-        value = (full if name in ("MSE", "EV") else paper_style)[name][1]
+        means = name in ("MSE", "EV")
+        value = (c["mean"] if means else c["sums"])[name][1]
         line = f"  {name:4s} {value:11.4e}"
-        if paper:
+        if paper and c["mean_covered" if means else "sums_covered"]:
             line += f"   paper {paper[name]:11.4e}   ratio {value / paper[name]:6.3f}"
         print(line, file=out)
+    if not paper:
+        return
+    if not (c["mean_covered"] and c["sums_covered"]):
+        which = ("MSE and EV" if c["sums_covered"] else
+                 "ISE and IAE" if c["mean_covered"] else "any metric")
+        print(f"not compared with {table} for {which}: the paper's MSE and EV are "
+              f"over {_span(0, case.stop_time)} (the case's horizon), its ISE and IAE "
+              f"over {_span(0, PAPER_SUM_HORIZON)} at 1 ms; this run covers "
+              f"{_span(*c['span'])}"
+              + (f" ({c['why']})" if c["why"] else "") + ".", file=out)
+    if controller == "ASTNTSMC":
+        print("note: our ASTNTSMC is the literature form with gains from a stated rule "
+              "(the paper's own law is not published): its row is a different "
+              "controller's.", file=out)
+    if changed:
+        print(f"note: {', '.join(changed)} changed from the scenario's; the paper's "
+              f"values are for its own settings.", file=out)
 
 
 _DEBUG = [False]
@@ -62,20 +99,52 @@ def _finite(text):
     return value
 
 
-def _report(result, name, plot, title):
-    """Metrics and figure of a closed-loop result with port-named columns."""
-    if not {"phi", "phi_ref"} <= set(result.dtype.names) or len(result) < 2:
+def _report(rows, name, plot, title, controller="ASTFTSMC", units=None, changed=()):
+    """Metrics and figure of a result. A closed-loop result with port-named columns
+    (the angles and their references) gets the paper's metrics and the closed-loop
+    figure; any other result with ``plot`` gets every recorded output against time,
+    and a note saying why. Columns may be "component.variable" or port names."""
+    try:
+        ports, why = unqualified(rows), None
+    except ValueError as e:
+        ports, why = None, str(e)
+    needed = ("time",) + AXES + tuple(f"{a}_ref" for a in AXES)
+    missing = [] if ports is None else [c for c in needed if c not in ports.dtype.names]
+    closed_loop = ports is not None and not missing
+    if closed_loop and len(rows) >= 2:
+        _print_metrics(ports, name, sys.stdout, controller, changed)
+    if not plot:
         return 0
-    _print_metrics(result, name, sys.stdout)
-    if plot:
-        from .plots import save_closed_loop_figure
-        Path(plot).parent.mkdir(parents=True, exist_ok=True)
-        try:
-            save_closed_loop_figure(result, plot, title)
-        except (KeyError, ValueError) as e:
-            return _fail(f"{plot}: cannot plot this result: {e}")
-        print(f"wrote {plot}")
+    if len(rows) < 2:
+        return _fail(f"--plot {plot}: the run has {len(rows)} row; a figure needs two "
+                     "(nothing written)")
+    from . import plots
+    Path(plot).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        if closed_loop:
+            plots.save_closed_loop_figure(ports, plot, title)
+        else:
+            reason = why or ("the closed-loop figure needs the columns "
+                             + ", ".join(missing))
+            plots.save(plots.outputs_figure(rows, title, units), plot)
+            print(f"note: {plot} shows every recorded output against time, one panel "
+                  f"per component and unit: {reason}")
+    except (KeyError, ValueError) as e:
+        return _fail(f"{plot}: cannot plot this result: {e}")
+    print(f"wrote {plot}")
     return 0
+
+
+def _units(system):
+    """{"component.variable": unit} of every variable of the system's FMUs."""
+    from .scenario import _model_description
+    units = {}
+    for n, c in system.components.items():
+        for v in _model_description(c.fmu, n).modelVariables:
+            unit = v.unit or (v.declaredType.unit if v.declaredType is not None
+                              and getattr(v.declaredType, "unit", None) else None)
+            units[f"{n}.{v.name}"] = unit or ""
+    return units
 
 
 def cmd_reference(args):
@@ -204,7 +273,13 @@ def cmd_run(args):
     except ScenarioError as e:
         return _fail(str(e))
     with loaded:
-        return _run_loaded(args, loaded, values, apply_overrides, Master,
+        system = loaded
+        if args.variant:
+            try:
+                system = loaded.with_variant(args.variant)
+            except KeyError as e:
+                return _fail(f"--variant {args.variant}: {str(e).strip(chr(34) + chr(39))}")
+        return _run_loaded(args, system, values, apply_overrides, Master,
                            AlgebraicLoopError, OutputError, WriteConflict, check_output,
                            check_provenance, ScenarioError)
 
@@ -216,7 +291,8 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
     name = scenario.stem
     scenario_id = str(scenario.resolve())
     default_output = args.output_file is None
-    out = args.output_file or f"results/{name}.csv"
+    stem = f"{name}-{args.variant}" if args.variant else name
+    out = args.output_file or f"results/{stem}.csv"
     try:
         system = apply_overrides(loaded, args.stop_time, args.step, args.algorithm,
                                  values)
@@ -246,6 +322,7 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
             out, meta = write(out, rows, {
                 "scenario": scenario_id,
                 "scenario_text": text,
+                "variant": args.variant,
                 "overrides": dict(stop_time=args.stop_time, step=args.step,
                                   algorithm=args.algorithm, set=values),
                 "order": list(result.order), "wall_time_s": result.wall_time,
@@ -266,11 +343,16 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
         return getattr(stop, "exit_status", None) or code
     if result.terminated:
         print(f"note: {result.terminated}; the run ended there")
-    try:
-        ports = unqualified(rows)
-    except ValueError:
-        return 0
-    return _report(ports, name, args.plot, f"{name}: co-simulation")
+    controller = system.components.get("controller")
+    controller = controller.fmu.stem if controller is not None else None
+    changed = [f"--set {k}" for k in values]
+    if args.step is not None:
+        changed.append("--step")
+    if args.algorithm is not None:
+        changed.append("--algorithm")
+    return _report(rows, name, args.plot, f"{name}"
+                   + (f" [variant {args.variant}]" if args.variant else "")
+                   + ": co-simulation", controller, _units(system), changed)
 
 
 def cmd_export_ssp(args):
@@ -298,12 +380,88 @@ def cmd_describe(args):
     from .api import load_system
     from .scenario import ScenarioError
 
+    if Path(args.scenario).suffix.lower() == ".fmu":
+        return _describe_fmu(args.scenario)
     try:
         system = load_system(args.scenario, args.fmu_dir)
     except ScenarioError as e:
         return _fail(str(e))
     with system:
         return _describe(system)
+
+
+def _table(rows, indent="    "):
+    """Rows of cells as aligned columns (the last column unpadded)."""
+    if not rows:
+        return []
+    widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]) - 1)]
+    return [indent + "  ".join(c.ljust(w) for c, w in zip(r, widths)) + "  " + r[-1]
+            for r in rows]
+
+
+def _unit(v):
+    unit = v.unit or (getattr(v.declaredType, "unit", None) if v.declaredType else None)
+    return unit or "-"
+
+
+def _describe_fmu(path):
+    """Every port and parameter of one FMU with unit, start value and description."""
+    import zipfile
+
+    from fmpy import read_model_description
+    try:
+        md = read_model_description(str(path))
+    except FileNotFoundError:
+        return _fail(f"{path}: no such file")
+    except Exception as e:  # noqa: BLE001 - fmpy raises anything for a broken FMU
+        return _fail(f"{path}: not a readable FMU: {e}")
+    kinds = [k for k, x in (("co-simulation", md.coSimulation),
+                            ("model exchange", md.modelExchange)) if x is not None]
+    print(f"{md.modelName} ({path}): FMI {md.fmiVersion} {', '.join(kinds)}, "
+          f"generated by {md.generationTool or 'an unnamed tool'}")
+    if md.description:
+        print(f"  {md.description}")
+    exp = md.defaultExperiment
+    if exp is not None:
+        print("  default experiment: " + ", ".join(
+            f"{k} {getattr(exp, a)}" for k, a in (("start", "startTime"),
+                                                  ("stop", "stopTime"),
+                                                  ("step", "stepSize"))
+            if getattr(exp, a) is not None))
+    deps = {u.variable.name: [d.name for d in u.dependencies] if u.dependencies
+            is not None else None for u in md.outputs}
+    for causality, title in (("input", "inputs"), ("output", "outputs"),
+                             ("parameter", "parameters"),
+                             ("calculatedParameter", "calculated parameters")):
+        ports = [v for v in md.modelVariables if v.causality == causality]
+        if not ports:
+            continue
+        head = ["name", "type", "unit"]
+        head += ["same-instant inputs"] if causality == "output" else ["start"]
+        rows = [head + ["description"]]
+        for v in ports:
+            row = [v.name, v.type, _unit(v)]
+            if causality == "output":
+                d = deps.get(v.name)
+                row.append("none (a state)" if d == [] else
+                           "all (undeclared)" if d is None else
+                           f"{len(d)} inputs" if len(d) > 4 else ",".join(d))
+            else:
+                row.append("-" if v.start is None else str(v.start))
+            rows.append(row + [v.description or ""])
+        print(f"\n  {title} ({len(ports)}):")
+        print("\n".join(_table(rows)))
+    try:
+        with zipfile.ZipFile(path) as z:
+            docs = [n for n in z.namelist() if n.startswith("documentation/")]
+    except (zipfile.BadZipFile, OSError):
+        docs = []
+    if "documentation/index.html" in docs:
+        print(f"\ndocumentation: documentation/index.html inside {path} (every port, "
+              f"what a host needs); `doc {path}` writes it out and opens it")
+    else:
+        print(f"\ndocumentation: none embedded in {path}")
+    return 0
 
 
 def _describe(system):
@@ -326,7 +484,92 @@ def _describe(system):
     print("\nconnections:")
     for c in system.connections:
         print(f"  {c}")
+    if system.variants:
+        print("\nvariants (run one with `run SCENARIO --variant NAME`):")
+        for label, v in system.variants.items():
+            fmu = f"{v.fmu.name}" if v.fmu is not None else "its own FMU"
+            print(f"  {label}: component {v.component} -> {fmu}")
+            for var, value in v.values.items():
+                print(f"    set {var} = {value!r}")
+    print("\nparameters of an FMU with units, start values and descriptions: "
+          "`describe FMU.fmu`")
     return 0
+
+
+
+def cmd_doc(args):
+    """Write the FMU's documentation/index.html to a file and open it."""
+    import webbrowser
+    import zipfile
+
+    from .recording import OutputError, check_output  # noqa: F401 - same policy
+    path = Path(args.fmu)
+    try:
+        with zipfile.ZipFile(path) as z:
+            info = z.getinfo("documentation/index.html")
+            if info.file_size > 20_000_000:
+                return _fail(f"{path}: documentation/index.html is "
+                             f"{info.file_size} bytes; refusing to extract it")
+            page = z.read(info)
+    except FileNotFoundError:
+        return _fail(f"{path}: no such file")
+    except KeyError:
+        return _fail(f"{path}: has no documentation/index.html")
+    except zipfile.BadZipFile:
+        return _fail(f"{path}: not an FMU (not a zip archive)")
+    out = Path(args.output or f"results/doc/{path.stem}.html")
+    if out.is_dir():
+        return _fail(f"-o {out}: is a folder, not a file")
+    if out.resolve() == path.resolve():
+        return _fail(f"-o {out}: is the FMU; give the page its own name")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_bytes(page)
+    print(f"wrote {out}")
+    if not args.no_open:
+        if webbrowser.open(out.resolve().as_uri()):
+            print("opened it in the web browser")
+        else:
+            print("no web browser found here: open the file in one")
+    return 0
+
+
+class _CampaignProgress:
+    """Progress of a campaign on stderr: a tqdm bar on a terminal; otherwise (piped,
+    a log file) one plain line per finished run, "3/10 runs done, ~12 s left"."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.started = time.perf_counter()
+        self.bar = None
+
+    def announce(self, text):
+        if self.bar is not None:
+            self.bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def __call__(self, done, total, outcome):
+        elapsed = time.perf_counter() - self.started
+        what = f"{outcome.spec.label}" + (
+            f" ({Path(outcome.spec.scenario).stem})" if outcome.spec.scenario else "")
+        failed = " FAILED" if outcome.error else ""
+        if self.stream.isatty():
+            if self.bar is None:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, unit="run", file=self.stream,
+                                desc="runs", dynamic_ncols=True)
+            self.bar.set_postfix_str(f"last: {what}{failed}", refresh=False)
+            self.bar.update(1)
+            if done == total:
+                self.bar.close()
+            return
+        if done < total:
+            left = elapsed / done * (total - done)
+            tail = f"~{left:.0f} s left"
+        else:
+            tail = f"all in {elapsed:.0f} s"
+        print(f"{done}/{total} runs done, {tail} ({what}{failed}: "
+              f"{outcome.wall_time:.1f} s)", file=self.stream, flush=True)
 
 
 def cmd_reproduce(args):
@@ -334,7 +577,9 @@ def cmd_reproduce(args):
     from .study import reproduce
 
     try:
-        result = reproduce(args.output_dir, args.fmu_dir, args.workers)
+        progress = _CampaignProgress()
+        result = reproduce(args.output_dir, args.fmu_dir, args.workers, progress,
+                           progress.announce)
     except (ScenarioError, KeyError, ValueError) as e:
         return _fail(str(e).strip("'\""))
     out = Path(args.output_dir)
@@ -369,7 +614,9 @@ def cmd_compare(args):
     overrides = {k: v for k, v in dict(stop_time=args.stop_time).items() if v}
     specs = [RunSpec(s.scenario, s.variant, s.label, overrides) for s in specs]
     try:
-        outcomes = run_campaign(specs, args.fmu_dir, args.workers)
+        progress = _CampaignProgress()
+        outcomes = run_campaign(specs, args.fmu_dir, args.workers, progress,
+                                progress.announce)
     except (ScenarioError, ValueError, KeyError) as e:
         return _fail(f"{args.scenario}: {e}")
     out = Path(args.output_dir or f"results/compare-{system.name}")
@@ -397,24 +644,44 @@ def cmd_compare(args):
     (out / "metrics.md").write_text("\n".join(table) + "\n")
     print("\n".join(table))
     if usable:
-        for quantity in ("angle", "error", "torque"):
+        for name, quantity, title, more in (
+                ("angle", "angle", "attitude and reference", {}),
+                ("error", "abs_error", "|tracking error|, log scale", {}),
+                ("torque", "torque", "control torques", {"steady_after": 2.0})):
             plots.save(plots.overlay_figure(usable, quantity,
-                                            f"{system.name}: {quantity}"),
-                       out / f"{quantity}.png")
+                                            f"{system.name}: {title}", **more),
+                       out / f"{name}.png")
         print(f"wrote {out}/metrics.md and angle.png, error.png, torque.png")
     else:
         print(f"wrote {out}/metrics.md (no run gave rows to plot)")
     return 1 if any(o.error for o in outcomes) else 0
 
 
-def build_parser():
+FMU_DIR_HELP = ("where to look for FMUs not next to the scenario (default: "
+                "build/fmus, written by build_fmus.py)")
+
+
+def program_name(argv0=None):
+    """"astftsmc" when run as the console script, else "python -m orchestrator"."""
+    argv0 = sys.argv[0] if argv0 is None else argv0
+    return "astftsmc" if Path(argv0).stem == "astftsmc" else "python -m orchestrator"
+
+
+def build_parser(prog=None):
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show the Python traceback of an error")
     parser = argparse.ArgumentParser(
-        prog="python -m orchestrator", parents=[common],
-        description="Simulate the ASTFTSMC quadrotor attitude loop.")
-    sub = parser.add_subparsers(dest="command", required=True)
+        prog=prog or program_name(), parents=[common],
+        description="Co-simulate the ASTFTSMC quadrotor attitude loop (FMI 2.0 "
+                    "co-simulation FMUs), run its monolithic reference, reproduce the "
+                    "paper's comparative study, inspect FMUs and scenarios. "
+                    "`SUB-COMMAND --help` for each.",
+        epilog="Documentation: README.md, docs/mathematics.md (the equations), "
+               "docs/ports.md (the port contract), docs/robustness.md (errors and "
+               "exit statuses).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="SUB-COMMAND",
+                                title="sub-commands", help="what to do (each has --help)")
     add_parser = sub.add_parser
 
     def with_common(*a, **k):
@@ -444,6 +711,11 @@ def build_parser():
                                      "fixed-step master; write the result CSV and "
                                      "metadata JSON.")
     run.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
+    run.add_argument("--variant", metavar="NAME",
+                     help="run the scenario with its [variants.NAME] in place (e.g. "
+                          "case2.toml's ASTNTSMC, CascadedPID, QuaternionPlant; "
+                          "`describe SCENARIO` lists them); default output "
+                          "results/<scenario>-<NAME>.csv")
     run.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
     run.add_argument("--step", "--output-interval", dest="step", type=_finite,
                      help="override the base communication step (s)")
@@ -457,9 +729,11 @@ def build_parser():
     run.add_argument("--force", action="store_true",
                      help="replace the default output even if another scenario file "
                           "wrote it")
-    run.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
-    run.add_argument("--fmu-dir", default=None, help="where to look for FMUs not next "
-                                                     "to the scenario (default: build/fmus)")
+    run.add_argument("--plot", metavar="FILE",
+                     help="write a figure (PNG): the closed-loop figure if the angles "
+                          "and references are recorded, else every recorded output "
+                          "against time")
+    run.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     run.set_defaults(run=cmd_run)
 
     compare = sub.add_parser("compare", help="run a scenario with several controllers",
@@ -471,10 +745,11 @@ def build_parser():
                          help="comma-separated: the scenario's controller FMU name "
                               "(e.g. ASTFTSMC) and/or variant labels")
     compare.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
-    compare.add_argument("--output-dir", help="default: results/compare-<scenario>")
+    compare.add_argument("--output-dir", help="folder of metrics.md and the figures "
+                                              "(default: results/compare-<scenario>)")
     compare.add_argument("--workers", type=int, default=2,
                          help="parallel worker processes (default 2; 1: in process)")
-    compare.add_argument("--fmu-dir", default=None)
+    compare.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     compare.set_defaults(run=cmd_compare)
 
     repro = sub.add_parser("reproduce", help="the paper's simulation section: every "
@@ -484,10 +759,12 @@ def build_parser():
                                        "processes; write report.md with Tables 2 and 3 "
                                        "side by side with the paper, figures 3 to 7, "
                                        "the settings and the assumptions.")
-    repro.add_argument("--output-dir", default="results/reproduce")
+    repro.add_argument("--output-dir", default="results/reproduce",
+                       help="folder of report.md, summary.json and the figures "
+                            "(default: results/reproduce)")
     repro.add_argument("--workers", type=int, default=2,
                        help="parallel worker processes (default 2; 1: in process)")
-    repro.add_argument("--fmu-dir", default=None)
+    repro.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     repro.set_defaults(run=cmd_reproduce)
 
     export = sub.add_parser("export-ssp", help="write a scenario as an SSP archive",
@@ -495,14 +772,33 @@ def build_parser():
                                         "SSP 1.0 schema) and the FMUs as an .ssp file.")
     export.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
     export.add_argument("-o", "--output", required=True, help="the .ssp file to write")
-    export.add_argument("--fmu-dir", default=None)
+    export.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     export.set_defaults(run=cmd_export_ssp)
 
-    describe = sub.add_parser("describe", help="print a scenario's components, ports "
-                                                "and connections")
-    describe.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
-    describe.add_argument("--fmu-dir", default=None)
+    describe = sub.add_parser(
+        "describe", help="print an FMU's ports and parameters, or a scenario's "
+                         "components, connections and variants",
+        description="For an FMU (.fmu): every input, output and parameter with type, "
+                    "unit, start value and description, the same-instant dependencies "
+                    "of the outputs, and where its documentation is. For a scenario: "
+                    "the experiment, each component's FMU, ports with units and the "
+                    "values it sets, the connections and the variants.")
+    describe.add_argument("scenario", metavar="FILE",
+                          help="an FMU (.fmu) or a scenario (.toml, .ssp, .ssd)")
+    describe.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     describe.set_defaults(run=cmd_describe)
+
+    doc = sub.add_parser(
+        "doc", help="write out an FMU's embedded documentation and open it",
+        description="Write the FMU's documentation/index.html (every port, unit, start "
+                    "value and dependency, what a host needs) to a file and open it in "
+                    "the web browser.")
+    doc.add_argument("fmu", help="the FMU (.fmu)")
+    doc.add_argument("-o", "--output", metavar="FILE",
+                     help="the HTML file to write (default: results/doc/<FMU>.html)")
+    doc.add_argument("--no-open", action="store_true",
+                     help="write the file only, do not open a browser")
+    doc.set_defaults(run=cmd_doc)
     return parser
 
 

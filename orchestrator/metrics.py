@@ -2,12 +2,20 @@
 
 The paper's Tables 2 and 3 report, per angle and averaged over the three, MSE and EV
 (means over samples) and ISE and IAE, which are *sums over logged samples*
-(ISE/MSE ~ 12,000 in every row: 12 s at 1 ms), not time integrals (spec section 5).
+(ISE/MSE ~ 12,000 in every row: 12 s at 1 ms), not time integrals
+(docs/mathematics.md, section 5).
+
+A result is compared with the paper's tables only over the paper's windows
+(:func:`paper_comparison`): the sums need every 1 ms sample of 0-12 s, the means the
+case's whole horizon (20 s for Cases 1 and 2, 30 s for the robustness test).
 """
 
 import numpy as np
 
 AXES = ("phi", "theta", "psi")
+
+#: The logging of the paper's ISE and IAE sums: samples at 1 ms over 0-12 s.
+PAPER_TS, PAPER_SUM_HORIZON = 1e-3, 12.0
 
 
 def tracking_error(result, axis):
@@ -45,6 +53,57 @@ def paper_metrics(result, horizon=None, sample_time=None):
     out = _summary({k: [f[k] for f in four] for k in ("MSE", "EV", "ISE", "IAE")})
     out["samples"] = int(rows.sum())
     return out
+
+
+def _covers(result, horizon, sample_time):
+    """(True, "") if the result has every sample at 0, Ts, ..., horizon; else
+    (False, why not)."""
+    t = result["time"]
+    if abs(t[0]) > 1e-9:
+        return False, f"it starts at {t[0]:g} s, not 0"
+    if t[-1] < horizon - 1e-9:
+        return False, ""
+    n = paper_metrics(result, horizon, sample_time)["samples"]
+    expected = int(round(horizon / sample_time)) + 1
+    if n != expected:
+        return False, (f"{n} of the {expected} samples at {sample_time * 1e3:g} ms "
+                       f"are rows of it")
+    return True, ""
+
+
+def paper_comparison(result, horizon=None, sample_time=PAPER_TS,
+                     sum_horizon=PAPER_SUM_HORIZON):
+    """The paper's four metrics of a result and whether each is comparable with the
+    paper's tables. The rule:
+
+    - ISE and IAE, the paper's sums over 1 ms samples of 0-12 s, are compared only
+      if the run has every one of those samples (it starts at 0, lasts at least 12 s,
+      and its rows lie on the 1 ms grid); a shorter run's sums are over its own
+      0-T s;
+    - MSE and EV, means over the case's whole horizon (``horizon``: 20 s for Cases 1
+      and 2, 30 s for the robustness test), are compared only if the run covers that
+      horizon the same way; they are then taken over 0-horizon, else over every row.
+
+    Returns {"mean": paper_metrics(...), "sums": paper_metrics(...), "mean_window",
+    "sum_window", "span": (t0, t_end) pairs, "mean_covered", "sums_covered": bool,
+    "why": the reason a window is not covered beyond its length ("" if none)}."""
+    t = result["time"]
+    span = (float(t[0]), float(t[-1]))
+    sums_covered, why_sums = _covers(result, sum_horizon, sample_time)
+    sums = paper_metrics(result, horizon=min(sum_horizon, span[1] - span[0]),
+                         sample_time=sample_time)
+    mean_covered, why_mean = (False, "") if horizon is None else \
+        _covers(result, horizon, sample_time)
+    if mean_covered:
+        mean = paper_metrics(result, horizon=horizon, sample_time=sample_time)
+        mean_window = (0.0, float(horizon))
+    else:
+        mean, mean_window = paper_metrics(result), span
+    sum_window = (span[0], span[0] + min(sum_horizon, span[1] - span[0]))
+    return {"mean": mean, "sums": sums, "mean_window": mean_window,
+            "sum_window": sum_window, "span": span, "mean_covered": mean_covered,
+            "sums_covered": sums_covered,
+            "why": "; ".join(dict.fromkeys(w for w in (why_sums, why_mean) if w))}
 
 
 def control_metrics(result, start=None, stop=None, band=0.01):

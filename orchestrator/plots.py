@@ -1,86 +1,334 @@
-"""Figures of a closed-loop result, like the paper's Figs. 3 to 7: attitude against
-reference, tracking errors, control torques, adaptive gains, disturbances and their
-estimates. Works on any result whose columns are named as the FMU ports."""
+"""Every figure of the project, drawn with matplotlib's Agg backend (no display
+needed); the front ends (``run --plot``, ``reference --plot``, ``compare``,
+``reproduce``) call this module and nothing else draws.
+
+- :func:`closed_loop_figure`: one closed-loop run, like the paper's Figs. 3 to 7 for
+  one controller: each angle against its reference in its own panel, |e| on a log
+  scale, the torques over the whole run and after the initial transient, the
+  adaptive gains, the disturbances and their estimates.
+- :func:`tracking_figure`: several runs overlaid, angle and |e| per axis, with
+  events (disturbance steps) marked.
+- :func:`overlay_figure`: several runs overlaid, one quantity per axis, optionally
+  with a second column after the transient.
+- :func:`outputs_figure`: any result (columns ``component.variable`` or port
+  names): every recorded output against time, one panel per component and unit.
+
+The closed-loop and comparison figures work on any result whose columns are named as
+the FMU ports (``recording.unqualified``). Legends sit above or beside the panels,
+never over the data.
+"""
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 AXES = ("phi", "theta", "psi")
 SYMBOL = {"phi": r"$\phi$", "theta": r"$\theta$", "psi": r"$\psi$"}
+COLORS = dict(zip(AXES, ("tab:blue", "tab:orange", "tab:green")))
+#: line styles of the three axes where they share a panel (theta and psi of the
+#: paper's cases share a reference and nearly coincide)
+AXIS_STYLES = dict(zip(AXES, ("-", "--", "-.")))
+#: line styles of overlaid runs, in their order: two runs that coincide stay visible
+STYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
+#: after this time (s) the initial transient is over in the paper's cases
+STEADY_AFTER = 2.0
+#: the columns without which the closed-loop figure cannot be drawn
+CLOSED_LOOP_COLUMNS = ("time",) + AXES + tuple(f"{a}_ref" for a in AXES)
+
+
+def can_draw_closed_loop(result):
+    """The columns the closed-loop figure needs that ``result`` lacks (empty: it can)."""
+    names = set(result.dtype.names or ())
+    return [c for c in CLOSED_LOOP_COLUMNS if c not in names]
+
+
+def _legend_above(panel, ncol=None, **kw):
+    """The legend of ``panel`` in a row above it, outside the data."""
+    handles, labels = panel.get_legend_handles_labels()
+    if not handles:
+        return None
+    return panel.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.0, 1.0),
+                        ncol=ncol or len(handles), fontsize=7, frameon=False,
+                        borderaxespad=0.2, handlelength=2.5, **kw)
+
+
+def _figure_legend(fig, panel, ncol=None):
+    """One legend for the whole figure, below its panels (outside the data), with
+    the entries of ``panel`` (the runs every panel shares)."""
+    handles, labels = panel.get_legend_handles_labels()
+    if not handles:
+        return None
+    return fig.legend(handles, labels, loc="outside lower center",
+                      ncol=ncol or min(len(handles), 5), fontsize=8, frameon=False,
+                      handlelength=3.0)
+
+
+def _legend_beside(panel, **kw):
+    """The legend of ``panel`` to its right, outside the data."""
+    handles, labels = panel.get_legend_handles_labels()
+    if not handles:
+        return None
+    return panel.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                        fontsize=7, frameon=False, borderaxespad=0.0,
+                        handlelength=2.5, **kw)
+
+
+def _abs_log(panel, values):
+    """Log scale for |e|, its lower limit set so the dips of |e| at the zero
+    crossings do not stretch the axis over decades nobody reads."""
+    panel.set_yscale("log")
+    positive = np.concatenate([v[v > 0] for v in values if np.any(v > 0)] or [[]])
+    if len(positive):
+        low = np.percentile(positive, 2)
+        high = np.max(positive)
+        if high > low > 0:
+            panel.set_ylim(10 ** np.floor(np.log10(low)), 10 ** np.ceil(np.log10(high)))
+
+
+def _steady(t, after=STEADY_AFTER):
+    """Rows after the transient; all rows if the run ends before ``after``."""
+    mask = t >= after
+    return mask if mask.sum() >= 2 else np.ones(len(t), bool)
+
+
+def _not_recorded(panel, what):
+    panel.text(0.5, 0.5, f"{what} not recorded", transform=panel.transAxes,
+               ha="center", va="center", color="0.4")
 
 
 def closed_loop_figure(result, title=""):
-    names = result.dtype.names
+    """One closed-loop run in four rows of panels.
+
+    Row 1: each angle with its reference (own panel, so angles sharing a reference
+    stay visible). Row 2: the tracking error e, |e| on a log scale (transient and
+    steady state on one axis), the adaptive gain K1. Row 3: the torques over the
+    whole run and after 2 s (the steady state, scaled by itself). Row 4: the
+    mismatched disturbance d1 and the matched d2 with their estimates. Where the three
+    axes share a panel they differ in colour and line style.
+    Columns other than time, the angles and their references are optional.
+    """
+    missing = can_draw_closed_loop(result)
+    if missing:
+        raise KeyError(f"the closed-loop figure needs the columns {', '.join(missing)}")
+    names = set(result.dtype.names)
     t = result["time"]
-    fig, ax = plt.subplots(3, 2, figsize=(12, 10), sharex=True, constrained_layout=True)
-    colors = dict(zip(AXES, ("tab:blue", "tab:orange", "tab:green")))
+    steady = _steady(t)
+    fig = plt.figure(figsize=(15, 13), constrained_layout=True)
+    grid = fig.add_gridspec(4, 6)
+    ax = {}
+    for k, a in enumerate(AXES):
+        ax[a] = fig.add_subplot(grid[0, 2 * k:2 * k + 2])
+    for key, cell in (("e", grid[1, 0:2]), ("abs_e", grid[1, 2:4]), ("K1", grid[1, 4:6]),
+                      ("u", grid[2, 0:3]), ("u_steady", grid[2, 3:6]),
+                      ("d1", grid[3, 0:3]), ("d2", grid[3, 3:6])):
+        ax[key] = fig.add_subplot(cell)
+    abs_e = []
     for a in AXES:
-        c = colors[a]
-        ax[0, 0].plot(t, result[a], color=c, label=SYMBOL[a])
-        ax[0, 0].plot(t, result[f"{a}_ref"], color=c, ls="--", lw=1,
-                      label=SYMBOL[a] + " reference")
-        ax[0, 1].plot(t, result[a] - result[f"{a}_ref"], color=c, label=SYMBOL[a])
-        ax[1, 0].plot(t, result[f"u_{a}"], color=c, lw=0.8, label=f"$u$ {SYMBOL[a]}")
-        ax[1, 1].plot(t, result[f"K1_{a}"], color=c, label=f"$K_1$ {SYMBOL[a]}")
-        for row, k in ((2, 1), (2, 2)):
-            panel = ax[row, k - 1]
+        c = COLORS[a]
+        ls = AXIS_STYLES[a]
+        p = ax[a]
+        p.plot(t, result[f"{a}_ref"], color="k", ls="--", lw=1.0, label="reference")
+        p.plot(t, result[a], color=c, lw=1.2, label=SYMBOL[a])
+        p.set_title(f"attitude {SYMBOL[a]} and reference", pad=22)
+        p.set_ylabel(f"{SYMBOL[a]} (rad)")
+        e = result[a] - result[f"{a}_ref"]
+        ax["e"].plot(t, e, color=c, ls=ls, lw=1.0, label=SYMBOL[a])
+        abs_e.append(np.abs(e))
+        ax["abs_e"].plot(t, np.abs(e), color=c, ls=ls, lw=0.8, label=SYMBOL[a])
+        if f"u_{a}" in names:
+            ax["u"].plot(t, result[f"u_{a}"], color=c, ls=ls, lw=0.8, label=SYMBOL[a])
+            ax["u_steady"].plot(t[steady], result[f"u_{a}"][steady], color=c, ls=ls,
+                                lw=0.8, label=SYMBOL[a])
+        if f"K1_{a}" in names:
+            ax["K1"].plot(t, result[f"K1_{a}"], color=c, ls=ls, lw=1.0, label=SYMBOL[a])
+        for k in (1, 2):
             if f"d{k}_{a}" in names:
-                panel.plot(t, result[f"d{k}_{a}"], color=c, lw=1, ls="--",
-                           label=f"$d_{k}$ {SYMBOL[a]}")
+                ax[f"d{k}"].plot(t, result[f"d{k}_{a}"], color=c, lw=1.6, ls="--",
+                                 label=f"$d_{k}$ {SYMBOL[a]}")
             if f"d{k}_hat_{a}" in names:
-                panel.plot(t, result[f"d{k}_hat_{a}"], color=c, lw=0.8,
-                           label=rf"$\hat d_{k}$ {SYMBOL[a]}")
-    labels = [("attitude and reference", "angle (rad)"), ("tracking error", "e (rad)"),
-              ("control torque", "U (N m)"), ("adaptive gain", "$K_1$ (-)"),
-              ("mismatched disturbance and estimate", "$d_1$ (rad/s)"),
-              ("matched disturbance and estimate", r"$d_2$ (rad/s$^2$)")]
-    for panel, (name, unit) in zip(ax.flat, labels):
-        panel.set_title(name)
-        panel.set_ylabel(unit)
-        panel.grid(True, alpha=0.3)
-        panel.legend(fontsize=7, ncol=3, loc="best")
-    for panel in ax[-1]:
-        panel.set_xlabel("time (s)")
+                ax[f"d{k}"].plot(t, result[f"d{k}_hat_{a}"], color=c, ls=ls, lw=0.8,
+                                 label=rf"$\hat d_{k}$ {SYMBOL[a]}")
+    _abs_log(ax["abs_e"], abs_e)
+    after = STEADY_AFTER if steady.sum() < len(t) else t[0]
+    labels = {
+        "e": ("tracking error", "e (rad)"),
+        "abs_e": ("|tracking error|, log scale", "|e| (rad)"),
+        "K1": ("adaptive gain", "$K_1$ (-)"),
+        "u": ("control torque", "U (N m)"),
+        "u_steady": (f"control torque after {after:g} s", "U (N m)"),
+        "d1": ("mismatched disturbance and estimate", "$d_1$ (rad/s)"),
+        "d2": ("matched disturbance and estimate", r"$d_2$ (rad/s$^2$)"),
+    }
+    for key, (name, unit) in labels.items():
+        p = ax[key]
+        p.set_title(name, pad=22)
+        p.set_ylabel(unit)
+        if not p.lines:
+            _not_recorded(p, {"u": "torques", "u_steady": "torques", "K1": "K1",
+                              "d1": "d1", "d2": "d2"}.get(key, key))
+    for p in fig.axes:
+        p.grid(True, alpha=0.3)
+        p.set_xlabel("time (s)")
+        _legend_above(p, ncol=6)
     if title:
         fig.suptitle(title)
     return fig
 
 
 def save_closed_loop_figure(result, path, title=""):
-    fig = closed_loop_figure(result, title)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(closed_loop_figure(result, title), path)
 
 
-def overlay_figure(results, quantity, title="", reference=True, t_range=None):
+def _events(panel, events):
+    for t_event, label in events:
+        panel.axvline(t_event, color="0.3", ls=":", lw=1.0)
+        panel.annotate(label, (t_event, 1.0), xycoords=("data", "axes fraction"),
+                       xytext=(3, -3), textcoords="offset points", ha="left",
+                       va="top", fontsize=7, color="0.3")
+
+
+def _run_style(i, n):
+    """Line style and z-order of the i-th of n runs: the first run on top."""
+    return dict(ls=STYLES[i % len(STYLES)], zorder=2 + n - i)
+
+
+def tracking_figure(results, title="", events=()):
+    """Several runs ({label: result}) per axis: left the angle with its reference,
+    right |e| on a log scale (where the runs differ by orders of magnitude and the
+    steady state is visible). ``events``: (time, label) drawn as vertical lines."""
+    fig, ax = plt.subplots(3, 2, figsize=(13, 9), sharex=True, constrained_layout=True,
+                           squeeze=False)
+    n = len(results)
+    for row, a in enumerate(AXES):
+        angle, err = ax[row, 0], ax[row, 1]
+        first = next(iter(results.values()), None)
+        if first is not None:
+            angle.plot(first["time"], first[f"{a}_ref"], color="k", lw=1.6, alpha=0.35,
+                       label="reference", zorder=1)
+        abs_e = []
+        for i, (label, r) in enumerate(results.items()):
+            style = _run_style(i, n)
+            angle.plot(r["time"], r[a], lw=1.0, label=label, **style)
+            e = np.abs(r[a] - r[f"{a}_ref"])
+            abs_e.append(e)
+            err.plot(r["time"], e, lw=0.8, label=label, **style)
+        _abs_log(err, abs_e)
+        angle.set_ylabel(f"{SYMBOL[a]} (rad)")
+        err.set_ylabel(f"|e| {SYMBOL[a]} (rad)")
+        for p in (angle, err):
+            p.grid(True, alpha=0.3)
+            _events(p, events)
+    ax[0, 0].set_title("attitude and reference")
+    ax[0, 1].set_title("|tracking error|, log scale")
+    if title:
+        fig.suptitle(title)
+    _figure_legend(fig, ax[0, 0])
+    for p in ax[-1]:
+        p.set_xlabel("time (s)")
+    return fig
+
+
+_QUANTITIES = {"angle": ("{ax}", "angle (rad)"), "error": (None, "e (rad)"),
+               "abs_error": (None, "|e| (rad)"), "torque": ("u_{ax}", "U (N m)"),
+               "gain": ("K1_{ax}", "$K_1$ (-)")}
+
+
+def overlay_figure(results, quantity, title="", reference=True, t_range=None,
+                   steady_after=None, events=()):
     """One panel per axis overlaying several runs ({label: result}) of one quantity:
-    "angle" (with the reference dashed), "error", "torque" or "gain" (K1)."""
-    column, unit = {"angle": ("{ax}", "angle (rad)"), "error": (None, "e (rad)"),
-                    "torque": ("u_{ax}", "U (N m)"), "gain": ("K1_{ax}", "$K_1$ (-)"),
-                    }[quantity]
-    fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True, constrained_layout=True)
-    for panel, a in zip(ax, AXES):
-        drawn_reference = False
-        for label, r in results.items():
-            t = r["time"]
-            mask = slice(None) if t_range is None else (t >= t_range[0]) & (t <= t_range[1])
-            if quantity == "error":
-                y = r[a] - r[f"{a}_ref"]
-            elif column.format(ax=a) in r.dtype.names:
-                y = r[column.format(ax=a)]
-            else:
-                continue
-            panel.plot(t[mask], y[mask], lw=0.9, label=label)
-            if quantity == "angle" and reference and not drawn_reference:
-                panel.plot(t[mask], r[f"{a}_ref"][mask], "k--", lw=0.8, label="reference")
-                drawn_reference = True
-        panel.set_ylabel(f"{SYMBOL[a]}: {unit}")
+    "angle" (with the reference), "error" (e), "abs_error" (|e|, log scale),
+    "torque" or "gain" (K1). Runs are told apart by colour and line style, the first
+    drawn on top. ``steady_after`` (s) adds a second column from that time on, scaled
+    by the data there (the steady state, not the initial transient). ``events``:
+    (time, label) drawn as vertical lines."""
+    column, unit = _QUANTITIES[quantity]
+    if steady_after is not None and all(r["time"][-1] <= steady_after
+                                        for r in results.values()):
+        steady_after = None         # the runs end before the transient does
+    columns = 2 if steady_after is not None else 1
+    fig, ax = plt.subplots(3, columns, figsize=(10 + 4 * (columns - 1), 8), sharex="col",
+                           constrained_layout=True, squeeze=False)
+    n = len(results)
+    for row, a in enumerate(AXES):
+        for col in range(columns):
+            panel = ax[row, col]
+            drawn_reference = False
+            values = []
+            for i, (label, r) in enumerate(results.items()):
+                t = r["time"]
+                mask = np.ones(len(t), bool)
+                if t_range is not None:
+                    mask &= (t >= t_range[0]) & (t <= t_range[1])
+                if col == 1:
+                    mask &= _steady(t, steady_after)
+                if quantity in ("error", "abs_error"):
+                    y = r[a] - r[f"{a}_ref"]
+                    y = np.abs(y) if quantity == "abs_error" else y
+                elif column.format(ax=a) in r.dtype.names:
+                    y = r[column.format(ax=a)]
+                else:
+                    continue
+                if quantity == "angle" and reference and not drawn_reference:
+                    panel.plot(t[mask], r[f"{a}_ref"][mask], color="k", lw=1.6,
+                               alpha=0.35, label="reference", zorder=1)
+                    drawn_reference = True
+                panel.plot(t[mask], y[mask], lw=0.9, label=label, **_run_style(i, n))
+                values.append(y[mask])
+            if quantity == "abs_error":
+                _abs_log(panel, values)
+            panel.set_ylabel(f"{SYMBOL[a]}: {unit}")
+            panel.grid(True, alpha=0.3)
+            _events(panel, events)
+    ax[0, 0].set_title(f"{quantity.replace('_', ' ')}, whole run" if columns == 2
+                       else quantity.replace("_", " "))
+    if columns == 2:
+        ax[0, 1].set_title(f"after {steady_after:g} s (steady state)")
+    if title:
+        fig.suptitle(title)
+    _figure_legend(fig, ax[0, 0])
+    for col in range(columns):
+        ax[-1, col].set_xlabel("time (s)")
+    return fig
+
+
+def outputs_figure(result, title="", units=None, max_panels=40):
+    """Every recorded column against time, for a result the closed-loop figure does
+    not know: one panel per component and unit (columns ``component.variable``;
+    port-named columns form one group per unit). ``units``: {column: unit}. At most
+    ``max_panels`` panels (ValueError beyond: too many to read)."""
+    units = units or {}
+    names = [n for n in result.dtype.names if n != "time"]
+    if "time" not in result.dtype.names or not names:
+        raise ValueError("the result has no time column or no recorded variable")
+    groups = {}
+    for n in names:
+        component, dot, _ = n.partition(".")
+        groups.setdefault((component if dot else "", units.get(n, "")), []).append(n)
+    if len(groups) > max_panels:
+        raise ValueError(f"{len(groups)} groups of outputs are too many for one figure "
+                         f"(at most {max_panels}); record fewer variables")
+    cols = 2 if len(groups) > 3 else 1
+    rows = -(-len(groups) // cols)
+    fig, ax = plt.subplots(rows, cols, figsize=(8 * cols + 3, 2.6 * rows + 1),
+                           sharex=True, constrained_layout=True, squeeze=False)
+    t = result["time"]
+    for panel, ((component, unit), columns) in zip(ax.flat, groups.items()):
+        for i, n in enumerate(columns):
+            panel.plot(t, result[n], lw=0.9, ls=STYLES[(i // 10) % len(STYLES)],
+                       label=n.partition(".")[2] or n)
+        panel.set_title(component or "outputs")
+        panel.set_ylabel(unit or "(no unit)")
         panel.grid(True, alpha=0.3)
-        panel.legend(fontsize=8, loc="best")
-    ax[-1].set_xlabel("time (s)")
+        _legend_beside(panel, ncol=1 if len(columns) <= 12 else 2)
+    for panel in ax.flat[len(groups):]:
+        panel.set_visible(False)
+    for panel in ax[-1]:
+        panel.set_xlabel("time (s)")
+    for k in range(len(groups) % cols or cols, cols):     # a hidden last-row panel
+        ax[-2, k].xaxis.set_tick_params(labelbottom=True)
+        ax[-2, k].set_xlabel("time (s)")
     if title:
         fig.suptitle(title)
     return fig

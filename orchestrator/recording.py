@@ -355,6 +355,10 @@ def unqualified(result):
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise ValueError(f"variables {dup} exist in several components")
-    out = result.copy()
-    out.dtype.names = names
-    return out
+    # a dtype of its own: numpy shares the dtype object between an array and its
+    # copies, so renaming the copy's fields would rename the caller's too
+    d = result.dtype
+    renamed = np.dtype({"names": names, "formats": [d.fields[n][0] for n in d.names],
+                        "offsets": [d.fields[n][1] for n in d.names],
+                        "itemsize": d.itemsize})
+    return result.copy().view(renamed)

@@ -12,6 +12,7 @@ Markdown report with PNG figures.
 import json
 import os
 import platform
+import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from .api import run
-from .metrics import AXES, control_metrics, paper_metrics
+from .metrics import (AXES, PAPER_SUM_HORIZON, PAPER_TS, control_metrics,
+                      paper_comparison, paper_metrics)
 from .recording import unqualified, versions
 from .scenario import DEFAULT_FMU_DIR, load
 
@@ -53,20 +55,50 @@ def run_spec(spec: RunSpec, fmu_dir=DEFAULT_FMU_DIR) -> Outcome:
                    else str(result.error), result.wall_time)
 
 
-def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2):
-    """Outcomes of all specs, in their order; ``workers`` processes (1: this one)."""
+def _dashboard(cluster):
+    """The address of the cluster's Dask dashboard, or None if none is served."""
+    services = getattr(getattr(cluster, "scheduler", None), "services", {}) or {}
+    if "dashboard" not in services:
+        return None
+    import importlib.util
+    link = cluster.dashboard_link
+    if importlib.util.find_spec("bokeh") is None:
+        link += " (its pages need bokeh, which is not installed: pip install bokeh)"
+    return link
+
+
+def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
+                 announce=None):
+    """Outcomes of all specs, in their order; ``workers`` processes (1: this one).
+
+    ``progress(done, total, outcome)`` is called as each run finishes (in the order
+    they finish); ``announce(text)`` once with the Dask dashboard's address, when a
+    cluster serves one."""
     specs = list(specs)
     for spec in specs:      # a mistake is reported here, before any worker starts
         system = load(spec.scenario, fmu_dir)
         if spec.variant:
             system.with_variant(spec.variant)
+    progress = progress or (lambda done, total, outcome: None)
     if workers <= 1:
-        return [run_spec(s, fmu_dir) for s in specs]
-    from dask.distributed import Client, LocalCluster
+        outcomes = []
+        for spec in specs:
+            outcomes.append(run_spec(spec, fmu_dir))
+            progress(len(outcomes), len(specs), outcomes[-1])
+        return outcomes
+    from dask.distributed import Client, LocalCluster, as_completed
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster, Client(cluster) as client:
+        link = _dashboard(cluster)
+        if link and announce:
+            announce(f"Dask dashboard: {link}")
         futures = client.map(run_spec, specs, fmu_dir=str(fmu_dir), pure=False)
-        return client.gather(futures)
+        index = {f.key: k for k, f in enumerate(futures)}
+        outcomes = [None] * len(specs)
+        for done, future in enumerate(as_completed(futures), start=1):
+            outcomes[index[future.key]] = future.result()
+            progress(done, len(specs), outcomes[index[future.key]])
+        return outcomes
 
 
 # -- the paper's simulation section --------------------------------------------------
@@ -85,14 +117,35 @@ EXPERIMENTS = (
     ("case2", "CascadedPID", "cascaded PID"),
 )
 
-#: The logging of the paper's sums (ISE/MSE ~ 12,000: 12 s at 1 ms, spec section 5).
-PAPER_TS, PAPER_HORIZON = 1e-3, 12.0
+#: The logging of the paper's sums (ISE/MSE ~ 12,000: 12 s at 1 ms,
+#: docs/mathematics.md section 5).
+PAPER_HORIZON = PAPER_SUM_HORIZON
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def git_commit(root=ROOT):
+    """"git <commit>" of the checkout this code runs from (", with uncommitted
+    changes" if tracked files differ from it), or "not a git checkout"."""
+    def git(*args):
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
+                              text=True, timeout=20)
+    try:
+        top = git("rev-parse", "--show-toplevel")
+        if top.returncode or Path(top.stdout.strip()).resolve() != Path(root).resolve():
+            return "not a git checkout"
+        commit = git("rev-parse", "HEAD").stdout.strip()
+        dirty = git("status", "--porcelain", "--untracked-files=no").stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "not a git checkout"
+    if not commit:
+        return "not a git checkout"
+    return f"git {commit}" + (", with uncommitted changes" if dirty else "")
 
 ASSUMPTIONS = (
     "Initial rates x2(0) = 0; observer states z10 = x1(0), z20 = x2(0), the rest 0; "
-    "super-twisting w(0) = 0 (spec sections 2-3).",
+    "super-twisting w(0) = 0 (docs/mathematics.md, sections 2-3).",
     "Robustness test: horizon 30 s, initial angles (1, 0.5, 1), observer gains as in "
-    "Case 1 (spec section 5).",
+    "Case 1 (docs/mathematics.md, section 5).",
     "ASTSMC's linear surface gain c = q (the paper gives none).",
     "ASTNTSMC in the standard literature form (the original authors' exact law was not "
     "available): p/q = 5/3; beta gives the terminal surface the ASTFTSMC surface's "
@@ -114,10 +167,40 @@ def _fmt(x):
     return "n/a" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.4g}"
 
 
-def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
+def paper_figures(rows):
+    """The paper's Figs. 3 to 7 from {scenario: {label: port-named rows}} (the labels
+    of :data:`EXPERIMENTS`): {file name: matplotlib figure}."""
+    from astftsmc.paper import ROBUSTNESS
+
+    from . import plots
+    rows = {s: dict(group) for s, group in rows.items()}.__getitem__
+    steps = [(t_k, f"$d_2$ amplitude {a_k:g}") for t_k, a_k in ROBUSTNESS.d2[0].schedule]
+    figures = {
+        "fig3_robustness_tracking.png": plots.tracking_figure(
+            rows("robustness"), "Fig. 3: robustness test, attitude and |tracking error| "
+            "(dotted: the disturbance amplitude steps)", events=steps),
+        "fig4_robustness_K1.png": plots.overlay_figure(
+            {k: v for k, v in rows("robustness").items() if k.startswith("ASTFTSMC")},
+            "gain", "Fig. 4: robustness test, adaptive gain K1 of ASTFTSMC",
+            events=steps),
+        "fig5_case1_tracking.png": plots.tracking_figure(
+            rows("case1"), "Fig. 5: Case 1, attitude and |tracking error|"),
+        "fig6_case1_torques.png": plots.overlay_figure(
+            {k: v for k, v in rows("case1").items() if k != "cascaded PID"}, "torque",
+            "Fig. 6: Case 1, control signals", steady_after=2.0),
+        "fig7_case2_tracking.png": plots.tracking_figure(
+            rows("case2"), "Fig. 7: Case 2 (mismatched disturbance), attitude and "
+            "|tracking error|"),
+    }
+    return figures
+
+
+def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
+              announce=None):
     """Run every experiment, write ``out_dir``/report.md with figures; returns a dict
-    with the outcomes, metrics and the wall time."""
-    from astftsmc.paper import PAPER_TABLES
+    with the outcomes, metrics and the wall time. ``progress`` and ``announce`` as
+    for :func:`run_campaign`."""
+    from astftsmc.paper import CASES, PAPER_TABLES
 
     from . import plots
 
@@ -125,7 +208,7 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     specs = [RunSpec(str(SCENARIOS / f"{s}.toml"), v, label) for s, v, label in EXPERIMENTS]
-    outcomes = run_campaign(specs, fmu_dir, workers)
+    outcomes = run_campaign(specs, fmu_dir, workers, progress, announce)
     wall = time.perf_counter() - started
     failed = [o for o in outcomes if o.error]
     runs = {}
@@ -136,23 +219,8 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
     paper_style = {s: {label: paper_metrics(o.rows, PAPER_HORIZON, PAPER_TS)
                        for label, o in group.items()} for s, group in runs.items()}
 
-    rows = lambda s: {label: o.rows for label, o in runs[s].items()}  # noqa: E731
-    figures = {
-        "fig3_robustness_tracking.png": plots.overlay_figure(
-            {k: v for k, v in rows("robustness").items() if k in ("ASTFTSMC", "ASTSMC")},
-            "angle", "Fig. 3: robustness test, attitude tracking"),
-        "fig4_robustness_K1.png": plots.overlay_figure(
-            {k: v for k, v in rows("robustness").items() if k.startswith("ASTFTSMC")},
-            "gain", "Fig. 4: robustness test, adaptive gain K1 of ASTFTSMC"),
-        "fig5_case1_tracking.png": plots.overlay_figure(
-            rows("case1"), "angle", "Fig. 5: Case 1, attitude tracking"),
-        "fig6_case1_torques.png": plots.overlay_figure(
-            {k: v for k, v in rows("case1").items() if k != "cascaded PID"}, "torque",
-            "Fig. 6: Case 1, control signals"),
-        "fig7_case2_tracking.png": plots.overlay_figure(
-            rows("case2"), "error", "Fig. 7: Case 2 (mismatched disturbance), "
-            "tracking errors"),
-    }
+    figures = paper_figures({s: {label: o.rows for label, o in group.items()}
+                             for s, group in runs.items()})
     for name, fig in figures.items():
         plots.save(fig, out / name)
 
@@ -171,7 +239,8 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
         f"{workers} worker processes (Dask) in **{wall:.0f} s** of wall time on a "
         f"{os.cpu_count()}-core machine ({platform.platform()}).",
         "",
-        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items()) + ".",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items())
+        + f"; {git_commit()}.",
         "",
     ]
     if failed:
@@ -181,14 +250,25 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
     for case, table in (("case1", "Table 2"), ("case2", "Table 3")):
         lines += [f"## {table}: {case.replace('case', 'Case ')}, mean of the three angles",
                   "",
+                  f"MSE and EV are means over each run's 0-{CASES[case].stop_time:g} s "
+                  f"(every 1 ms row); ISE and IAE are, as the paper's, sums over the "
+                  f"{int(round(PAPER_HORIZON / PAPER_TS)) + 1} samples at 1 ms of "
+                  f"0-{PAPER_HORIZON:g} s (see the ISE/MSE lines below). The table "
+                  f"\"All metrics, every run\" uses each run's full horizon instead, so "
+                  f"its ISE (sum) and IAE (sum) are not these. A run that does not cover "
+                  f"a metric's window shows n/a in the paper's columns.",
+                  "",
                   "| controller | metric | paper | ours | ours / paper |",
                   "|---|---|---|---|---|"]
         for label in runs[case]:
             paper = PAPER_TABLES.get((case, label))
+            cover = paper_comparison(runs[case][label].rows, CASES[case].stop_time)
             for name in ("MSE", "EV", "ISE", "IAE"):
                 ours = (metrics[case][label][name][1] if name in ("MSE", "EV")
                         else paper_style[case][label][name][1])
-                p = paper[name] if paper else None
+                covered = cover["mean_covered" if name in ("MSE", "EV")
+                                else "sums_covered"]
+                p = paper[name] if paper and covered else None
                 lines.append(f"| {label} | {name} | {_fmt(p)} | {_fmt(ours)} | "
                              f"{_fmt(ours / p) if p else 'n/a'} |")
         lines.append("")
@@ -201,10 +281,15 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2):
                              f"{12.0 / n * 1e3:.3g} ms over 12 s.")
         lines.append("")
     lines += ["## All metrics, every run", "",
-              "Over each run's whole horizon: MSE, EV; ISE and IAE as time integrals "
-              "and as the paper's sums over 1 ms samples; peak |e|; settling time into "
-              "|e| < 0.01 rad; control effort (integral of u^2); chattering index "
-              "(total variation of u per second). Mean of the three angles.", "",
+              "Over each run's whole horizon (20 s for Cases 1 and 2, 30 s for the "
+              "robustness test, not the 12 s of the sums in Tables 2 and 3): MSE, EV; "
+              "ISE and IAE as time integrals and as the paper's sums over 1 ms samples; "
+              "peak |e|; settling time, the first time after which |e| stays below "
+              "0.01 rad; control effort (integral of u^2); chattering index (total "
+              "variation of u per second). Mean of the three angles. **n/a** as a "
+              "settling time: |e| of at least one angle is still above 0.01 rad at the "
+              "run's last sample (it has not settled into the band by the end of the "
+              "run), so the mean over the angles has no value.", "",
               "| experiment | controller | MSE | EV | ISE (integral) | IAE (integral) | "
               "ISE (sum) | IAE (sum) | peak (rad) | settling (s) | effort | chattering |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -1,6 +1,6 @@
 """The three baseline controller FMUs (ASTSMC, ASTNTSMC, CascadedPID) alone, under FMPy,
 against references written here from the spec (section 4 of
-/work/shared/spec/astftsmc.md and the FMUs' module docstrings).
+docs/mathematics.md and the FMUs' module docstrings).
 
 Nothing of ``astftsmc`` is imported: Psi, Psidot, N = J Psidot - K[J Psi x2] Psi and
 U = N x2 + J Psi a are written below with numpy matrices, and so are the three laws

@@ -2,6 +2,7 @@
 refusing a step, and many runs in one process (issue: reliability)."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -9,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from fmpy.util import read_csv
 
 from orchestrator.api import run
@@ -24,24 +26,46 @@ def _cli(*args, **kwargs):
                             **kwargs)
 
 
-def test_sigterm_to_a_running_run_keeps_every_row_and_exits_143(tmp_path, fmu_dir):
+@pytest.mark.parametrize("signum, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_to_a_running_run_keeps_every_row_and_exits_128_plus_it(
+        tmp_path, fmu_dir, signum, status):
+    """SIGTERM (or Ctrl-C's SIGINT) ends the run at the next communication point:
+    the CSV has every row before it, the JSON says why, no FMU is blamed."""
+    name = signal.Signals(signum).name
     out = tmp_path / "case2.csv"
     p = _cli("run", SCENARIOS / "case2.toml", "--fmu-dir", fmu_dir, "--stop-time", 3600,
              "--output-file", out)
     time.sleep(5.0)                 # loaded and stepping: an hour takes far longer
     assert p.poll() is None
-    p.send_signal(signal.SIGTERM)
+    p.send_signal(signum)
     stdout, stderr = p.communicate(timeout=60)
-    assert p.returncode == 143, stderr
-    assert "Traceback" not in stderr
-    assert "interrupted by SIGTERM at t=" in stderr
+    assert p.returncode == status, stderr
+    assert "Traceback" not in stderr and "fmi2" not in stderr
+    assert f"interrupted by {name} at t=" in stderr
     rows = read_csv(str(out))
     n = len(rows)
     assert 1 < n < 3_600_001
     assert np.all(rows["time"] == np.arange(n) / 1000)        # every row, in order
     assert np.all(np.isfinite(rows["plant.theta"]))
     meta = out.with_suffix(".json").read_text()
-    assert "interrupted by SIGTERM" in meta
+    assert f"interrupted by {name}" in meta
+
+
+def test_a_gain_that_overflows_the_law_stops_at_the_first_non_finite_output(tmp_path,
+                                                                             fmu_dir):
+    """lam = 1e300 is finite, but what it makes of the loop is not: the run stops at
+    the first NaN or inf after an exchange, naming that output (here the plant's
+    angle, after the first step) and the time, exit 1."""
+    out = tmp_path / "huge.csv"
+    p = _cli("run", SCENARIOS / "case2.toml", "--fmu-dir", fmu_dir, "--stop-time", 1,
+             "--set", "controller.lam=1e300", "--output-file", out)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 1, stderr
+    message = stderr.strip().splitlines()[-1]
+    assert re.match(r"error: (plant|controller)\.\w+ = (nan|-?inf) at t=0\.001 s: an "
+                    r"output that is not a finite number", message), message
+    rows = read_csv(str(out))
+    assert all(np.isfinite(rows[n]).all() for n in rows.dtype.names)
 
 
 def test_gimbal_lock_mid_run_names_the_plant_and_the_angle(tmp_path, fmu_paths):

@@ -1,7 +1,7 @@
 """Each of the four FMUs alone, under FMPy, against references written here from the spec.
 
 Nothing of ``astftsmc`` is imported: the plant, the observer, the control law and the
-signal formulas below are re-derived from /work/shared/spec/astftsmc.md (sections 1-3)
+signal formulas below are re-derived from docs/mathematics.md (sections 1-3)
 with numpy matrices, so an agreement is evidence that the FMU computes the spec and not
 merely that two copies of one piece of code agree.
 

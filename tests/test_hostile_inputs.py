@@ -22,7 +22,7 @@ import pytest
 from fmpy.util import read_csv
 from lxml import etree
 
-from orchestrator import archive, recording, ssp
+from orchestrator import recording, ssp
 from orchestrator.api import apply_overrides, run
 from orchestrator.archive import ArchiveError, Limits, private_folder, safe_extract
 from orchestrator.scenario import ScenarioError, load

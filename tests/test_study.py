@@ -79,6 +79,11 @@ def test_report_has_tables_figures_claims_and_time(study):
                    "of wall time", "holds: Case 1", "Fig. 4"):
         assert needle in text, needle
     assert "DOES NOT HOLD" not in text
+    versions = next(line for line in text.splitlines() if line.startswith("Versions:"))
+    assert "; git " in versions or "; not a git checkout" in versions
+    assert "**n/a** as a settling time" in text
+    assert "uses each run's full horizon instead" in text    # beside Tables 2 and 3
+    assert "sums over the 12001 samples at 1 ms of 0-12 s" in text
     for n in (3, 4, 5, 6, 7):
         png = next(out.glob(f"fig{n}_*.png"))
         assert png.stat().st_size > 30_000 and f"]({png.name})" in text
@@ -123,3 +128,16 @@ def test_compare_command_writes_table_and_figures(tmp_path, fmu_dir):
                           "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
     assert bad.returncode == 1 and "no controller 'LQR'" in bad.stderr
     assert "Traceback" not in bad.stderr
+    # progress when piped: one plain line per finished run
+    assert "1/3 runs done, ~" in p.stderr and "3/3 runs done, all in" in p.stderr
+
+
+def test_compare_on_dask_workers_prints_progress_and_the_dashboard(tmp_path, fmu_dir):
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "compare",
+                        str(SCENARIOS / "case1.toml"), "--controllers",
+                        "ASTFTSMC,CascadedPID", "--stop-time", "0.1", "--workers", "2",
+                        "--fmu-dir", str(fmu_dir), "--output-dir", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "Dask dashboard: http://" in p.stderr
+    assert "1/2 runs done, ~" in p.stderr and "2/2 runs done" in p.stderr
