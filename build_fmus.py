@@ -1,5 +1,6 @@
-"""Build every FMU of the project into build/fmus/, and an SSP of each paper scenario
-into build/ssp/ (see ``python build_fmus.py -h``)."""
+"""Build every FMU of the project into build/fmus/ (and their native twins into
+build/fmus-native/), and an SSP of each paper scenario into build/ssp/ (and with the
+native FMUs into build/ssp-native/) (see ``python build_fmus.py -h``)."""
 
 import sys
 from pathlib import Path
@@ -32,4 +33,6 @@ if __name__ == "__main__":
     status = build_from_args(args)
     if status == 0 and not args.models:
         status = export_paper_ssps(args.output_dir, args.ssp_dir)
+    if status == 0 and not args.models and args.native_built:
+        status = export_paper_ssps(args.native_dir, Path(args.ssp_dir).parent / "ssp-native")
     sys.exit(status)

@@ -48,6 +48,12 @@ D  ``orchestrator.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) an
 E  peak resident memory (ru_maxrss from os.wait4) of A's cold subprocess against the
    size of what it recorded (rows x columns x 8 bytes of the result CSV, read back):
    peak / (3 x data + 200 MB), target <= 1.
+N  Case 2 with the native FMUs (fmus/native.py, built here into the run's temporary
+   folder with ``build_all(..., native_dir=...)``): warm real-time factor through our
+   master (``orchestrator.api.run`` with that FMU folder, after a short warm-up run;
+   target >= 40), and through libcosim on the native SSP (``ssp.export`` of the same
+   System; CosimExecution.from_ssp_file, then step(n) timed; every output recorded by
+   a buffered time-series observer), reported beside ours (no target).
 """
 
 import argparse
@@ -65,7 +71,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDE"
+FIGURES = "ABCDEN"
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
                   for c in ("plant", "controller", "disturbance", "reference")}
@@ -488,6 +494,53 @@ def figure_e(s: Settings):
                 peak / (3 * data + 200 * MB), "x", ("<=", 1.0))]
 
 
+# -- N: native FMUs ------------------------------------------------------------------------
+
+def native_fmus(s: Settings):
+    """The native FMUs built once into the run's temporary folder."""
+    if "native_dir" not in s.cache:
+        from fmus.build import build_all
+        from fmus.native import NATIVE_MODELS
+        out = s.tmp / "native"
+        build_all(s.tmp / "native-twins", models=tuple(NATIVE_MODELS), native_dir=out)
+        s.cache["native_dir"] = out
+    return s.cache["native_dir"]
+
+
+def figure_n(s: Settings):
+    rows = []
+    what = f"Case 2 ({s.stop_time:g} s) with native FMUs, real-time factor"
+    try:
+        from orchestrator.api import run
+        native = native_fmus(s)
+        run(CASE2, fmu_dir=native, stop_time=s.warmup_time)
+        wall, result = timed(run, CASE2, fmu_dir=native, stop_time=s.stop_time)
+        if result.error is not None:
+            raise RuntimeError(f"Case 2 stopped early: {result.error}")
+        log(f"Case 2 with native FMUs in this process: {wall:.2f} s")
+        s.details["N_ours"] = {"wall_s": wall, "rows": len(result.rows)}
+        rows.append(Row("N.ours", f"{what}, our master, warm", s.stop_time / wall, "x",
+                        (">=", 40)))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("N.ours", f"{what}, our master, warm", "x",
+                       f"{type(e).__name__}: {e}", (">=", 40)))
+    try:
+        from orchestrator import scenario, ssp
+        native = native_fmus(s)
+        path = ssp.export(scenario.load(CASE2, native), s.tmp / "case2-native.ssp")
+        steps = int(round(s.stop_time / 1e-3))
+        per_step, load, first = libcosim_per_step(path, steps)
+        wall = load + first + per_step * (steps - 1)
+        s.details["N_libcosim"] = {"loop_s_per_step": per_step, "load_s": load,
+                                   "init_and_first_step_s": first, "wall_s": wall}
+        rows.append(Row("N.libcosim", f"{what}, libcosim on the native SSP (loading "
+                                      "included)", s.stop_time / wall, "x"))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("N.libcosim", f"{what}, libcosim on the native SSP", "x",
+                       f"{type(e).__name__}: {e}"))
+    return rows
+
+
 # -- table and main --------------------------------------------------------------------
 
 def fmt(value):
@@ -516,7 +569,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,N)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -528,7 +581,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, N)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -540,7 +593,8 @@ def main(argv=None):
     for path in (str(REPO), str(HERE)):        # the project, then bench/chains.py
         if path not in sys.path:
             sys.path.insert(0, path)
-    figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e}
+    figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
+               "N": figure_n}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]

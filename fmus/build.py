@@ -16,6 +16,12 @@ to every FMU as ``binaries/<platform>/astftsmc_kernels_<source hash>.<ext>``, be
 pythonfmu's binary, for the platform built on. The sources travel in the bundled core
 too (so its hash covers them, and the FMU knows the library's name). Without a
 compiler the FMUs are built without the library and run their Python kernels.
+
+Native FMUs (fmus/native.py): with ``native_dir``, each model that has one is also
+built as a native FMI 2.0 FMU (a C wrapper around the same kernels, no Python) from
+the same instantiated slave and completed XML; ``python build_fmus.py`` writes them to
+build/fmus-native/ unless ``--no-native``, and skips them (one line, exit 0) without
+a C compiler.
 """
 
 import argparse
@@ -36,6 +42,7 @@ import astftsmc
 from astftsmc import compiled
 from astftsmc.fmu_support import UNITS
 
+from . import native
 from .documentation import index_html
 from .model_description import complete
 
@@ -174,13 +181,16 @@ def _reproduces_python(library: Path, core_name: str) -> bool:
 
 def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
               core_dir: Path = CORE_DIR, script: Path | None = None,
-              library=AUTO) -> Path:
+              library=AUTO, native_dir: Path | None = None) -> Path:
     """Build, complete and validate one FMU; returns its path. Raises BuildError.
 
     ``core_dir`` is the equations package to bundle (another version of it, in tests);
     ``script`` an FMU script other than ours (test FMUs), whose class is ``model``;
     ``library`` the compiled kernels to bundle: AUTO (compiled from ``core_dir``, or
-    none without a compiler), a path, or None (none: the FMU runs Python kernels).
+    none without a compiler), a path, or None (none: the FMU runs Python kernels);
+    ``native_dir`` where to write the model's native FMU too (fmus/native.py; models
+    without one are skipped; raises compiled.CompilerError or
+    native.NativeBuildError).
     """
     if library == AUTO:
         try:
@@ -217,8 +227,12 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             library = Path(library)
             add[f"binaries/{compiled.platform_folder()}/{library.name}"] = \
                 library.read_bytes()
-        _rewrite_zip(fmu, replace={"modelDescription.xml": complete(
-            xml, slave.declared, UNITS, astftsmc.__version__, starts)}, add=add)
+        completed = complete(xml, slave.declared, UNITS, astftsmc.__version__, starts)
+        _rewrite_zip(fmu, replace={"modelDescription.xml": completed}, add=add)
+        if native_dir is not None and model in native.NATIVE_MODELS and script is None:
+            native.build_native_fmu(model, slave, completed, index_html(
+                model, type(slave).description, list(slave.vars.values()),
+                slave.declared, core_name, native=True), native_dir)
     problems = validate_fmu(str(fmu))
     if problems:
         raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))
@@ -226,8 +240,9 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
 
 
 def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS),
-              library=AUTO) -> list:
-    return [build_fmu(m, output_dir, library=library) for m in models]
+              library=AUTO, native_dir=None) -> list:
+    return [build_fmu(m, output_dir, library=library, native_dir=native_dir)
+            for m in models]
 
 
 def make_parser():
@@ -238,6 +253,11 @@ def make_parser():
                     "FMPy. Exits non-zero if any FMU fails to build or validate.")
     parser.add_argument("-o", "--output-dir", type=Path, default=DEFAULT_OUTPUT,
                         help=f"folder for the .fmu files (default: {DEFAULT_OUTPUT})")
+    parser.add_argument("--native-dir", type=Path, default=native.DEFAULT_NATIVE_OUTPUT,
+                        help="folder for the native FMI 2.0 FMUs (C, no Python; default: "
+                             f"{native.DEFAULT_NATIVE_OUTPUT})")
+    parser.add_argument("--no-native", action="store_true",
+                        help="build only the pythonfmu FMUs")
     parser.add_argument("models", nargs="*", metavar="MODEL", choices=[[]] + list(FMUS),
                         help=f"build only these ({', '.join(FMUS)}); default all")
     return parser
@@ -246,19 +266,26 @@ def make_parser():
 def build_from_args(args):
     """Build what ``args`` asks for; 0 if everything built and validated."""
     failed = 0
+    native_dir = None if getattr(args, "no_native", False) else \
+        getattr(args, "native_dir", None)
     try:
         library = kernel_library()
     except compiled.CompilerError as e:
-        print(f"compiled kernels skipped ({e}): the FMUs will run their Python kernels")
-        library = None
+        print(f"compiled kernels and native FMUs skipped ({e}): the FMUs will run their "
+              "Python kernels")
+        library = native_dir = None
+    args.native_built = native_dir is not None
     for model in args.models or FMUS:
         try:
-            fmu = build_fmu(model, args.output_dir, library=library)
-        except BuildError as e:
-            print(f"error: {e}", file=sys.stderr)
+            fmu = build_fmu(model, args.output_dir, library=library,
+                            native_dir=native_dir)
+        except (BuildError, native.NativeBuildError, compiled.CompilerError) as e:
+            print(f"error: {model}: {e}", file=sys.stderr)
             failed += 1
         else:
             print(f"built and validated {fmu}")
+            if native_dir is not None and model in native.NATIVE_MODELS:
+                print(f"built and validated {Path(native_dir) / (model + '.fmu')}")
     if failed:
         print(f"error: {failed} FMU(s) failed", file=sys.stderr)
     return 1 if failed else 0

@@ -42,8 +42,37 @@ path when initialization ends, and runs the Python kernel. Any other value of
 """
 
 
-def index_html(model_name, description, variables, declared, core_package):
-    """The HTML page: what the FMU is, its ports and parameters, how a host runs it."""
+NATIVE_HOST_REQUIREMENTS = """
+<h2>What a host needs to run this FMU</h2>
+<p>This is the native build of the model: a plain FMI 2.0 co-simulation FMU whose
+binary (<code>binaries/&lt;platform&gt;/</code>) is C99 and libm only, compiled from the
+C sources in <code>sources/</code> (a generic FMI 2.0 wrapper around the project's
+compiled kernels and a table generated from the same declarations as the pythonfmu
+FMU of the same name). No Python is needed in the host: any FMI 2.0 importer loads
+it. <code>fmpy compile</code> (or any FMI 2.0 source-FMU importer, with
+<code>sources/buildDescription.xml</code> or the SourceFiles of the model description)
+builds the binary for another platform.</p>
+<ul>
+<li>Every instance is independent (no globals); instances may run in parallel threads.</li>
+<li>fmi2GetFMUstate, fmi2SetFMUstate and state serialization are supported.</li>
+<li>A parameter value the law cannot take is refused in fmi2ExitInitializationMode
+(fmi2Error) with each reason logged, the same reasons as the pythonfmu FMU gives;
+turn logging on (<code>loggingOn=fmi2True</code>) to receive them.</li>
+<li>The FMU has <code>canHandleVariableCommunicationStepSize</code>; inside a step it
+integrates with fixed-step RK4 (see <code>internal_step</code>) with inputs held.</li>
+<li>The String parameter <code>kernel</code> accepts "compiled" and "python"; both run
+the compiled C kernels, which give the Python reference's numbers (bit for bit where
+measured). Any other value is refused.</li>
+</ul>
+"""
+
+
+def index_html(model_name, description, variables, declared, core_package,
+               native=False):
+    """The HTML page: what the FMU is, its ports and parameters, how a host runs it
+    (``native``: the native build's host requirements instead of pythonfmu's)."""
+    host = NATIVE_HOST_REQUIREMENTS if native else \
+        HOST_REQUIREMENTS.format(core=escape(core_package))
     rows = []
     for v in variables:
         info = declared[v.name]
@@ -60,9 +89,13 @@ def index_html(model_name, description, variables, declared, core_package):
 table{{border-collapse:collapse}}</style></head><body>
 <h1>{escape(model_name)}</h1>
 <p>{escape(description)}</p>
-<p>Part of the reference open implementation of the observer-based ASTFTSMC quadrotor
-attitude controller. Port names, units and meaning follow the project's port contract;
-any FMU keeping it can replace this one.</p>
+<p>Part of astftsmc-fmi, the reference open implementation of the observer-based
+ASTFTSMC quadrotor attitude controller. Port names, units and meaning follow the
+project's port contract, <code>docs/ports.md</code> in the project's repository (the
+table of this FMU's ports below is the same contract for this FMU); any FMU keeping it
+can replace this one. The equations as implemented, with the choices the paper leaves
+open, are in <code>docs/mathematics.md</code> of the same repository; its README shows
+how to run the FMUs together.</p>
 <h2>Variables</h2>
 <p>"Same-instant dependencies" lists the inputs an output reacts to without a step
 (direct feedthrough), as declared in ModelStructure/Outputs.</p>
@@ -70,6 +103,6 @@ any FMU keeping it can replace this one.</p>
 <th>same-instant dependencies</th><th>description</th></tr>
 {chr(10).join(rows)}
 </table>
-{HOST_REQUIREMENTS.format(core=escape(core_package))}
+{host}
 </body></html>
 """

@@ -13,6 +13,8 @@
     algorithm = "gauss-seidel"         # or "jacobi"
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
+    # fmus = "native"                  # FMU folder: "python" build/fmus (default),
+                                       # "native" build/fmus-native (no Python needed)
     [components.plant]
     fmu = "QuadrotorAttitude.fmu"      # relative to this file, else to the FMU folder
     step_multiple = 1                  # steps every k base steps
@@ -45,6 +47,10 @@ from .system import ALGORITHMS, Component, Connection, Experiment, System, Varia
 
 log = logging.getLogger("orchestrator")
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
+#: [experiment] fmus = ... -> the folder FMUs are looked up in when the caller names
+#: none but the default (a --fmu-dir of another folder wins)
+FMU_BUILDS = {"python": DEFAULT_FMU_DIR,
+              "native": DEFAULT_FMU_DIR.parent / "fmus-native"}
 #: more base steps than this is refused (the rows are kept in memory)
 MAX_STEPS = 10**9
 INT32 = (-2**31, 2**31 - 1)
@@ -306,9 +312,15 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     exp = _table(data.get("experiment", {}), f"{source}:", "[experiment]")
     where = f"{source}: [experiment]"
     unknown = set(exp) - {"start_time", "stop_time", "step", "algorithm", "order",
-                          "feedthrough"}
+                          "feedthrough", "fmus"}
     if unknown:
         raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
+    build = _string(exp.get("fmus", "python"), where, "fmus")
+    if build not in FMU_BUILDS:
+        raise ScenarioError(f"{where} fmus must be one of "
+                            f"{', '.join(map(repr, FMU_BUILDS))}, not {build!r}")
+    if fmu_dir is None or Path(fmu_dir).resolve() == DEFAULT_FMU_DIR:
+        fmu_dir = FMU_BUILDS[build]
     for key in ("stop_time", "step"):
         if key not in exp:
             raise ScenarioError(f"{where} needs {key!r}")

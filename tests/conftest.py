@@ -86,6 +86,19 @@ def fmu_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def native_fmu_dir(tmp_path_factory):
+    """The native FMUs (fmus/native.py), built once per session (with their pythonfmu
+    twins, in a folder of their own); needs a C compiler (skips without, fails under
+    CI=true)."""
+    import needs
+    from fmus.native import NATIVE_MODELS
+    needs.program("cc", "gcc")
+    out = tmp_path_factory.mktemp("fmus-native")
+    build_all(out / "twins", models=tuple(NATIVE_MODELS), native_dir=out / "native")
+    return out / "native"
+
+
+@pytest.fixture(scope="session")
 def fmu_paths(fmu_dir):
     """model name -> path of the built .fmu"""
     return {m: fmu_dir / f"{m}.fmu" for m in FMUS}

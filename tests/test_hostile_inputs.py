@@ -692,7 +692,8 @@ def test_a_scenario_that_is_not_a_scenario_is_one_line(tmp_path, fmu_paths):
                         (fmu_paths["ASTFTSMC"], ["zip archive (an FMU or SSP?)"]),
                         (tmp_path / "missing.toml", ["no such scenario file"])):
         one_line(cli("run", path, "--output-file", tmp_path / "o.csv"), path, *words)
-        one_line(cli("describe", path), path, *words)
+        if path != fmu_paths["ASTFTSMC"]:      # describe takes an FMU: it lists it
+            one_line(cli("describe", path), path, *words)
 
 
 def _rewrite_fmu(src, dst, edit=None, drop=None):

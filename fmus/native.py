@@ -1,0 +1,268 @@
+"""Native FMUs: the same models as FMI 2.0 co-simulation FMUs that need no Python.
+
+A pythonfmu FMU runs only where a CPython is loaded in the host process; most FMI
+tools are C or C++ hosts. Each native FMU is the same model built a second way:
+
+- its binary is one generic C wrapper of the FMI 2.0 API (``fmus/native/fmi2_model.c``)
+  around the compiled kernels of ``astftsmc/csrc/`` (the ones the pythonfmu FMUs call
+  through ctypes), plus a table ``model_table.c`` generated here from the pythonfmu
+  slave's declarations: every variable with its value reference, type, causality and
+  start value, the kernel, and how the kernel's output vector maps to the outputs;
+- its modelDescription.xml is the pythonfmu twin's completed XML with only the GUID,
+  ``generationTool``, ``needsExecutionTool="false"``, ``canGetAndSetFMUstate`` and
+  ``canSerializeFMUstate="true"`` changed and the C sources listed (same variables,
+  units, causalities, variabilities, start values, dependencies, default experiment);
+- it carries its C sources and ``sources/buildDescription.xml``, so ``fmpy compile``
+  (or any FMI 2.0 source-FMU importer) builds it for another platform.
+
+The String parameter ``kernel`` exists here too: "compiled" and "python" are both
+accepted and both run the C kernels (the Python kernels, which they reproduce bit for
+bit, are not in a native FMU); anything else is refused as the pythonfmu FMU refuses
+it. ``PlantInDegrees`` (an example with a Python-only step) has no native build.
+"""
+
+import shutil
+import subprocess
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import fmpy
+from fmpy.validation import validate_fmu
+
+from astftsmc import compiled
+from astftsmc.step_kernels import ASTNTSMC_LAW, LAWS, PID_LAW
+
+HERE = Path(__file__).resolve().parent
+WRAPPER = HERE / "native"
+DEFAULT_NATIVE_OUTPUT = HERE.parent / "build" / "fmus-native"
+#: The FMI 2.0 headers FMPy ships (fmpy/c-code).
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+WRAPPER_FILES = ("native_model.h", "pyformat.h", "pyformat.c", "fmi2_model.c")
+
+#: model -> kind (native_model.h nm_kind) of every model with a native build
+PLANT, QUATERNION, CONTROLLER, DISTURBANCE, REFERENCE = range(5)
+NATIVE_MODELS = {"QuadrotorAttitude": PLANT, "ASTFTSMC": CONTROLLER,
+                 "Disturbance": DISTURBANCE, "AttitudeReference": REFERENCE,
+                 "ASTSMC": CONTROLLER, "ASTNTSMC": CONTROLLER,
+                 "CascadedPID": CONTROLLER, "QuaternionAttitude": QUATERNION}
+_TYPES = {"Real": "NM_REAL", "Integer": "NM_INTEGER", "Boolean": "NM_BOOLEAN",
+          "String": "NM_STRING"}
+_CAUSALITIES = {"parameter": "NM_PARAMETER", "input": "NM_INPUT", "output": "NM_OUTPUT",
+                "local": "NM_LOCAL"}
+#: The native_model.h limits the table must fit.
+MAX_VARIABLES, MAX_STRINGS, MAX_OUTPUTS = 160, 4, 24
+
+
+class NativeBuildError(Exception):
+    """A native FMU could not be generated, compiled or validated."""
+
+
+def _c_string(text):
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _c_double(value):
+    text = repr(float(value))
+    if text in ("inf", "-inf", "nan"):
+        raise NativeBuildError(f"start value {text} has no C99 literal here")
+    return text
+
+
+def native_guid(python_xml: bytes) -> str:
+    """A GUID of its own, derived from the twin's (same build, same GUID)."""
+    twin = ET.fromstring(python_xml).get("guid")
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_OID, f"astftsmc-fmi native {twin}")) + "}"
+
+
+def native_description(python_xml: bytes, sources) -> bytes:
+    """The twin's completed modelDescription.xml made the native FMU's."""
+    root = ET.fromstring(python_xml)
+    root.set("guid", native_guid(python_xml))
+    root.set("generationTool", "astftsmc-fmi native FMI 2.0 C wrapper (fmus/native.py), "
+                               "from the declarations of " + root.get("generationTool", ""))
+    cs = root.find("CoSimulation")
+    cs.set("needsExecutionTool", "false")
+    cs.set("canGetAndSetFMUstate", "true")
+    cs.set("canSerializeFMUstate", "true")
+    for old in cs.findall("SourceFiles"):
+        cs.remove(old)
+    files = ET.SubElement(cs, "SourceFiles")
+    for name in sources:
+        if name.endswith(".c"):
+            ET.SubElement(files, "File", name=name)
+    ET.indent(root, "  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _transform_code(slave, law, transform):
+    """native_model.h nm_transform of a controller's state output, checked against the
+    slave's own function at a test value."""
+    if transform is None:
+        return "NM_STATE"
+    gains = slave.freeze()[0]
+    if law == ASTNTSMC_LAW:
+        code, expected = "NM_TWICE_EPS", 2.0 * gains.eps * 0.75
+    else:
+        code, expected = "NM_SUPER_TWISTING_GAIN", 2.0 * gains.rho1 * gains.eps * 0.75
+    if transform(0.75) != expected:
+        raise NativeBuildError(f"{type(slave).__name__}: a state output's transform is "
+                               f"not {code}; fmus/native/fmi2_model.c needs to know it")
+    return code
+
+
+def model_table(model: str, slave, xml: bytes) -> str:
+    """model_table.c of ``model``: its variables from the completed ``xml`` (start
+    values as the host sees them), the output mapping and law from ``slave``."""
+    root = ET.fromstring(xml)
+    kind = NATIVE_MODELS[model]
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    if len(variables) > MAX_VARIABLES:
+        raise NativeBuildError(f"{model}: {len(variables)} variables, the wrapper holds "
+                               f"{MAX_VARIABLES}")
+    rows, strings, n_outputs = [], 0, 0
+    for i, v in enumerate(variables):
+        name, vr = v.get("name"), int(v.get("valueReference"))
+        if vr != i or slave.vars[vr].name != name:
+            raise NativeBuildError(f"{model}: value references are not 0, 1, 2 ... in "
+                                   f"declaration order ({name} has {vr})")
+        typed = next(iter(v))
+        start = typed.get("start")
+        real, integer, text, slot = "0.0", "0", "NULL", -1
+        if typed.tag == "Real" and start is not None:
+            real = _c_double(float(start))
+        elif typed.tag == "Integer" and start is not None:
+            integer = str(int(start))
+        elif typed.tag == "Boolean" and start is not None:
+            integer = "1" if start in ("true", "1") else "0"
+        elif typed.tag == "String":
+            text, slot = _c_string(start or ""), strings
+            strings += 1
+        out = -1
+        if v.get("causality") == "output":
+            if vr not in slave._vector_index:
+                raise NativeBuildError(f"{model}: output {name} is not in the output "
+                                       "vector; the native wrapper computes no other")
+            out = slave._vector_index[vr]
+            n_outputs = max(n_outputs, out + 1)
+        rows.append(f"    {{{_c_string(name)}, {_TYPES[typed.tag]}, "
+                    f"{_CAUSALITIES[v.get('causality', 'local')]}, {real}, {integer}, "
+                    f"{text}, {slot}, {out}}},")
+    if strings > MAX_STRINGS or n_outputs > MAX_OUTPUTS:
+        raise NativeBuildError(f"{model}: too many strings or outputs for the wrapper")
+    law, sliding, gains, start_gains, state_outputs = -1, 0, (), None, ()
+    if kind == CONTROLLER:
+        law = slave.law_id
+        sliding = 1 if slave.sliding_variable else 0
+        gains = LAWS[law][0]._fields
+        if law != PID_LAW:
+            prefix = "alpha" if law == ASTNTSMC_LAW else "K1"
+            start_gains = tuple(f"{prefix}_{ax}0" for ax in ("phi", "theta", "psi"))
+        state_outputs = tuple((index, _transform_code(slave, law, transform))
+                              for index, transform in slave._state_outputs)
+    lines = ["/* Generated by fmus/native.py from the declarations of the pythonfmu "
+             f"FMU {model}: do not edit. */",
+             '#include <stddef.h>', '#include "native_model.h"', "",
+             "static const nm_variable VARIABLES[] = {", *rows, "};"]
+    if gains:
+        lines += ["static const char *const GAINS[] = {"
+                  + ", ".join(map(_c_string, gains)) + "};"]
+    if start_gains:
+        lines += ["static const char *const START_GAINS[] = {"
+                  + ", ".join(map(_c_string, start_gains)) + "};"]
+    if state_outputs:
+        lines += ["static const nm_state_output STATE_OUTPUTS[] = {"
+                  + ", ".join(f"{{{i}, {t}}}" for i, t in state_outputs) + "};"]
+    lines += ["", "const nm_model NM_MODEL = {",
+              f"    {_c_string(model)}, {_c_string(root.get('guid'))},",
+              f"    {('NM_PLANT', 'NM_QUATERNION', 'NM_CONTROLLER', 'NM_DISTURBANCE', 'NM_REFERENCE')[kind]},",
+              f"    {len(variables)}, VARIABLES, {n_outputs},",
+              f"    {law}, {sliding}, {len(gains)}, {'GAINS' if gains else 'NULL'},",
+              f"    {'START_GAINS' if start_gains else 'NULL'},",
+              f"    {len(state_outputs)}, {'STATE_OUTPUTS' if state_outputs else 'NULL'}",
+              "};", ""]
+    return "\n".join(lines)
+
+
+def build_description(model_identifier: str, sources) -> bytes:
+    """sources/buildDescription.xml (the FMI 3.0 schema FMPy's ``compile`` reads)."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in sources:
+        if name.endswith(".c"):
+            ET.SubElement(files, "SourceFile", name=name)
+    ET.indent(root, "  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def source_files(table: str) -> dict:
+    """name -> bytes of everything in the FMU's sources/ (flat)."""
+    files = {}
+    c_code = Path(fmpy.__file__).resolve().parent / "c-code"
+    for name in FMI_HEADERS:
+        files[name] = (c_code / name).read_bytes()
+    for name in compiled.SOURCES:
+        files[name] = (compiled.CSRC / name).read_bytes()
+    for name in WRAPPER_FILES:
+        files[name] = (WRAPPER / name).read_bytes()
+    files["model_table.c"] = table.encode()
+    return files
+
+
+def compile_binary(sources_dir: Path, out: Path, cc=None) -> Path:
+    """Compile the FMU's sources into the shared library ``out`` with the system
+    compiler (or ``cc``/$CC), with the kernels' flags (no contraction, no fast-math:
+    the results stay bit-identical to the Python kernels). Raises
+    compiled.CompilerError."""
+    import os
+    import shlex
+    cc = cc or os.environ.get("CC") or "cc"
+    command = shlex.split(cc)
+    if not command or shutil.which(command[0]) is None:
+        raise compiled.CompilerError(f"no C compiler {cc!r} on PATH (set CC to one)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    args = command + list(compiled.CFLAGS) + [f"-I{sources_dir}", "-o", str(out)] \
+        + sorted(str(p) for p in Path(sources_dir).glob("*.c")) + ["-lm"]
+    proc = subprocess.run(args, capture_output=True, text=True)
+    if proc.returncode != 0:
+        first = (proc.stderr.strip() or proc.stdout.strip()).splitlines()
+        raise compiled.CompilerError(f"{cc!r} failed (exit {proc.returncode}): "
+                                     f"{first[0] if first else 'no message'}")
+    return out
+
+
+def build_native_fmu(model: str, slave, python_xml: bytes, documentation: str,
+                     output_dir: Path = DEFAULT_NATIVE_OUTPUT, cc=None) -> Path:
+    """Write ``output_dir``/``model``.fmu from the pythonfmu twin's completed XML and
+    its instantiated slave; validate it. Raises compiled.CompilerError (no or a
+    failing compiler) or NativeBuildError."""
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    fmu = output_dir / f"{model}.fmu"
+    with tempfile.TemporaryDirectory(prefix=f"native_{model}_") as tmp:
+        xml = native_description(python_xml, list(source_files("")))
+        identifier = ET.fromstring(xml).find("CoSimulation").get("modelIdentifier")
+        sources = source_files(model_table(model, slave, xml))
+        src = Path(tmp) / "sources"
+        src.mkdir()
+        for name, data in sources.items():
+            (src / name).write_bytes(data)
+        binary = compile_binary(src, Path(tmp) / "binaries" / compiled.platform_folder()
+                                / f"{identifier}{compiled.library_suffix()}", cc)
+        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", xml)
+            z.writestr(f"binaries/{compiled.platform_folder()}/{binary.name}",
+                       binary.read_bytes())
+            for name, data in sources.items():
+                z.writestr(f"sources/{name}", data)
+            z.writestr("sources/buildDescription.xml", build_description(identifier,
+                                                                         sources))
+            z.writestr("documentation/index.html", documentation)
+    problems = validate_fmu(str(fmu))
+    if problems:
+        raise NativeBuildError(f"{fmu}: fmpy validation failed:\n  "
+                               + "\n  ".join(problems))
+    return fmu
