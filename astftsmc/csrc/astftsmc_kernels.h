@@ -22,36 +22,6 @@
 #define ASTFTSMC_API __declspec(dllexport)
 #else
 #define ASTFTSMC_API
-/* The same kernels with every array and scalar in one block of doubles, for callers
- * to whom each argument costs (ctypes: about 0.5 us per pointer argument). One call,
- * one pointer: ``io`` is read, then overwritten with the results, laid out as
- * (offsets in doubles):
- *   controller_step_io:    in  t, t_last, step, internal_step, mode, last[15],
- *                              current[15], x[n]      out x[n] at 35
- *   controller_outputs_io: in  -[6], inputs[15], x[n]  out u[3], s[3] at 0
- *   plant_step_io:         in  t0, step, internal_step, cos_theta_min, u[3], d1[3],
- *                              d2[3], J[3], x[6]      out x[6] at 16, and if locked
- *                              (returns 1) t, theta at 0
- *   plant_outputs_io:      in  -[9], x[6]              out [9] at 0
- *   quaternion_step_io:    in  step, internal_step, u[3], d1[3], d2[3], J[3],
- *                              angles[3], x[7]        out angles at 14, x at 17
- *   quaternion_outputs_io: in  -[9], angles[3], x[7]   out [9] at 0
- *   disturbance_outputs_io: in t                        out [6] at 1
- *   reference_outputs_io:  in  t                        out [9] at 1
- * ``params`` has at most ASTFTSMC_MAX_PARAMETERS entries; ``profiles`` 6 x
- * ASTF_PROFILE_SIZE, ``harmonics`` 3 x 4. */
-#define ASTFTSMC_MAX_PARAMETERS 23
-#define ASTFTSMC_IO_SIZE 64
-ASTFTSMC_API int astftsmc_controller_step_io(int law, const double *params, double *io);
-ASTFTSMC_API int astftsmc_controller_outputs_io(int law, const double *params,
-                                                double *io);
-ASTFTSMC_API int astftsmc_plant_step_io(double *io);
-ASTFTSMC_API void astftsmc_plant_outputs_io(double *io);
-ASTFTSMC_API void astftsmc_quaternion_step_io(double *io);
-ASTFTSMC_API void astftsmc_quaternion_outputs_io(double *io);
-ASTFTSMC_API void astftsmc_disturbance_outputs_io(const double *profiles, double *io);
-ASTFTSMC_API void astftsmc_reference_outputs_io(const double *harmonics, double *io);
-
 #endif
 
 #define ASTF_PI 3.141592653589793   /* math.pi */
