@@ -168,3 +168,45 @@ def run_host(cmd, **kwargs):
                       "finishing; its result is checked as usual")
         proc.returncode = 0
     return proc
+
+
+# -- libcosim (the Open Simulation Platform) on an SSP ---------------------------------
+
+def libcosim_record(ssp_path, variables, steps):
+    """libcosim's run of an SSP (its fixed-step algorithm at 1 ms): after each of
+    ``steps`` steps, the values of ``variables`` ([(instance, variable)], Reals) its
+    last-value observer holds. Needs libcosimpy (fails under CI=true without it)."""
+    import needs
+    lc = needs.module("libcosimpy.CosimExecution")
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    ex = lc.CosimExecution.from_ssp_file(str(ssp_path), step_size=1_000_000)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    index = {name: ex.slave_index_from_instance_name(name) for name, _ in variables}
+    refs = {name: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
+            for name, i in index.items()}
+    rows = []
+    for _ in range(steps):
+        assert ex.step(1)
+        rows.append([observer.last_real_values(index[n], [refs[n][v]])[0]
+                     for n, v in variables])
+    return np.array(rows)
+
+
+def case2_difference_from_libcosim(ssp_path, steps=2000):
+    """Max |difference| of the plant's angles and the torques between libcosim's run
+    of a Case 2 SSP and our Jacobi with feedthrough = false (libcosim's exchange:
+    every slave steps, then every output is read and every input set; its observer
+    samples after the reads, so a feedthrough output carries the previous point's
+    inputs, as ours does then), both counting time in nanoseconds."""
+    from orchestrator import ssp
+    from orchestrator.api import run
+    axes = ("phi", "theta", "psi")
+    variables = [("plant", a) for a in axes] + [("controller", f"u_{a}") for a in axes]
+    theirs = libcosim_record(ssp_path, variables, steps)
+    ours = run(ssp.load(ssp_path), stop_time=steps * 1e-3, algorithm="jacobi",
+               feedthrough=False).rows
+    mine = np.column_stack([ours[f"{n}.{v}"] for n, v in variables])[1:]
+    return float(np.max(np.abs(theirs - mine)))

@@ -22,7 +22,7 @@ from fmpy.validation import validate_fmu
 
 import needs
 from fmus.native import NATIVE_MODELS
-from independent import input_table, refusal
+from independent import case2_difference_from_libcosim, input_table, refusal
 from orchestrator import scenario as scenario_module
 from orchestrator import ssp
 from orchestrator.api import run
@@ -391,29 +391,7 @@ def native_case2_ssp(native_fmu_dir, tmp_path_factory):
 def test_libcosim_runs_the_native_ssp_and_agrees_with_our_jacobi(native_case2_ssp):
     """As tests/test_ssp.py does for the pythonfmu FMUs: angles and torques to 1e-9
     over 2 s against our Jacobi with feedthrough = false (measured: identical)."""
-    lc = needs.module("libcosimpy.CosimExecution")
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    log_output_level(CosimLogLevel.ERROR)
-    n = 2000
-    ex = lc.CosimExecution.from_ssp_file(str(native_case2_ssp), step_size=1_000_000)
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer)
-    plant = ex.slave_index_from_instance_name("plant")
-    ctrl = ex.slave_index_from_instance_name("controller")
-    refs = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
-            for i in (plant, ctrl)}
-    theirs = []
-    for _ in range(n):
-        assert ex.step(1)
-        theirs.append(observer.last_real_values(plant, [refs[plant][a] for a in AXES])
-                      + observer.last_real_values(ctrl, [refs[ctrl][f"u_{a}"]
-                                                         for a in AXES]))
-    ours = run(ssp.load(native_case2_ssp), stop_time=n * 1e-3, algorithm="jacobi",
-               feedthrough=False).rows
-    mine = np.column_stack([ours[f"plant.{a}"] for a in AXES]
-                           + [ours[f"controller.u_{a}"] for a in AXES])[1:]
-    assert np.max(np.abs(np.array(theirs) - mine)) <= 1e-9
+    assert case2_difference_from_libcosim(native_case2_ssp, steps=2000) <= 1e-9
 
 
 def _ecos():

@@ -12,6 +12,7 @@ import pytest
 from lxml import etree
 
 import needs
+from independent import case2_difference_from_libcosim, libcosim_record
 from orchestrator import ssp
 from orchestrator.api import run
 from orchestrator.scenario import ScenarioError, load
@@ -131,30 +132,7 @@ def test_libcosim_runs_our_ssp_and_agrees_with_our_jacobi(case2_ssp):
     point's inputs. Our Jacobi with feedthrough = false exchanges and records the
     same way, and time is counted in nanoseconds by both: the plant's angles and the
     torques agree to 1e-9 over 2 s (measured: identical)."""
-    lc = needs.module("libcosimpy.CosimExecution")
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    log_output_level(CosimLogLevel.ERROR)
-    T, n = 2.0, 2000
-    ex = lc.CosimExecution.from_ssp_file(str(case2_ssp), step_size=1_000_000)
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer)
-    plant = ex.slave_index_from_instance_name("plant")
-    ctrl = ex.slave_index_from_instance_name("controller")
-    refs = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)}
-            for i in (plant, ctrl)}
-    theirs = []
-    for _ in range(n):
-        assert ex.step(1)
-        theirs.append(observer.last_real_values(plant, [refs[plant][a] for a in AXES])
-                      + observer.last_real_values(ctrl, [refs[ctrl][f"u_{a}"]
-                                                         for a in AXES]))
-    theirs = np.array(theirs)
-    ours = run(ssp.load(case2_ssp), stop_time=T, algorithm="jacobi",
-               feedthrough=False).rows
-    mine = np.column_stack([ours[f"plant.{a}"] for a in AXES]
-                           + [ours[f"controller.u_{a}"] for a in AXES])[1:]
-    assert np.max(np.abs(theirs - mine)) <= 1e-9
+    assert case2_difference_from_libcosim(case2_ssp, steps=2000) <= 1e-9
 
 
 def _edit_ssd(case2_ssp, tmp_path, edit):
@@ -294,17 +272,7 @@ variables = ["ref.phi_ref", "probe.seen"]
     back = run(ssp.load(path)).rows
     assert np.array_equal(back["probe.seen"], rows["probe.seen"])
 
-    lc = needs.module("libcosimpy.CosimExecution")
-    from libcosimpy.CosimObserver import CosimObserver
-    ex = lc.CosimExecution.from_ssp_file(str(path), step_size=1_000_000)
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer)
-    probe = ex.slave_index_from_instance_name("probe")
-    seen = {v.name.decode(): v.reference for v in ex.slave_variables(probe)}["seen"]
-    theirs = []
-    for _ in range(50):
-        assert ex.step(1)
-        theirs.append(observer.last_real_values(probe, [seen])[0])
+    theirs = libcosim_record(path, [("probe", "seen")], 50)[:, 0]
     # libcosim steps every slave on the values of the step's start: our Jacobi
     ours = run(system, algorithm="jacobi", feedthrough=False).rows
     assert np.all(ours["probe.seen"][2:] == 2.0 * ref[1:-1] + 0.5)
