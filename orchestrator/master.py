@@ -241,7 +241,7 @@ class _Get:
     """fmi2Get<kind> of a contiguous block of one component's bus slots."""
 
     def __init__(self, slave, kind, call, refs, bus, offset):
-        self.slave, self.kind = slave, kind
+        self.slave = slave
         self.call = f"fmi2Get{call}"
         self.function = _unchecked(slave, self.call)
         self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
@@ -256,7 +256,7 @@ class _Get:
     def c_op(self, keep):
         """This call for the compiled step loop (None: it cannot take it)."""
         kind = {"fmi2GetReal": stepper.GET_REAL, "fmi2GetInteger": stepper.GET_INT}
-        if self.call not in kind or self.kind == "Boolean":
+        if self.call not in kind:           # Booleans: the Python loop
             return None
         component, refs, n, target = self.args
         return stepper.Op(kind=kind[self.call], function=_address(self.function),
@@ -293,11 +293,12 @@ class _Set:
         self.call = f"fmi2Set{call}"
         self.function = _unchecked(slave, self.call)
         self.kind = kind
-        source_kinds = sorted({k for k, _ in sources})
+        self.source_kinds = source_kinds = sorted({k for k, _ in sources})
         self.buses = [bus.arrays[k] for k in source_kinds]
         self.source_index = np.array([i for _, i in sources], dtype=np.intp)
         self.factors, self.offsets = np.array(factors), np.array(offsets)
-        identity = not (self.factors != 1.0).any() and not (self.offsets != 0.0).any()
+        self.identity = identity = (not (self.factors != 1.0).any()
+                                    and not (self.offsets != 0.0).any())
         first = int(self.source_index[0])
         contiguous = (len(source_kinds) == 1 and
                       (self.source_index == np.arange(first, first + self.n)).all())
@@ -365,11 +366,9 @@ class _Set:
 
     def c_op(self, keep):
         """This call for the compiled step loop (None: it cannot take it)."""
-        kinds = {k for k, _ in self.spec[5]}
-        identity = not (self.factors != 1.0).any() and not (self.offsets != 0.0).any()
-        if self.kind == "Real" and kinds == {"Real"}:
+        if self.kind == "Real" and self.source_kinds == ["Real"]:
             code = stepper.SET_REAL
-        elif self.kind == "Integer" and kinds == {"Integer"} and identity:
+        elif self.kind == "Integer" and self.source_kinds == ["Integer"] and self.identity:
             code = stepper.SET_INT
         else:
             return None
@@ -379,7 +378,7 @@ class _Set:
                         values=ctypes.cast(pointer, c_void_p))
         if self.direct is None:
             op.gather = _c_longs(self.source_index, keep)
-            if not identity:
+            if not self.identity:
                 op.factor = _c_doubles(self.factors, keep)
                 op.offset = _c_doubles(self.offsets, keep)
         return op
@@ -817,8 +816,7 @@ class Master:
         arrays: (entries, C schedules, what they point to); None if an operation is
         one the C loop does not take (Boolean ports, transformed or mixed-type
         Integer sets) or the schedules do not repeat within ``limit``."""
-        if self.bus.arrays["Boolean"].any() or any(
-                kind == "Boolean" for kind, _ in self.slot.values()):
+        if any(kind == "Boolean" for kind, _ in self.slot.values()):
             return None
         entries, index = [], {}
         entry = first

@@ -13,8 +13,9 @@ the Slave of that instance name: several FMUs in one process each get their own
 messages. :func:`claim_logger` re-registers it, for when other code in the process
 (``fmpy.simulate_fmu``, say) has registered its own since.
 
-The master's per-step calls go straight to the FMU's C functions (:attr:`Slave.raw`)
-and hand the status to :meth:`Slave.check`, which is what every call here does too.
+The master's per-step calls go straight to the FMU's C functions (its own ctypes
+functions on the FMU's library) and hand the status to :meth:`Slave.check` or
+:meth:`Slave.step_status`, which is what every call here does too.
 """
 
 import atexit
