@@ -24,6 +24,7 @@ import platform
 import signal
 import stat
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -220,16 +221,26 @@ def check_provenance(path, scenario):
 
 @contextlib.contextmanager
 def _signals_held():
-    """SIGINT and SIGTERM wait until the block ends (then arrive as usual)."""
-    held = {signal.SIGINT, signal.SIGTERM}
-    if not hasattr(signal, "pthread_sigmask"):
+    """SIGINT and SIGTERM wait until the block ends, then the first that came arrives
+    as usual. Python runs signal handlers in the main thread, whichever thread the
+    system hands the signal to (a process with threads: tqdm's monitor, a Dask
+    worker's, pytest-xdist's), so it is the handlers that wait, not the signal mask;
+    off the main thread no handler can interrupt the block at all."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    arrived = []
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is not None:      # None: a handler not of Python's
+            previous[signum] = signal.signal(signum, lambda n, _: arrived.append(n))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if arrived:
+            signal.raise_signal(arrived[0])
 
 
 @contextlib.contextmanager
