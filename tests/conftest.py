@@ -31,17 +31,79 @@ assert r.error is None, r.error
 np.save(sys.argv[1], r.rows)
 """, True),
 }
-_wanted = set()
-_background = {}
+_wanted = set()          # the jobs the collected tests need
+_started = {}            # name -> Popen of the jobs this process started
+#: The environment variable naming the folder shared by every process of one test
+#: run (pytest-xdist's workers and the controller that starts them).
+_RUN_DIR = "ASTFTSMC_TEST_RUN_DIR"
+_owns_run_dir = False
+
+#: Runs a job's script with the result path as argv[1]; marks a failure for the
+#: processes waiting on it, and leaves without the interpreter's teardown once the
+#: result is in (pythonfmu, see pytest_sessionfinish).
+_JOB_RUNNER = """
+import os, sys
+script, out = sys.argv[1], sys.argv[2]
+sys.argv = sys.argv[1:]
+try:
+    exec(compile(script, "<test job>", "exec"), {"__name__": "__main__"})
+except BaseException:
+    open(out + ".failed", "w").close()
+    raise
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def pytest_configure(config):
+    """The first process of a run (the only one, or pytest-xdist's controller) makes
+    the run's shared folder; the workers it starts inherit its name."""
+    global _owns_run_dir
+    import os
+    import tempfile
+    if _RUN_DIR not in os.environ:
+        os.environ[_RUN_DIR] = tempfile.mkdtemp(prefix="astftsmc-tests-")
+        _owns_run_dir = True
+
+
+def _run_dir():
+    import os
+    from pathlib import Path
+    return Path(os.environ[_RUN_DIR])
+
+
+class _locked:
+    """An exclusive lock on a file of the run folder, held across processes."""
+
+    def __init__(self, name):
+        self.path = _run_dir() / f"{name}.lock"
+
+    def __enter__(self):
+        import fcntl
+        self.file = open(self.path, "w")
+        fcntl.flock(self.file, fcntl.LOCK_EX)
+
+    def __exit__(self, *exc):
+        self.file.close()
+
+
+def _result_path(name):
+    return _run_dir() / f"{name}.npy"
 
 
 def _start(name, *args):
-    import tempfile
+    """Start job ``name`` unless another process of the run already has."""
+    import os
     from pathlib import Path
-    path = Path(tempfile.mkdtemp(prefix=f"astftsmc-{name}-")) / "result.npy"
+    try:
+        os.close(os.open(_run_dir() / f"{name}.started", os.O_CREAT | os.O_EXCL))
+    except FileExistsError:
+        return
     root = Path(__file__).resolve().parent.parent
-    _background[name] = (subprocess.Popen([sys.executable, "-c", _JOBS[name][0],
-                                           str(path), *map(str, args)], cwd=root), path)
+    partial = _run_dir() / f"{name}.part.npy"
+    script = _JOBS[name][0] + (f"\nimport os; os.replace(sys.argv[1], {str(_result_path(name))!r})\n")
+    _started[name] = subprocess.Popen([sys.executable, "-c", _JOB_RUNNER, script,
+                                       str(partial), *map(str, args)], cwd=root)
 
 
 def pytest_collection_finish(session):
@@ -55,12 +117,18 @@ def pytest_collection_finish(session):
 
 
 def _result(name):
-    process, path = _background[name]
-    assert process.wait() == 0, f"the background job {name} failed"
-    result = np.load(path)
-    path.unlink()
-    path.parent.rmdir()
-    return result
+    import time
+    path = _result_path(name)
+    failed = _run_dir() / f"{name}.part.npy.failed"
+    deadline = time.monotonic() + 900      # a job killed leaves no marker
+    while not path.exists():
+        assert not failed.exists(), f"the background job {name} failed"
+        assert time.monotonic() < deadline, f"the background job {name} never ended"
+        process = _started.get(name)
+        assert process is None or process.poll() in (None, 0), \
+            f"the background job {name} failed"
+        time.sleep(0.05)
+    return np.load(path)
 
 
 @pytest.fixture(scope="session")
@@ -75,10 +143,30 @@ def case2_python_kernels(fmu_dir):
     return _result("case2_python_kernels")
 
 
+def _built_once(name, build):
+    """The folder ``name`` of the run folder, filled by ``build(folder)`` in the first
+    process that asks; the others wait for it and share it."""
+    out = _run_dir() / name
+    with _locked(name):
+        if not (out / ".built").exists():
+            out.mkdir(exist_ok=True)
+            build(out)
+            (out / ".built").touch()
+    return out
+
+
+def _build_fmus(out):
+    """Every FMU, and with a C compiler their native twins (in the same pass: the
+    pythonfmu build is what they are generated from) into ``out/native``."""
+    import shutil
+    native_dir = out / "native" if shutil.which("cc") or shutil.which("gcc") else None
+    build_all(out, native_dir=native_dir)
+
+
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
+def fmu_dir():
+    """The FMUs, built once per test run (shared by pytest-xdist's workers)."""
+    out = _built_once("fmus", _build_fmus)
     for name in _wanted:
         if _JOBS[name][1]:
             _start(name, out)
@@ -86,16 +174,12 @@ def fmu_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def native_fmu_dir(tmp_path_factory):
-    """The native FMUs (fmus/native.py), built once per session (with their pythonfmu
-    twins, in a folder of their own); needs a C compiler (skips without, fails under
-    CI=true)."""
+def native_fmu_dir(fmu_dir):
+    """The native FMUs (fmus/native.py), built with the others; needs a C compiler
+    (skips without, fails under CI=true)."""
     import needs
-    from fmus.native import NATIVE_MODELS
     needs.program("cc", "gcc")
-    out = tmp_path_factory.mktemp("fmus-native")
-    build_all(out / "twins", models=tuple(NATIVE_MODELS), native_dir=out / "native")
-    return out / "native"
+    return fmu_dir / "native"
 
 
 @pytest.fixture(scope="session")
@@ -105,13 +189,14 @@ def fmu_paths(fmu_dir):
 
 
 @pytest.fixture(scope="session")
-def probe_fmu(tmp_path_factory):
+def probe_fmu():
     """tests/fmus/astftsmc_test_probe.py built like our FMUs."""
     from pathlib import Path
 
     from fmus.build import build_fmu
     script = Path(__file__).parent / "fmus" / "astftsmc_test_probe.py"
-    return build_fmu("Probe", tmp_path_factory.mktemp("probe"), script=script)
+    out = _built_once("probe", lambda out: build_fmu("Probe", out, script=script))
+    return out / "Probe.fmu"
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)
@@ -126,6 +211,14 @@ def pytest_sessionfinish(session, exitstatus):
 
     from orchestrator.slave import remove_extractions
     remove_extractions()
+    if _owns_run_dir:
+        # a run stopped early (-x, ^C): only without workers may this process stop
+        # its jobs, as pytest-xdist ends a worker while others may still wait on them
+        for process in _started.values():
+            if process.poll() is None:
+                process.kill()
+        import shutil
+        shutil.rmtree(_run_dir(), ignore_errors=True)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(int(exitstatus))
