@@ -253,12 +253,17 @@ def _inputs(n_inputs, steps, h):
 
 
 def fmu_step_time(fmu_path, kernel, steps, unzip_dir, h=1e-3):
-    """Seconds per setReal(inputs) / doStep / getReal(outputs) of one FMU alone."""
+    """Seconds per fmi2SetReal(inputs) / fmi2DoStep / fmi2GetReal(outputs) of one FMU
+    alone, called as the master calls them: value-reference and value arrays bound
+    once (FMPy's list-taking setReal/getReal would add its own per-call conversion,
+    about 10 us, to both kernels alike). ``kernel`` None: an FMU without one."""
+    import ctypes
+
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     md = read_model_description(str(fmu_path))
     variables = {v.name: v for v in md.modelVariables}
-    if "kernel" not in variables:
+    if kernel is not None and "kernel" not in variables:
         raise NoKernel(f"{Path(fmu_path).name} has no variable 'kernel'")
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path), unzipdir=unzip_dir),
                     modelIdentifier=md.coSimulation.modelIdentifier,
@@ -267,19 +272,26 @@ def fmu_step_time(fmu_path, kernel, steps, unzip_dir, h=1e-3):
            if v.causality == "input" and v.type == "Real"]
     outs = [v.valueReference for v in md.modelVariables
             if v.causality == "output" and v.type == "Real"]
-    values = _inputs(len(ins), steps, h)
+    n_in, n_out = len(ins), len(outs)
+    in_refs = (ctypes.c_uint * n_in)(*ins)
+    out_refs = (ctypes.c_uint * n_out)(*outs)
+    values = [(ctypes.c_double * n_in)(*row) for row in _inputs(n_in, steps, h)]
+    out_values = (ctypes.c_double * n_out)()
     fmu.instantiate()
     try:
         fmu.setupExperiment(startTime=0.0)
-        fmu.setString([variables["kernel"].valueReference], [kernel])
+        if kernel is not None:
+            fmu.setString([variables["kernel"].valueReference], [kernel])
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        set_real, do_step, get_real = fmu.setReal, fmu.doStep, fmu.getReal
+        c = fmu.component
+        set_real, do_step, get_real = fmu.fmi2SetReal, fmu.fmi2DoStep, fmu.fmi2GetReal
         start = time.perf_counter()
         for k in range(steps):
-            set_real(ins, values[k])
-            do_step(k * h, h)
-            get_real(outs)
+            if n_in:
+                set_real(c, in_refs, n_in, values[k])
+            do_step(c, k * h, h, 1)
+            get_real(c, out_refs, n_out, out_values)
         wall = time.perf_counter() - start
         fmu.terminate()
     finally:
@@ -320,6 +332,30 @@ def figure_b(s: Settings):
         except Exception as e:  # noqa: BLE001
             rows.append(na(f"B.{key}.ratio", f"{label}, python / compiled", "x",
                            f"{type(e).__name__}: {e}", (">=", 30)))
+    rows += _pythonfmu_floor(s)
+    return rows
+
+
+def _pythonfmu_floor(s: Settings):
+    """What a pythonfmu FMU step costs with no work in it (bench/fmus/chain_gain.py,
+    one input, one output): the part of B's per-step times no kernel can remove, so
+    python / floor bounds the ratio a zero-cost kernel would reach."""
+    from chains import build_in_subprocess
+    what = "pythonfmu FMU per step, empty step (the floor of B's ratios)"
+    try:
+        gain = build_in_subprocess("pythonfmu", s.tmp / "B_floor")["gain"]
+        floor = min(fmu_step_time(gain, None, s.fmu_steps, s.tmp / f"B_floor_{r}")
+                    for r in range(s.repeats))
+    except Exception as e:  # noqa: BLE001
+        return [na("B.floor", what, "us", f"{type(e).__name__}: {e}")]
+    s.details["B_floor"] = {"seconds_per_step": floor}
+    rows = [Row("B.floor", what, floor * 1e6, "us")]
+    for key in ("plant", "controller"):
+        times = s.details.get(f"B_{key}", {}).get("seconds_per_step")
+        if times:
+            rows.append(Row(f"B.{key}.bound", f"{key}: python / floor, the most a "
+                            "kernel of zero cost could reach", min(times["python"]) / floor,
+                            "x"))
     return rows
 
 
