@@ -13,9 +13,9 @@ section 4). Same conventions as :mod:`astftsmc.control`: per axis, scalar, pure.
 
 from typing import NamedTuple
 
-from .control import gain_adaptation_rate, super_twisting_rate
+from .control import gain_adaptation_rate, super_twisting_powers, super_twisting_rate
 from .dynamics import torque_for_acceleration
-from .sig import sig, sign
+from .sig import sig, sig_sqrt, sign
 
 # --- ASTSMC ----------------------------------------------------------------------
 
@@ -37,8 +37,9 @@ def astsmc_axis(x1, x2, ref, dref, ddref, w, K1, c, g):
     s = (x2 - x1d') + c e,  a = x1d'' - c (x2 - x1d') - K1 sig(s)^rho1 - w."""
     ed = x2 - dref
     s = ed + c * (x1 - ref)
-    acc = ddref - c * ed - K1 * sig(s, g.rho1) - w
-    return (acc, s, super_twisting_rate(s, K1, g.rho1, g.eps),
+    sig_s, sig_s_rho2 = super_twisting_powers(s, g.rho1)
+    acc = ddref - c * ed - K1 * sig_s - w
+    return (acc, s, super_twisting_rate(sig_s_rho2, K1, g.rho1, g.eps),
             gain_adaptation_rate(s, K1, g.om1, g.l1, g.mu, g.Km, g.eta))
 
 
@@ -81,7 +82,7 @@ def astntsmc_axis(x1, x2, ref, dref, ddref, nu, alpha, beta, g):
     nu' = -beta_st sign(s), beta_st = 2 eps alpha, alpha' by the law of K1 (eq. 10)."""
     ed = x2 - dref
     s = (x1 - ref) + sig(ed, g.p_over_q) / beta
-    acc = ddref - beta / g.p_over_q * sig(ed, 2.0 - g.p_over_q) - alpha * sig(s, 0.5) + nu
+    acc = ddref - beta / g.p_over_q * sig(ed, 2.0 - g.p_over_q) - alpha * sig_sqrt(s) + nu
     return (acc, s, -2.0 * g.eps * alpha * sign(s),
             gain_adaptation_rate(s, alpha, g.om1, g.l1, g.mu, g.Km, g.eta))
 

@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 from .dynamics import torque_for_acceleration
 from .observer import matched_observer_rates, mismatched_observer_rates
-from .sig import sig, sign
+from .sig import sig_and_slope, sig_pair, sign
 
 #: Controller state of one axis, in this order; the full state is axis-major
 #: (phi, theta, psi), 21 values.
@@ -69,23 +69,35 @@ def gain_problems(g: ASTFTSMCGains, Jxx: float, Jyy: float, Jzz: float) -> list[
     return problems
 
 
+def surface_and_slope(e, xt2, lam, a, q):
+    """(s, ds/de) of the non-singular fast terminal surface (7), from one power:
+
+    s = xt2 + lam sig(e)^(1/a) + q e,   ds/de = lam/a |e|^(1/a - 1) + q.
+    |e|^(2/9), not sig(e)^(2/9): the derivative of an odd power is even.
+    """
+    power, slope_power = sig_and_slope(e, 1.0 / a)
+    return xt2 + lam * power + q * e, lam / a * slope_power + q
+
+
 def sliding_surface(e, xt2, lam, a, q):
-    """s = xt2 + lam sig(e)^(1/a) + q e, the non-singular fast terminal surface (7)."""
-    return xt2 + lam * sig(e, 1.0 / a) + q * e
+    """s of eq. 7 (surface_and_slope)."""
+    return surface_and_slope(e, xt2, lam, a, q)[0]
 
 
 def surface_slope(e, lam, a, q):
-    """ds/de = lam/a |e|^(1/a - 1) + q.
-
-    |e|^(2/9), not sig(e)^(2/9): the derivative of an odd power is even.
-    """
-    return lam / a * abs(e) ** (1.0 / a - 1.0) + q
+    """ds/de = lam/a |e|^(1/a - 1) + q (surface_and_slope)."""
+    return surface_and_slope(e, 0.0, lam, a, q)[1]
 
 
-def commanded_acceleration(e, xt2, s, w, K1, d2_hat, dd1_hat, dd_ref, lam, a, q, rho1):
-    """The braces of eq. 8 without -f: the acceleration the law asks of the plant."""
-    return (-d2_hat - dd1_hat + dd_ref - surface_slope(e, lam, a, q) * xt2
-            - K1 * sig(s, rho1) - w)
+def commanded_acceleration(xt2, slope, sig_s, w, K1, d2_hat, dd1_hat, dd_ref):
+    """The braces of eq. 8 without -f: the acceleration the law asks of the plant,
+    given ds/de (``slope``) and sig(s)^rho1 (``sig_s``, from super_twisting_powers)."""
+    return -d2_hat - dd1_hat + dd_ref - slope * xt2 - K1 * sig_s - w
+
+
+def super_twisting_powers(s, rho1):
+    """(sig(s)^rho1, sig(s)^rho2) with rho2 = 2 rho1 - 1 (eqs. 8-9), from one power."""
+    return sig_pair(s, rho1)
 
 
 def super_twisting_gain(K1, rho1, eps):
@@ -93,9 +105,9 @@ def super_twisting_gain(K1, rho1, eps):
     return 2.0 * rho1 * eps * K1
 
 
-def super_twisting_rate(s, K1, rho1, eps):
-    """w' = K2 sig(s)^rho2 with rho2 = 2 rho1 - 1 (eq. 9)."""
-    return super_twisting_gain(K1, rho1, eps) * sig(s, 2.0 * rho1 - 1.0)
+def super_twisting_rate(sig_s_rho2, K1, rho1, eps):
+    """w' = K2 sig(s)^rho2 (eq. 9), given sig(s)^rho2 (super_twisting_powers)."""
+    return super_twisting_gain(K1, rho1, eps) * sig_s_rho2
 
 
 def gain_adaptation_rate(s, K1, om1, l1, mu, Km, eta):
@@ -121,13 +133,13 @@ def axis_law(x1, x2, ref, dref, ddref, z10, z11, z12, z20, z21, w, K1, q,
         d1_hat = dd1_hat = d2_hat = 0.0
     e = x1 - ref
     xt2 = x2 + d1_hat - dref
-    s = sliding_surface(e, xt2, g.lam, g.a, q)
-    acc = commanded_acceleration(e, xt2, s, w, K1, d2_hat, dd1_hat, ddref,
-                                 g.lam, g.a, q, g.rho1)
+    s, slope = surface_and_slope(e, xt2, g.lam, g.a, q)
+    sig_s, sig_s_rho2 = super_twisting_powers(s, g.rho1)
+    acc = commanded_acceleration(xt2, slope, sig_s, w, K1, d2_hat, dd1_hat, ddref)
     # f + g U equals acc by construction of U, so channel 2 gets it directly.
     dz20, dz21 = matched_observer_rates(z20, z21, x2, acc, g.l20, g.l21, g.L2)
     return (acc, s, dz10, dz11, dz12, dz20, dz21,
-            super_twisting_rate(s, K1, g.rho1, g.eps),
+            super_twisting_rate(sig_s_rho2, K1, g.rho1, g.eps),
             gain_adaptation_rate(s, K1, g.om1, g.l1, g.mu, g.Km, g.eta))
 
 

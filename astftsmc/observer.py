@@ -6,7 +6,7 @@ entering x2' = f + g U + d2. The estimates are d1_hat = z11, d/dt d1_hat = v11 (
 is z11') and d2_hat = z21.
 """
 
-from .sig import sig, sign
+from .sig import sig, sig_sqrt, sign
 
 
 def mismatched_observer_rates(z10, z11, z12, x1, x2, l10, l11, l12, L1):
@@ -17,7 +17,7 @@ def mismatched_observer_rates(z10, z11, z12, x1, x2, l10, l11, l12, L1):
     z12' = -l12 L1 sign(z12 - v11)
     """
     v10 = -l10 * L1 ** (1.0 / 3.0) * sig(z10 - x1, 2.0 / 3.0) + z11
-    v11 = -l11 * L1 ** 0.5 * sig(z11 - v10, 0.5) + z12
+    v11 = -l11 * L1 ** 0.5 * sig_sqrt(z11 - v10) + z12
     return v10 + x2, v11, -l12 * L1 * sign(z12 - v11)
 
 
@@ -27,5 +27,5 @@ def matched_observer_rates(z20, z21, x2, nominal_acceleration, l20, l21, L2):
     v20 = -l20 L2^(1/2) sig(z20 - x2)^(1/2) + z21,   z20' = v20 + f + g U
     z21' = -l21 L2 sign(z21 - v20)
     """
-    v20 = -l20 * L2 ** 0.5 * sig(z20 - x2, 0.5) + z21
+    v20 = -l20 * L2 ** 0.5 * sig_sqrt(z20 - x2) + z21
     return v20 + nominal_acceleration, -l21 * L2 * sign(z21 - v20)

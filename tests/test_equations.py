@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from astftsmc import control, dynamics, observer
-from astftsmc.sig import sig, sign
+from astftsmc.sig import sig, sig_and_slope, sig_pair, sig_sqrt, sign
 
 RNG = np.random.default_rng(20261212)
 
@@ -87,6 +87,44 @@ def test_sig_is_the_odd_power_and_never_nan():
     assert sign(-3.0) == -1.0 and sign(2.0) == 1.0
 
 
+def _exact_power(y, p):
+    """|y|^p sign(y) in 40-digit decimal arithmetic, rounded once to a double; ``p``
+    a Decimal (the double's exact value, or exactly 2/3)."""
+    from decimal import Decimal, localcontext
+    with localcontext() as ctx:
+        ctx.prec = 40
+        m = abs(Decimal(y)) ** p
+    return math.copysign(float(m), y)
+
+
+def test_the_cheap_forms_of_sig_are_sig_to_a_few_ulp():
+    """sqrt and the pairs from one power (astftsmc/sig.py) against the exact power
+    (40 digits, rounded once) over 20 decades, both signs and the smallest subnormal.
+    Measured worst, in ulp of the rounded exact value: libm pow itself 1, sqrt 0,
+    the first power of a pair 1 (it is pow), y |y|^(p-1) 1, t (t / |y|) 2.
+    Bound: pow's 1 ulp plus 1."""
+    from decimal import Decimal
+    worst = {}
+    ys = np.concatenate([10.0 ** RNG.uniform(-12, 8, 600), [1.0, 2.0 ** -1074, 5e-300]])
+    for m in ys:
+        for y in (float(m), -float(m)):
+            r = sig_and_slope(y, 11 / 9)
+            pairs = {"sqrt": (sig_sqrt(y), _exact_power(y, Decimal("0.5"))),
+                     "pair_p": (sig_pair(y, 0.8)[0], _exact_power(y, Decimal(0.8))),
+                     # 2 * 0.8 - 1, the exponent of eq. 9 as the law computes it
+                     "pair_2p_1": (sig_pair(y, 0.8)[1],
+                                   _exact_power(y, Decimal(2 * 0.8 - 1))),
+                     "surface": (r[0], _exact_power(y, Decimal(11 / 9))),
+                     "slope": (r[1], abs(_exact_power(y, Decimal(11 / 9 - 1)))),
+                     "libm pow": (sig(y, 0.8), _exact_power(y, Decimal(0.8)))}
+            for name, (got, exact) in pairs.items():
+                ulps = abs(got - exact) / math.ulp(exact)
+                worst[name] = max(worst.get(name, 0.0), ulps)
+    assert all(u <= 2.0 for u in worst.values()), str(sorted(worst.items()))
+    assert sig_sqrt(0.0) == 0.0 and sig_sqrt(-0.0) == 0.0 and sig_sqrt(math.nan) == 0.0
+    assert sig_pair(0.0, 0.8) == (0.0, 0.0) and sig_and_slope(0.0, 11 / 9) == (0.0, 0.0)
+
+
 def test_sliding_surface_and_slope_from_the_spec():
     lam, a, q = 10.0, 9 / 11, 5.0
     for e in (-0.3, -1e-3, 0.0, 2e-4, 0.7):
@@ -108,7 +146,9 @@ def test_gain_adaptation_and_super_twisting_laws():
     assert control.gain_adaptation_rate(0.01, 3.0, 6, 2, 0.05, 0.8, 0.8) == -6.0
     assert control.gain_adaptation_rate(0.2, 0.8, 6, 2, 0.05, 0.8, 0.8) == 0.8
     # w' = 2 rho1 eps K1 sig(s)^(2 rho1 - 1) (eqs. 9, 11)
-    assert control.super_twisting_rate(-0.25, 4.0, 0.8, 0.1) == pytest.approx(
+    sig_s, sig_s_rho2 = control.super_twisting_powers(-0.25, 0.8)
+    assert (sig_s, sig_s_rho2) == pytest.approx((-0.25 ** 0.8, -0.25 ** 0.6))
+    assert control.super_twisting_rate(sig_s_rho2, 4.0, 0.8, 0.1) == pytest.approx(
         -2 * 0.8 * 0.1 * 4.0 * 0.25 ** 0.6)
 
 

@@ -30,6 +30,9 @@
 /* sig.c: the odd power of the paper */
 double astf_sign(double y);
 double astf_sig(double y, double p);
+double astf_sig_sqrt(double y);
+void astf_sig_pair(double y, double p, double *sig_p, double *sig_2p_1);
+void astf_sig_and_slope(double y, double p, double *sig_p, double *abs_p_1);
 
 /* integrate.c: classical RK4, the project's one integrator */
 typedef void (*astf_rates_fn)(const void *ctx, double t, const double *x, double *dx);
@@ -89,13 +92,13 @@ void astf_prepare_astftsmc_gains(astf_astftsmc_gains *g);
 double astf_gain_adaptation_rate_f(double s, double K1, double adaptation, double mu,
                                    double Km, double eta);
 
-double astf_sliding_surface(double e, double xt2, double lam, double a, double q);
-double astf_surface_slope(double e, double lam, double a, double q);
-double astf_commanded_acceleration(double e, double xt2, double s, double w, double K1,
-                                   double d2_hat, double dd1_hat, double dd_ref,
-                                   double lam, double a, double q, double rho1);
+void astf_surface_and_slope(double e, double xt2, double lam, double a, double q,
+                            double *s, double *slope);
+double astf_commanded_acceleration(double xt2, double slope, double sig_s, double w,
+                                   double K1, double d2_hat, double dd1_hat,
+                                   double dd_ref);
 double astf_super_twisting_gain(double K1, double rho1, double eps);
-double astf_super_twisting_rate(double s, double K1, double rho1, double eps);
+double astf_super_twisting_rate(double sig_s_rho2, double K1, double rho1, double eps);
 double astf_gain_adaptation_rate(double s, double K1, double om1, double l1, double mu,
                                  double Km, double eta);
 void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,

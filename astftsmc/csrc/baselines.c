@@ -9,9 +9,11 @@ static void astsmc_axis(double x1, double x2, double ref, double dref, double dd
 {
     double ed = x2 - dref;
     double s = ed + c * (x1 - ref);
-    out[0] = ddref - c * ed - K1 * astf_sig(s, g->rho1) - w;
+    double sig_s, sig_s_rho2;
+    astf_sig_pair(s, g->rho1, &sig_s, &sig_s_rho2);           /* super_twisting_powers */
+    out[0] = ddref - c * ed - K1 * sig_s - w;
     out[1] = s;
-    out[2] = astf_super_twisting_rate(s, K1, g->rho1, g->eps);
+    out[2] = astf_super_twisting_rate(sig_s_rho2, K1, g->rho1, g->eps);
     out[3] = astf_gain_adaptation_rate_f(s, K1, g->adaptation, g->mu, g->Km, g->eta);
 }
 
@@ -22,7 +24,7 @@ static void astntsmc_axis(double x1, double x2, double ref, double dref, double 
     double ed = x2 - dref;
     double s = (x1 - ref) + astf_sig(ed, g->p_over_q) / beta;
     out[0] = ddref - beta / g->p_over_q * astf_sig(ed, 2.0 - g->p_over_q)
-        - alpha * astf_sig(s, 0.5) + nu;
+        - alpha * astf_sig_sqrt(s) + nu;
     out[1] = s;
     out[2] = -2.0 * g->eps * alpha * astf_sign(s);
     out[3] = astf_gain_adaptation_rate_f(s, alpha, g->adaptation, g->mu, g->Km,

@@ -4,24 +4,22 @@
 
 #include "astftsmc_kernels.h"
 
-double astf_sliding_surface(double e, double xt2, double lam, double a, double q)
+void astf_surface_and_slope(double e, double xt2, double lam, double a, double q,
+                            double *s, double *slope)
 {
-    return xt2 + lam * astf_sig(e, 1.0 / a) + q * e;                       /* (7) */
-}
-
-double astf_surface_slope(double e, double lam, double a, double q)
-{
+    double power, slope_power;
+    astf_sig_and_slope(e, 1.0 / a, &power, &slope_power);
+    *s = xt2 + lam * power + q * e;                                        /* (7) */
     /* |e|^(2/9), not sig(e)^(2/9): the derivative of an odd power is even */
-    return lam / a * pow(fabs(e), 1.0 / a - 1.0) + q;
+    *slope = lam / a * slope_power + q;
 }
 
-double astf_commanded_acceleration(double e, double xt2, double s, double w, double K1,
-                                   double d2_hat, double dd1_hat, double dd_ref,
-                                   double lam, double a, double q, double rho1)
+double astf_commanded_acceleration(double xt2, double slope, double sig_s, double w,
+                                   double K1, double d2_hat, double dd1_hat,
+                                   double dd_ref)
 {
     /* the braces of eq. 8 without -f */
-    return (-d2_hat - dd1_hat + dd_ref - astf_surface_slope(e, lam, a, q) * xt2
-            - K1 * astf_sig(s, rho1) - w);
+    return -d2_hat - dd1_hat + dd_ref - slope * xt2 - K1 * sig_s - w;
 }
 
 double astf_super_twisting_gain(double K1, double rho1, double eps)
@@ -29,9 +27,9 @@ double astf_super_twisting_gain(double K1, double rho1, double eps)
     return 2.0 * rho1 * eps * K1;                                          /* (11) */
 }
 
-double astf_super_twisting_rate(double s, double K1, double rho1, double eps)
+double astf_super_twisting_rate(double sig_s_rho2, double K1, double rho1, double eps)
 {
-    return astf_super_twisting_gain(K1, rho1, eps) * astf_sig(s, 2.0 * rho1 - 1.0);
+    return astf_super_twisting_gain(K1, rho1, eps) * sig_s_rho2;            /* (9) */
 }
 
 double astf_gain_adaptation_rate_f(double s, double K1, double adaptation, double mu,
@@ -61,7 +59,7 @@ void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
 {
     double z10 = st[0], z11 = st[1], z12 = st[2], z20 = st[3], z21 = st[4];
     double w = st[5], K1 = st[6];
-    double d1_hat, dd1_hat, d2_hat, e, xt2, dz2[2];
+    double d1_hat, dd1_hat, d2_hat, e, xt2, slope, sig_s, sig_s_rho2, dz2[2];
     astf_mismatched_observer_rates_f(z10, z11, z12, x1, x2, &g->observer, rates);
     if (observer_feedback) {
         d1_hat = z11;
@@ -72,14 +70,14 @@ void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
     }
     e = x1 - ref;
     xt2 = x2 + d1_hat - dref;
-    *s = astf_sliding_surface(e, xt2, g->lam, g->a, q);
-    *acc = astf_commanded_acceleration(e, xt2, *s, w, K1, d2_hat, dd1_hat, ddref,
-                                       g->lam, g->a, q, g->rho1);
+    astf_surface_and_slope(e, xt2, g->lam, g->a, q, s, &slope);
+    astf_sig_pair(*s, g->rho1, &sig_s, &sig_s_rho2);          /* super_twisting_powers */
+    *acc = astf_commanded_acceleration(xt2, slope, sig_s, w, K1, d2_hat, dd1_hat, ddref);
     /* f + g U equals acc by construction of U, so channel 2 gets it directly */
     astf_matched_observer_rates_f(z20, z21, x2, *acc, &g->observer, dz2);
     rates[3] = dz2[0];
     rates[4] = dz2[1];
-    rates[5] = astf_super_twisting_rate(*s, K1, g->rho1, g->eps);
+    rates[5] = astf_super_twisting_rate(sig_s_rho2, K1, g->rho1, g->eps);
     rates[6] = astf_gain_adaptation_rate_f(*s, K1, g->adaptation, g->mu, g->Km, g->eta);
 }
 

@@ -21,7 +21,7 @@ void astf_mismatched_observer_rates_f(double z10, double z11, double z12, double
                                       double dz[3])
 {
     double v10 = k->k10 * astf_sig(z10 - x1, 2.0 / 3.0) + z11;
-    double v11 = k->k11 * astf_sig(z11 - v10, 0.5) + z12;
+    double v11 = k->k11 * astf_sig_sqrt(z11 - v10) + z12;
     dz[0] = v10 + x2;
     dz[1] = v11;
     dz[2] = k->k12 * astf_sign(z12 - v11);
@@ -31,7 +31,7 @@ void astf_matched_observer_rates_f(double z20, double z21, double x2,
                                    double nominal_acceleration,
                                    const astf_observer_k *k, double dz[2])
 {
-    double v20 = k->k20 * astf_sig(z20 - x2, 0.5) + z21;
+    double v20 = k->k20 * astf_sig_sqrt(z20 - x2) + z21;
     dz[0] = v20 + nominal_acceleration;
     dz[1] = k->k21 * astf_sign(z21 - v20);
 }
