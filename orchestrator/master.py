@@ -53,7 +53,8 @@ from astftsmc.integrate import StepGrid
 
 from . import stepper
 from .recording import Recorder
-from .slave import FMUError, Slave, claim_logger
+from .scenario import fmi_value
+from .slave import FMUError, claim_logger, slave as load_slave
 from .system import System
 
 
@@ -199,21 +200,32 @@ def _describe_loop(system, deps):
 
 # -- the values the master moves --------------------------------------------------
 
-#: FMI 2.0 type -> (the typed bus it lives on, its fmi2Get/fmi2Set suffix)
-_KIND = {"Real": ("Real", "Real"), "Integer": ("Integer", "Integer"),
-         "Enumeration": ("Integer", "Integer"), "Boolean": ("Boolean", "Boolean")}
+#: per FMI version, FMI type -> the typed bus its values live on (Enumeration is an
+#: fmi2Integer; FMI 3.0's Boolean is a C bool, a bus of its own)
+_BUS_OF = {2: {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
+               "Boolean": "Boolean", "String": "String"},
+           3: {"Float64": "Real", "Int32": "Integer", "Boolean": "Bool8",
+               "String": "String"}}
 _BUS_TYPE = {"Real": (np.float64, c_double), "Integer": (np.int32, c_int),
-             "Boolean": (np.int32, c_int)}
+             "Boolean": (np.int32, c_int), "Bool8": (np.bool_, ctypes.c_bool)}
+#: every bus; "String" is a Python list of str (only the Python loop moves strings)
+BUSES = tuple(_BUS_TYPE) + ("String",)
+#: the type of a recorded column of each bus (FMPy's: int32 for Integer and
+#: Enumeration, bool for Boolean)
+COLUMN_TYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_,
+               "Bool8": np.bool_, "String": object}
 
 
 class _Bus:
     """Every output the master reads, one typed array per FMI type. An FMU's
     fmi2Get* writes straight into its slots, inputs are gathered from them, and a
-    recorded row is a copy of some of them: nothing is allocated per step."""
+    recorded row is a copy of some of them: nothing is allocated per step (but for
+    String values, a list of Python str)."""
 
     def __init__(self, sizes):
         self.arrays = {kind: np.zeros(max(n, 1), _BUS_TYPE[kind][0])
-                       for kind, n in sizes.items()}
+                       for kind, n in sizes.items() if kind != "String"}
+        self.arrays["String"] = [""] * sizes.get("String", 0)
 
     def pointer(self, kind, offset):
         array = self.arrays[kind]
@@ -237,15 +249,22 @@ def _unchecked(slave, name):
     return function
 
 
+def _n_values(slave, n):
+    """FMI 3.0's get and set functions take the number of values after them."""
+    return (c_size_t(n),) if slave.fmi_version == 3 else ()
+
+
 class _Get:
-    """fmi2Get<kind> of a contiguous block of one component's bus slots."""
+    """fmi2Get<kind> (fmi3Get<kind>) of a contiguous block of one component's bus
+    slots."""
 
     def __init__(self, slave, kind, call, refs, bus, offset):
         self.slave = slave
-        self.call = f"fmi2Get{call}"
+        self.call = f"{slave.PREFIX}Get{call}"
         self.function = _unchecked(slave, self.call)
         self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
-                     c_size_t(len(refs)), bus.pointer(kind, offset))
+                     c_size_t(len(refs)), bus.pointer(kind, offset)) + \
+            _n_values(slave, len(refs))
 
     def run(self, k):
         slave = self.slave
@@ -256,12 +275,37 @@ class _Get:
     def c_op(self, keep):
         """This call for the compiled step loop (None: it cannot take it)."""
         kind = {"fmi2GetReal": stepper.GET_REAL, "fmi2GetInteger": stepper.GET_INT}
-        if self.call not in kind:           # Booleans: the Python loop
+        if self.call not in kind:           # Booleans, FMI 3.0: the Python loop
             return None
         component, refs, n, target = self.args
         return stepper.Op(kind=kind[self.call], function=_address(self.function),
                           component=component, refs=refs, n=n,
                           values=ctypes.cast(target, c_void_p))
+
+
+class _GetString:
+    """fmi2GetString (fmi3GetString) of a contiguous block of String slots, decoded
+    into the bus's list of str (the Python loop only)."""
+
+    def __init__(self, slave, refs, bus, offset):
+        self.slave, self.n, self.offset = slave, len(refs), offset
+        self.call = f"{slave.PREFIX}GetString"
+        self.function = _unchecked(slave, self.call)
+        self.strings = bus.arrays["String"]
+        self.values = (ctypes.c_char_p * self.n)()
+        self.args = (c_void_p(slave.component), (c_uint * self.n)(*refs),
+                     c_size_t(self.n), self.values) + _n_values(slave, self.n)
+
+    def run(self, k):
+        slave = self.slave
+        status = self.function(*self.args)
+        if status or slave.messages:
+            slave.check(status, self.call)
+        self.strings[self.offset:self.offset + self.n] = [
+            "" if v is None else v.decode("utf-8", "replace") for v in self.values]
+
+    def c_op(self, keep):
+        return None
 
 
 def _address(function):
@@ -290,7 +334,7 @@ class _Set:
     def __init__(self, slave, kind, call, refs, bus, sources, factors, offsets):
         self.spec = (slave, kind, call, refs, bus, sources, factors, offsets)
         self.slave, self.n = slave, len(refs)
-        self.call = f"fmi2Set{call}"
+        self.call = f"{slave.PREFIX}Set{call}"
         self.function = _unchecked(slave, self.call)
         self.kind = kind
         self.source_kinds = source_kinds = sorted({k for k, _ in sources})
@@ -316,17 +360,17 @@ class _Set:
         self.gather = None if self.direct is not None else self._gather_for(
             identity and source_kinds == [kind])
         self.args = (c_void_p(slave.component), (c_uint * len(refs))(*refs),
-                     c_size_t(len(refs)), self.pointer)
+                     c_size_t(len(refs)), self.pointer) + _n_values(slave, len(refs))
 
-    @staticmethod
-    def merged(sets):
+    @classmethod
+    def merged(cls, sets):
         """One set of all the inputs of ``sets`` (one component and kind), sorted by
         source slot so that contiguous sources are passed directly."""
         slave, kind, call, _, bus = sets[0].spec[:5]
         rows = sorted((s for op in sets for s in zip(*op.spec[3:4] + op.spec[5:])),
                       key=lambda row: row[1])
         refs, sources, factors, offsets = (list(column) for column in zip(*rows))
-        return _Set(slave, kind, call, refs, bus, sources, factors, offsets)
+        return cls(slave, kind, call, refs, bus, sources, factors, offsets)
 
     def _gather_for(self, plain):
         values, index = self.values, self.source_index
@@ -343,7 +387,7 @@ class _Set:
             value = self.factors * source + self.offsets
             if self.kind == "Real":
                 values[:] = value
-            elif self.kind == "Boolean":
+            elif self.kind in ("Boolean", "Bool8"):
                 values[:] = value != 0.0
             else:
                 values[:] = np.trunc(value)
@@ -366,6 +410,8 @@ class _Set:
 
     def c_op(self, keep):
         """This call for the compiled step loop (None: it cannot take it)."""
+        if self.slave.fmi_version != 2:
+            return None
         if self.kind == "Real" and self.source_kinds == ["Real"]:
             code = stepper.SET_REAL
         elif self.kind == "Integer" and self.source_kinds == ["Integer"] and self.identity:
@@ -394,6 +440,45 @@ class _Set:
         return True
 
 
+class _SetString(_Set):
+    """fmi2SetString (fmi3SetString) of some of one component's String inputs from
+    their sources' slots (no transformation: the loaders refuse one on a String)."""
+
+    def __init__(self, slave, kind, call, refs, bus, sources, factors, offsets):
+        self.spec = (slave, kind, call, refs, bus, sources, factors, offsets)
+        self.slave, self.n, self.kind = slave, len(refs), "String"
+        self.call = f"{slave.PREFIX}SetString"
+        self.function = _unchecked(slave, self.call)
+        self.strings = bus.arrays["String"]
+        self.source_index = [i for _, i in sources]
+        self.values = (ctypes.c_char_p * self.n)()
+        self.last = None
+        self.args = (c_void_p(slave.component), (c_uint * self.n)(*refs),
+                     c_size_t(self.n), self.values) + _n_values(slave, self.n)
+
+    def current(self):
+        return [self.strings[i] for i in self.source_index]
+
+    def run(self, k):
+        for j, i in enumerate(self.source_index):
+            self.values[j] = self.strings[i].encode("utf-8")
+        slave = self.slave
+        status = self.function(*self.args)
+        if status or slave.messages:
+            slave.check(status, self.call)
+
+    def run_if_changed(self):
+        now = self.current()
+        if self.last is not None and now == self.last:
+            return False
+        self.run(None)
+        self.last = now
+        return True
+
+    def c_op(self, keep):
+        return None
+
+
 def _merge_adjacent_sets(ops):
     """The operations with each run of sets into one component and kind made one
     call (the plan may set a component's inputs in several blocks in a row)."""
@@ -405,8 +490,8 @@ def _merge_adjacent_sets(ops):
             last.append(op)
         else:
             merged.append([op] if isinstance(op, _Set) else op)
-    return tuple((_Set.merged(op) if len(op) > 1 else op[0]) if isinstance(op, list)
-                 else op for op in merged)
+    return tuple((type(op[0]).merged(op) if len(op) > 1 else op[0])
+                 if isinstance(op, list) else op for op in merged)
 
 
 class _Step:
@@ -422,16 +507,43 @@ class _Step:
         slave, grid = self.slave, self.grid
         start = k + 1 - self.m
         t = grid.time(start)
-        h = grid.time(k + 1) - t             # t_(k+m) - t_k, as hosts pass it
+        end = grid.time(k + 1)
+        h = end - t                          # t_(k+m) - t_k, as hosts pass it
         slave.time = t
         status = self.function(self.component, t, h, 1)
         if status or slave.messages:
-            slave.step_status(status)
+            slave.step_status(status, end)
         slave.time = t + h
 
     def c_op(self, keep):
         return stepper.Op(kind=stepper.STEP, function=_address(self.function),
                           component=self.component, multiple=self.m)
+
+
+class _Step3(_Step):
+    """fmi3DoStep of one FMI 3.0 component; its terminateSimulation flag is a
+    request to end the run (the Python loop only)."""
+
+    def __init__(self, slave, multiple, grid):
+        self.slave, self.m, self.grid = slave, multiple, grid
+        self.function = slave.step_function()
+        self.component = c_void_p(slave.component)
+        self.out = slave.step_arguments()
+        self.terminate = slave._terminate
+
+    def run(self, k):
+        slave, grid = self.slave, self.grid
+        t = grid.time(k + 1 - self.m)
+        end = grid.time(k + 1)
+        h = end - t
+        slave.time = t
+        status = self.function(self.component, t, h, True, *self.out)
+        if status or slave.messages or self.terminate.value:
+            slave.step_status(status, end)
+        slave.time = t + h
+
+    def c_op(self, keep):
+        return None
 
 
 _running = weakref.WeakSet()         # the Masters in a run, for stop_on_signals
@@ -510,7 +622,8 @@ class Master:
         except FMUError as e:
             if e.terminate_request:
                 detail = "; ".join(m for _, m in e.messages)
-                terminated = (f"{e.component} asked to terminate at t={e.time:.9g} s"
+                reached = e.time if e.reached is None else e.reached
+                terminated = (f"{e.component} asked to terminate at t={reached:.9g} s"
                               + (f": {detail}" if detail else ""))
             else:
                 error = e
@@ -535,7 +648,7 @@ class Master:
                                 self.system.experiment.stop_time,
                                 self.system.experiment.step)
         for name, comp in self.system.components.items():
-            self.slaves[name] = Slave(comp.fmu, name)
+            self.slaves[name] = load_slave(comp.fmu, name)
 
     def _order(self):
         descriptions = {n: s.model_description for n, s in self.slaves.items()}
@@ -545,12 +658,16 @@ class Master:
         return tuple(self.system.experiment.order or derived)
 
     def _kind(self, name, var):
-        v = self.slaves[name].variables[var]
-        if v.type not in _KIND:
+        """(the bus of ``name.var``, its get/set function suffix)."""
+        slave = self.slaves[name]
+        v = slave.variables[var]
+        bus = _BUS_OF[slave.fmi_version].get(v.type)
+        if bus is None:
+            known = ", ".join(_BUS_OF[slave.fmi_version])
             raise MasterError(f"{self.system.source}: {name}.{var} is a {v.type}; the "
-                              f"master connects and records Real, Integer, Enumeration "
-                              f"and Boolean variables only")
-        return _KIND[v.type]
+                              f"master connects and records {known} variables of an "
+                              f"FMI {slave.fmi_version}.0 FMU")
+        return bus, slave.CALLS[v.type]
 
     def _plan(self):
         """Lay out the bus and resolve every port to value references once."""
@@ -572,7 +689,7 @@ class Master:
 
         # Slots: a component's blocks one after another, each kind on its own bus,
         # so that every block, and a component's whole range, is contiguous.
-        sizes = dict.fromkeys(_BUS_TYPE, 0)
+        sizes = dict.fromkeys(BUSES, 0)
         self.slot = {}                                  # (comp, var) -> (bus kind, i)
         self.calls = {}                                 # (comp, var) -> Get/Set suffix
         layout = {n: [] for n in names}                 # [(block vars), ...]
@@ -590,29 +707,32 @@ class Master:
 
         def get_ops(name, variables):
             ops = []
-            for kind in _BUS_TYPE:
+            for kind in BUSES:
                 mine = [v for v in variables if self.slot[(name, v)][0] == kind]
                 if mine:
                     slave = self.slaves[name]
-                    ops.append((frozenset((name, v) for v in mine), _Get(
-                        slave, kind, self.calls[(name, mine[0])],
-                        [slave.variables[v].valueReference for v in mine], self.bus,
-                        self.slot[(name, mine[0])][1])))
+                    refs = [slave.variables[v].valueReference for v in mine]
+                    offset = self.slot[(name, mine[0])][1]
+                    op = (_GetString(slave, refs, self.bus, offset) if kind == "String"
+                          else _Get(slave, kind, self.calls[(name, mine[0])], refs,
+                                    self.bus, offset))
+                    ops.append((frozenset((name, v) for v in mine), op))
             return ops
 
         def set_ops(name, conns):
             ops = []
             slave = self.slaves[name]
-            for kind in _BUS_TYPE:
+            for kind in BUSES:
                 mine = sorted((c for c in conns
                                if self._kind(name, c.target_variable)[0] == kind),
                               key=lambda c: self.slot[(c.source, c.source_variable)])
                 if mine:
-                    op = _Set(slave, kind, self._kind(name, mine[0].target_variable)[1],
-                              [slave.variables[c.target_variable].valueReference
-                               for c in mine], self.bus,
-                              [self.slot[(c.source, c.source_variable)] for c in mine],
-                              [c.factor for c in mine], [c.offset for c in mine])
+                    cls = _SetString if kind == "String" else _Set
+                    op = cls(slave, kind, self._kind(name, mine[0].target_variable)[1],
+                             [slave.variables[c.target_variable].valueReference
+                              for c in mine], self.bus,
+                             [self.slot[(c.source, c.source_variable)] for c in mine],
+                             [c.factor for c in mine], [c.offset for c in mine])
                     ops.append((frozenset((name, c.target_variable) for c in mine), op))
             return ops
 
@@ -630,8 +750,9 @@ class Master:
         self.all_output_ops = {n: get_ops(n, [v for b in layout[n] for v in b])
                                for n in names}
         self.all_input_ops = {n: set_ops(n, into[n]) for n in names}
-        self.step_ops = {n: _Step(self.slaves[n], c.step_multiple, self.grid)
-                         for n, c in sys_.components.items()}
+        self.step_ops = {n: (_Step3 if self.slaves[n].fmi_version == 3 else _Step)(
+            self.slaves[n], c.step_multiple, self.grid)
+            for n, c in sys_.components.items()}
         self.multiple = {n: c.step_multiple for n, c in sys_.components.items()}
 
         # which inputs a read refreshes, and which read outputs a set makes stale
@@ -648,8 +769,10 @@ class Master:
                     if c.target_variable in self.dependencies[n].get(out, ())}
         self.reads_of = {n: {(n, v) for b in layout[n] for v in b} for n in names}
 
-        self.recorder = Recorder(("time",) + tuple(record), self.grid.n_steps + 1)
         self.record_slots = [self.slot[key] for key in record_index]
+        self.recorder = Recorder(("time",) + tuple(record), self.grid.n_steps + 1,
+                                 types=[np.float64] + [COLUMN_TYPE[kind] for kind, _
+                                                       in self.record_slots])
         self.recorder.bind(self.record_slots, self.bus.arrays)
 
     # -- the schedule of one base step ---------------------------------------------
@@ -698,15 +821,19 @@ class Master:
                     get(blocks)
                 elif name in due:
                     set_(blocks)
-        else:               # every output first, then every input: no feedthrough
+            for _, _, blocks in self.unplanned_ops:
+                get(blocks)
+        else:
+            # every output first (the recorded ones too: what libcosim's observer
+            # sees), then every input: no feedthrough
             for kind, name, blocks in self.exchange_ops:
                 if kind == "get":
                     get(blocks)
+            for _, _, blocks in self.unplanned_ops:
+                get(blocks)
             for kind, name, blocks in self.exchange_ops:
                 if kind == "set" and name in due:
                     set_(blocks)
-        for _, _, blocks in self.unplanned_ops:
-            get(blocks)
         return _merge_adjacent_sets(ops), frozenset(stale), frozenset(unsynced)
 
     # -- initialization and steps -------------------------------------------------
@@ -716,8 +843,10 @@ class Master:
         self.time = exp.start_time
         for name, slave in self.slaves.items():
             slave.setup(exp.start_time, exp.stop_time)
-            if self.system.components[name].values:
-                slave.set(self.system.components[name].values)
+            values = self.system.components[name].values
+            if values:
+                slave.set({var: fmi_value(slave.variables[var], value)
+                           for var, value in values.items()})
         for slave in self.slaves.values():
             slave.enter_initialization()
         for _ in range(len(self.slaves) + 2):
@@ -798,8 +927,14 @@ class Master:
         for k in range(grid.n_steps):
             if self.stop_requested:
                 raise MasterError(f"{self.stop_requested} at t={grid.time(k):.9g} s")
-            for op in current[0]:
-                op.run(k)
+            ops = current[0]
+            try:
+                for op in ops:
+                    op.run(k)
+            except FMUError as e:
+                if e.terminate_request and e.completed:
+                    self._finish_terminated_step(k, ops[ops.index(op) + 1:], e)
+                raise
             self.time = grid.time(k + 1)
             total = sum(real)
             if total - total != 0.0:            # a NaN or an inf somewhere (or overflow)
@@ -809,6 +944,27 @@ class Master:
                 progress(k + 1, grid.n_steps)
             current = advance(current)
 
+    def _finish_terminated_step(self, k, rest, request):
+        """Base step k after ``request``, a component's request to terminate once it
+        completed its step: the rest of the step's calls run (none into a component
+        that asked to terminate, which FMI allows only to be read), the row of the
+        point is recorded, and the run ends with the request, at that point."""
+        stopped = {request.component}
+        for op in rest:
+            if isinstance(op, (_Set, _Step)) and op.slave.name in stopped:
+                continue
+            try:
+                op.run(k)
+            except FMUError as e:
+                if not (e.terminate_request and e.completed):
+                    raise
+                stopped.add(e.component)
+        self.time = self.grid.time(k + 1)
+        self._refuse_non_finite()
+        self.recorder.sample(self.time)
+        request.reached = self.time         # the point, as the grid counts it
+        raise request
+
     # -- the compiled step loop -----------------------------------------------------
 
     def _compiled_chain(self, first, advance, limit=4096):
@@ -816,7 +972,8 @@ class Master:
         arrays: (entries, C schedules, what they point to); None if an operation is
         one the C loop does not take (Boolean ports, transformed or mixed-type
         Integer sets) or the schedules do not repeat within ``limit``."""
-        if any(kind == "Boolean" for kind, _ in self.slot.values()):
+        if any(kind in ("Boolean", "Bool8", "String") for kind, _ in self.slot.values()) \
+                or any(s.fmi_version != 2 for s in self.slaves.values()):
             return None
         entries, index = [], {}
         entry = first
@@ -879,8 +1036,13 @@ class Master:
                 self._refuse_non_finite()
                 raise MasterError(f"a non-finite output at t={self.time:.9g} s")
             if status:
-                self._compiled_status(status, entries[current.value][0][op.value],
-                                      k.value)
+                ops = entries[current.value][0]
+                try:
+                    self._compiled_status(status, ops[op.value], k.value)
+                except FMUError as e:
+                    if e.terminate_request and e.completed:
+                        self._finish_terminated_step(k.value, ops[op.value + 1:], e)
+                    raise
                 op.value += 1          # a warning, logged: the call ran, go on
                 continue
             for slave in self.slaves.values():
@@ -895,6 +1057,6 @@ class Master:
         raises, or returns for a warning (logged)."""
         if isinstance(op, _Step):
             op.slave.time = self.grid.time(k + 1 - op.m)
-            op.slave.step_status(status)
+            op.slave.step_status(status, self.grid.time(k + 1))
         else:
             op.slave.check(status, op.call)

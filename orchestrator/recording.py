@@ -21,6 +21,7 @@ import contextlib
 import json
 import os
 import platform
+import re
 import signal
 import stat
 import tempfile
@@ -30,17 +31,27 @@ import numpy as np
 
 
 class Recorder:
-    """Rows of float64 in one array allocated for the whole run.
+    """Rows in one float64 array allocated for the whole run (Integer and Boolean
+    values are exact in a double), and String values in lists.
 
     The master binds it to its bus (:meth:`bind`: where each column's value lives)
     and calls :meth:`sample` once per communication point; :meth:`row` adds a row of
-    given values. :meth:`result` is a structured view of the rows so far, no copy."""
+    given values. :meth:`result` is a structured view of the rows so far (no copy
+    when every column is a float64; else typed columns: ``types``, one numpy type
+    per column, int32 for Integer and Enumeration, bool for Boolean, object for
+    String, as FMPy's results have them)."""
 
-    def __init__(self, columns, capacity=0):
+    def __init__(self, columns, capacity=0, types=None):
         self.columns = tuple(columns)
+        self.types = tuple(types) if types is not None else \
+            (np.float64,) * len(self.columns)
+        if len(self.types) != len(self.columns):
+            raise ValueError("one type per column")
         self.buffer = np.empty((max(capacity, 1), len(self.columns)))
         self.count = 0
         self._sources = []
+        self._strings = []              # (column, the bus's list, its slot)
+        self.strings = {j: [] for j, t in enumerate(self.types) if t is object}
         self.error = None
 
     def _grow(self):
@@ -56,13 +67,22 @@ class Recorder:
     def row(self, values):
         if self.count == len(self.buffer):
             self._grow()
-        self.buffer[self.count] = values
+        numbers = [float("nan") if j in self.strings else v
+                   for j, v in enumerate(values)]
+        self.buffer[self.count] = numbers
+        for j in self.strings:
+            self.strings[j].append(values[j])
         self.count += 1
 
     def bind(self, slots, arrays):
-        """Column j + 1 is ``arrays[kind][i]`` for slots[j] = (kind, i)."""
+        """Column j + 1 is ``arrays[kind][i]`` for slots[j] = (kind, i) (a String
+        bus is a list of str)."""
         by_kind = {}
+        self._strings = []
         for column, (kind, i) in enumerate(slots, start=1):
+            if isinstance(arrays[kind], list):
+                self._strings.append((column, arrays[kind], i))
+                continue
             by_kind.setdefault(kind, ([], []))
             by_kind[kind][0].append(column)
             by_kind[kind][1].append(i)
@@ -85,15 +105,31 @@ class Recorder:
         row[0] = time
         for array, index, columns in self._sources:
             row[columns] = array[index]
+        for column, strings, i in self._strings:
+            self.strings[column].append(strings[i])
         self.count += 1
 
     def stop(self, error):
         self.error = error
 
     def result(self):
-        """The rows so far as a structured array with one float64 field per column."""
-        dtype = np.dtype([(name, np.float64) for name in self.columns])
-        return np.ascontiguousarray(self.buffer[:self.count]).view(dtype).reshape(-1)
+        """The rows so far as a structured array, one field per column of its type
+        (a view of the buffer, no copy, when every column is a float64)."""
+        if all(t is np.float64 for t in self.types):
+            dtype = np.dtype([(name, np.float64) for name in self.columns])
+            return np.ascontiguousarray(self.buffer[:self.count]).view(dtype).reshape(-1)
+        dtype = np.dtype(list(zip(self.columns, self.types)))
+        out = np.empty(self.count, dtype)
+        for j, (name, t) in enumerate(zip(self.columns, self.types)):
+            if t is object:
+                column = np.empty(self.count, object)
+                column[:] = self.strings[j][:self.count]
+                out[name] = column
+            elif t is np.bool_:
+                out[name] = self.buffer[:self.count, j] != 0.0
+            else:
+                out[name] = self.buffer[:self.count, j]
+        return out
 
 
 def versions():
@@ -106,15 +142,90 @@ def versions():
             "pythonfmu": pythonfmu.__version__}
 
 
+def _quoted(text):
+    """A String value as a CSV field: in double quotes, a quote doubled (RFC 4180)."""
+    return '"' + str(text).replace('"', '""') + '"'
+
+
+def _literals(column):
+    """The CSV text of each value of a result column, by its type: a float as the
+    shortest text that reads back as the same double (repr), an integer as an
+    integer, a Boolean as 1 or 0, a String quoted."""
+    kind = column.dtype.kind
+    if kind == "f":
+        return list(map(repr, column.tolist()))
+    if kind in "iu":
+        return list(map(str, column.tolist()))
+    if kind == "b":
+        return ["1" if v else "0" for v in column.tolist()]
+    return [_quoted(v) for v in column.tolist()]
+
+
 def write_csv(path, result):
     """A structured array as CSV in the layout of ``fmpy.util.write_csv`` (quoted
-    header, one row per line), each number written as the shortest text that reads
-    back as the same double (repr), without FMPy's per-element indexing."""
+    header, one row per line), each value as :func:`_literals` writes it, without
+    FMPy's per-element indexing. ``fmpy.util.read_csv`` reads it back when it has
+    no String column (FMPy 0.3.32 reads every field as a number); :func:`read_csv`
+    reads any of ours with each column's type."""
     names = result.dtype.names
     with open(path, "w") as f:
         f.write(",".join(f'"{n}"' for n in names) + "\n")
-        columns = [result[n].tolist() for n in names]
-        f.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns))
+        columns = [_literals(result[n]) for n in names]
+        f.writelines(",".join(row) + "\n" for row in zip(*columns))
+
+
+_WHOLE = re.compile(r"[+-]?[0-9]+")
+
+
+def read_csv(path):
+    """A result CSV of ours back as a structured array with each column's type: a
+    quoted column as str (object), a column of whole numbers as int32 (Integer,
+    Enumeration; a Boolean's 0 and 1 too, unless the JSON beside the CSV lists the
+    column as Boolean in its ``"columns"``), anything else as float64."""
+    import csv
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError(f"{path}: empty CSV")
+    names, body = rows[0], rows[1:]
+    quoted = set()
+    if body:        # QUOTE_NONNUMERIC reads an unquoted field as a float: which are not
+        with open(path, newline="") as f:
+            reader = csv.reader(f, quoting=csv.QUOTE_NONNUMERIC)
+            next(reader)
+            first = next(reader)
+        quoted = {j for j, v in enumerate(first) if isinstance(v, str)}
+    declared = {}
+    meta = Path(path).with_suffix(".json")
+    if meta.is_file():
+        try:
+            declared = json.loads(meta.read_text(encoding="utf-8")).get("columns") or {}
+        except (OSError, ValueError, AttributeError):
+            declared = {}
+    types = []
+    for j, name in enumerate(names):
+        kind = declared.get(name) if isinstance(declared, dict) else None
+        if kind == "String" or j in quoted:
+            types.append(object)
+        elif kind == "Boolean":
+            types.append(np.bool_)
+        elif kind in ("Integer", "Enumeration") or (
+                kind is None and body and all(_WHOLE.fullmatch(r[j]) for r in body)):
+            types.append(np.int32)
+        else:
+            types.append(np.float64)
+    out = np.empty(len(body), np.dtype(list(zip(names, types))))
+    for j, (name, t) in enumerate(zip(names, types)):
+        values = [r[j] for r in body]
+        if t is object:
+            column = np.empty(len(body), object)
+            column[:] = values
+            out[name] = column
+        elif t is np.bool_:
+            out[name] = [v.strip() not in ("0", "0.0", "false", "False") for v in values]
+        else:
+            out[name] = np.array(values, dtype=np.float64 if t is np.float64 else np.int64)
+    return out
 
 
 class OutputError(ValueError):
@@ -289,6 +400,14 @@ def _conflict_path(csv):
     raise OutputError(f"{csv}: no free name for a copy beside it")
 
 
+def column_types(result):
+    """{column: "Real" | "Integer" | "Boolean" | "String"} of a result, as the JSON
+    beside its CSV lists them (an Enumeration's values are Integers)."""
+    kinds = {"f": "Real", "i": "Integer", "u": "Integer", "b": "Boolean"}
+    return {name: kinds.get(result.dtype[name].kind, "String")
+            for name in result.dtype.names}
+
+
 def write(path, result, metadata, replace_other=True):
     """``path`` (CSV) and ``path`` with suffix .json; returns both paths.
 
@@ -307,7 +426,8 @@ def write(path, result, metadata, replace_other=True):
     except OSError as e:
         raise OutputError(f"{csv}: cannot make the folder {csv.parent}: "
                           f"{e.strerror}") from None
-    text = json.dumps({**metadata, "versions": versions()}, indent=2, default=str)
+    text = json.dumps({**metadata, "columns": column_types(result),
+                       "versions": versions()}, indent=2, default=str)
     conflict = None
     with _signals_held():
         try:
@@ -358,6 +478,11 @@ def unqualified(result):
     # a dtype of its own: numpy shares the dtype object between an array and its
     # copies, so renaming the copy's fields would rename the caller's too
     d = result.dtype
+    if d.hasobject:                 # a String column: numpy views no object fields
+        out = np.empty(result.shape, [(n, d.fields[o][0]) for n, o in zip(names, d.names)])
+        for n, o in zip(names, d.names):
+            out[n] = result[o]
+        return out
     renamed = np.dtype({"names": names, "formats": [d.fields[n][0] for n in d.names],
                         "offsets": [d.fields[n][1] for n in d.names],
                         "itemsize": d.itemsize})

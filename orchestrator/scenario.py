@@ -170,24 +170,29 @@ def _checked_description(path, mtime_ns, size):
     except Exception as e:  # noqa: BLE001 - any unreadable description is the FMU's
         return None, f"unreadable modelDescription.xml: {' '.join(str(e).split())}"
     version = root.get("fmiVersion")
-    if version != "2.0":
+    supported = "this master runs FMI 2.0 and 3.0 co-simulation FMUs"
+    if version != "2.0" and not (version or "").startswith("3."):
         name = {"1.0": "FMI 1.0"}.get(version, f"FMI {version}" if version else
                                        "of no FMI version")
-        return None, (f"is an {name} FMU; this master runs FMI 2.0 co-simulation FMUs"
+        return None, (f"is an {name} FMU; {supported}"
                       if version else "declares no fmiVersion")
     if root.find("CoSimulation") is None:
-        return None, ("is a model-exchange-only FMU; this master runs FMI 2.0 "
-                      "co-simulation FMUs" if root.find("ModelExchange") is not None
+        return None, (f"is a model-exchange-only FMU; {supported}"
+                      if root.find("ModelExchange") is not None
                       else "declares neither co-simulation nor model exchange")
     try:
         md = read_model_description(path)
     except Exception as e:  # noqa: BLE001 - any unreadable FMU is the user's to fix
         return None, f"invalid modelDescription.xml: {' '.join(str(e).split())}"
     if md.coSimulation is None:
-        return None, ("is a model-exchange-only FMU; this master runs FMI 2.0 "
-                      "co-simulation FMUs")
-    binary = (f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}"
-              f"{fmpy.sharedLibraryExtension}")
+        return None, f"is a model-exchange-only FMU; {supported}"
+    fmi3 = version.startswith("3.")
+    if fmi3:
+        why = _fmi3_unsupported(md)
+        if why:
+            return None, why
+    binary = (f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/"
+              f"{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}")
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names
                        if n.startswith("binaries/") and n.count("/") >= 2 and
@@ -195,6 +200,38 @@ def _checked_description(path, mtime_ns, size):
         return None, (f"has no binary for this platform ({binary} is missing; it has "
                       f"{', '.join(have) or 'no binaries'})")
     return md, None
+
+
+#: the FMI 3.0 types this master moves (the Python loop does), and the rest by name
+FMI3_TYPES = ("Float64", "Int32", "Boolean", "String")
+
+
+def _fmi3_unsupported(md):
+    """Why an FMI 3.0 co-simulation FMU cannot run here (None: it can): clocks,
+    arrays, ports of a type other than Float64, Int32, Boolean and String, and
+    structural parameters, each named; event mode and early return are never used
+    (the master instantiates without them)."""
+    found = []
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
+    if clocks:
+        found.append("clocks (" + ", ".join(clocks[:5]) + ")")
+    arrays = [v.name for v in md.modelVariables if v.dimensions]
+    if arrays:
+        found.append("arrays (" + ", ".join(arrays[:5]) + ")")
+    structural = [v.name for v in md.modelVariables
+                  if v.causality == "structuralParameter"]
+    if structural:
+        found.append("structural parameters (" + ", ".join(structural[:5]) + ")")
+    typed = [f"{v.name} ({v.type})" for v in md.modelVariables
+             if v.causality in ("input", "output", "parameter")
+             and v.type not in FMI3_TYPES and v.type != "Clock" and not v.dimensions]
+    if typed:
+        found.append("variables of types other than " + ", ".join(FMI3_TYPES) + ": "
+                     + ", ".join(typed[:5]))
+    if not found:
+        return None
+    return "is an FMI 3.0 FMU with what this master does not support: " + \
+        "; ".join(found)
 
 
 def _model_description(path, where):
@@ -427,13 +464,38 @@ def _unit_definition(md, name):
     return None
 
 
+#: FMI 2.0 and 3.0 types as one: an FMI 3.0 Float64 port connects to a Real one
+CANONICAL_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer",
+                  "Int32": "Integer", "Enumeration": "Enumeration",
+                  "Boolean": "Boolean", "String": "String"}
+
+
+def enumeration_items(v):
+    """{item name: value} of an Enumeration variable (empty if none declared)."""
+    declared = v.declaredType
+    return {i.name: int(i.value) for i in (declared.items if declared else ())}
+
+
 def _check_types_and_units(src, c, out, inp, out_md, in_md):
     """Refuse a connection of different types or units (unless it declares a
-    factor/offset); warn when a unit is missing on one side."""
-    if out.type != inp.type:
-        raise ScenarioError(f"{src}: connection {c}: {c.source}.{c.source_variable} is "
-                            f"{out.type} but {c.target}.{c.target_variable} is {inp.type}")
-    if out.type != "Real":
+    factor/offset); warn when a unit is missing on one side. An Enumeration output
+    may feed an Integer input (its value is an FMI Integer), not the reverse (an
+    Integer need not be an item); two Enumerations must have the same items."""
+    source, target = f"{c.source}.{c.source_variable}", f"{c.target}.{c.target_variable}"
+    kind_out = CANONICAL_TYPE.get(out.type, out.type)
+    kind_in = CANONICAL_TYPE.get(inp.type, inp.type)
+    if kind_out == "Enumeration" and kind_in == "Enumeration":
+        a, b = enumeration_items(out), enumeration_items(inp)
+        if a != b:
+            raise ScenarioError(f"{src}: connection {c}: {source} and {target} are "
+                                f"Enumerations with different items ({a} and {b})")
+    elif kind_out != kind_in and not (kind_out == "Enumeration" and kind_in == "Integer"):
+        hint = (" (an Integer need not be one of the Enumeration's items: only an "
+                "Enumeration may feed an Integer)" if kind_in == "Enumeration" and
+                kind_out == "Integer" else "")
+        raise ScenarioError(f"{src}: connection {c}: {source} is {out.type} but "
+                            f"{target} is {inp.type}{hint}")
+    if kind_out != "Real":
         if c.transform:
             raise ScenarioError(f"{src}: connection {c}: a factor/offset needs Real "
                                 f"variables, not {out.type}")
@@ -455,28 +517,73 @@ def _check_types_and_units(src, c, out, inp, out_md, in_md):
                             "declare the conversion as a factor/offset")
 
 
+def _bound(v, key, kind):
+    """The variable's min or max (its own, else its declared type's), or None."""
+    text = getattr(v, key, None)
+    if text is None and v.declaredType is not None:
+        text = getattr(v.declaredType, key, None)
+    if text is None:
+        return None
+    try:
+        return float(text) if kind == "Real" else int(float(text))
+    except (TypeError, ValueError):
+        return None
+
+
 def check_value(where, fmu_name, v, var, value):
     """Refuse a value for model variable ``v`` (None: no such variable) that the FMU
-    cannot take: not settable, of another type, not finite, out of Integer range."""
+    cannot take: not settable, of another type, not finite, out of Integer range,
+    outside its declared min/max, not one of an Enumeration's items (given by name
+    or by value). Each refusal names the value and the bound or the items."""
     if v is None:
         raise ScenarioError(f"{where} {fmu_name} has no variable {var!r}")
     settable = v.causality in ("parameter", "input") or v.initial in ("exact", "approx")
     if not settable or v.variability == "constant":
         raise ScenarioError(f"{where} {var} is {v.causality}, not a parameter or start "
                             "value")
-    kinds = dict(Real=(int, float), Integer=(int,), Enumeration=(int,), Boolean=(bool,),
-                 String=(str,))
-    ok = isinstance(value, kinds.get(v.type, ())) and \
-        not (v.type != "Boolean" and isinstance(value, bool))
+    kind = CANONICAL_TYPE.get(v.type)
+    kinds = dict(Real=(int, float), Integer=(int,), Enumeration=(int, str),
+                 Boolean=(bool,), String=(str,))
+    ok = isinstance(value, kinds.get(kind, ())) and \
+        not (kind != "Boolean" and isinstance(value, bool))
     if not ok:
         raise ScenarioError(f"{where} {var} is {v.type}, not {kind_of(value)}")
-    if v.type == "Real" and not finite(value):
+    if kind == "Real" and not finite(value):
         raise ScenarioError(f"{where} {var} = {value!r} is not a finite number")
-    if v.type in ("Integer", "Enumeration") and not INT32[0] <= value <= INT32[1]:
+    if kind in ("Integer", "Enumeration") and isinstance(value, int) and \
+            not INT32[0] <= value <= INT32[1]:
         raise ScenarioError(f"{where} {var} = {value!r} is outside the 32-bit range of "
                             "an FMI Integer")
-    if v.type == "String" and "\x00" in value:
+    if kind == "String" and "\x00" in value:
         raise ScenarioError(f"{where} {var} must not contain a NUL character")
+    if kind == "Enumeration":
+        items = enumeration_items(v)
+        shown = ", ".join(f"{n} = {i}" for n, i in items.items())
+        if isinstance(value, str):
+            if value not in items:
+                raise ScenarioError(f"{where} {var} = {value!r} is not an item of its "
+                                    f"Enumeration ({shown or 'no items declared'})")
+            value = items[value]
+        elif items and value not in items.values():
+            raise ScenarioError(f"{where} {var} = {value!r} is not the value of an item "
+                                f"of its Enumeration ({shown})")
+    if kind in ("Real", "Integer", "Enumeration"):
+        low, high = _bound(v, "min", kind), _bound(v, "max", kind)
+        declared = ", ".join(f"{k} {b!r}" for k, b in (("min", low), ("max", high))
+                             if b is not None)
+        if low is not None and value < low:
+            raise ScenarioError(f"{where} {var} = {value!r} is below its minimum "
+                                f"{low!r} ({declared})")
+        if high is not None and value > high:
+            raise ScenarioError(f"{where} {var} = {value!r} is above its maximum "
+                                f"{high!r} ({declared})")
+
+
+def fmi_value(v, value):
+    """A checked value as the FMU takes it: an Enumeration item's name as its value."""
+    if CANONICAL_TYPE.get(v.type) == "Enumeration" and isinstance(value, str):
+        return enumeration_items(v)[value]
+    return value
 
 
 def check(system: System, descriptions=None):

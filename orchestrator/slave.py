@@ -16,9 +16,16 @@ messages. :func:`claim_logger` re-registers it, for when other code in the proce
 The master's per-step calls go straight to the FMU's C functions (its own ctypes
 functions on the FMU's library) and hand the status to :meth:`Slave.check` or
 :meth:`Slave.step_status`, which is what every call here does too.
+
+Every FMI 2.0 type is addressed by name: Real, Integer, Enumeration (through
+fmi2Get/SetInteger, as the standard maps it), Boolean and String (Python str, UTF-8
+in the FMU). :class:`Slave3` is the same interface on an FMI 3.0 co-simulation FMU
+(FMPy's FMU3Slave): Float64, Int32, Boolean and String variables, without event mode,
+early return or clocks (:func:`slave` picks the class by the FMU's FMI version).
 """
 
 import atexit
+import ctypes
 import itertools
 import logging
 import os
@@ -31,7 +38,8 @@ from ctypes import byref
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE, fmi2Terminated)
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE,
+                       fmi2LastSuccessfulTime, fmi2Terminated)
 from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
 
@@ -115,12 +123,19 @@ def claim_logger():
 
 
 class FMUError(RuntimeError):
-    """A failed FMI call: component, call, time and the FMU's own messages."""
+    """A failed FMI call: component, call, time and the FMU's own messages.
+
+    For a request to terminate (``terminate_request``), ``reached`` is the time the
+    FMU says it reached (fmi2LastSuccessfulTime; None if it does not say) and
+    ``completed`` whether that is the end of the step it was asked to take: the
+    values of that communication point are then valid and the row is kept."""
 
     def __init__(self, component, call, time, status, messages):
         self.component, self.call, self.time = component, call, time
         self.status, self.messages = status, list(messages)
         self.terminate_request = False
+        self.reached = None
+        self.completed = False
         at = "" if time is None else f" at t={time:.9g} s"
         detail = "; ".join(" ".join(m.split()) for _, m in self.messages) \
             or "the FMU logged no message"
@@ -128,8 +143,22 @@ class FMUError(RuntimeError):
         super().__init__(f"{component}: {call}{at} returned {label}: {detail}")
 
 
+def _text(value):
+    """A String value as Python text (FMPy gives bytes, or str for FMI 3.0)."""
+    if value is None:
+        return ""
+    return value.decode("utf-8", "replace") if isinstance(value, bytes) else value
+
+
 class Slave:
-    """An instantiated co-simulation FMU addressed by variable name."""
+    """An instantiated FMI 2.0 co-simulation FMU addressed by variable name."""
+
+    fmi_version = 2
+    PREFIX = "fmi2"
+    #: FMI type -> the get/set function suffix (Enumeration is an fmi2Integer)
+    CALLS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
+             "Boolean": "Boolean", "String": "String"}
+    CASTS = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
     def __init__(self, path, instance_name=None, unzip_dir=None):
         self.path = str(path)
@@ -210,22 +239,30 @@ class Slave:
             v = self.variables.get(name)
             if v is None:
                 raise KeyError(f"{self.name}: no variable named {name!r}")
-            groups.setdefault(v.type, []).append((i, v.valueReference))
-        casts = dict(Real=float, Integer=int, Boolean=bool, String=str)
+            kind = self.CALLS.get(v.type)
+            if kind is None:
+                raise KeyError(f"{self.name}: {name} is a {v.type} variable, which "
+                               "this master does not support")
+            groups.setdefault(kind, []).append((i, v.valueReference))
         plan = [(kind, [i for i, _ in members], [r for _, r in members],
                  getattr(self._fmu, f"get{kind}"), getattr(self._fmu, f"set{kind}"),
-                 casts[kind]) for kind, members in groups.items()]
+                 self.CASTS[kind]) for kind, members in groups.items()]
+        prefix = self.PREFIX
 
         def get():
             values = [None] * len(names)
             for kind, index, refs, getter, _, _ in plan:
-                for i, value in zip(index, self._call(f"fmi2Get{kind}", getter, refs)):
+                got = self._call(f"{prefix}Get{kind}", getter, refs)
+                if kind == "String":
+                    got = [_text(b) for b in got]
+                for i, value in zip(index, got):
                     values[i] = value
             return values
 
         def set_(values):
             for kind, index, refs, _, setter, cast in plan:
-                self._call(f"fmi2Set{kind}", setter, refs, [cast(values[i]) for i in index])
+                self._call(f"{prefix}Set{kind}", setter, refs,
+                           [cast(values[i]) for i in index])
         return get, set_
 
     def setup(self, start_time=0.0, stop_time=None):
@@ -253,13 +290,15 @@ class Slave:
         self.time = time
         status = self.raw["fmi2DoStep"](self.component, time, step, 1)
         if status or self.messages:
-            self.step_status(status)
+            self.step_status(status, time + step)
         self.time = time + step
 
-    def step_status(self, status):
+    def step_status(self, status, end=None):
         """Check a doStep status. A discard with fmi2Terminated true and no error
         logged is the FMU asking to end the simulation, its normal way to finish:
-        the FMUError then has ``terminate_request`` set."""
+        the FMUError then has ``terminate_request`` set, ``reached`` the time the FMU
+        reached (fmi2LastSuccessfulTime) and ``completed`` whether that is ``end``,
+        the end of the step (the step's values are then valid)."""
         try:
             return self.check(status, "fmi2DoStep")
         except FMUError as e:
@@ -270,6 +309,12 @@ class Slave:
                     terminated = False
                 e.terminate_request = terminated and all(
                     level < ERROR for level, _ in e.messages)
+                if e.terminate_request:
+                    try:
+                        e.reached = float(self._fmu.getRealStatus(fmi2LastSuccessfulTime))
+                    except FMICallException:
+                        e.reached = None
+                    e.completed = _reached_end(e.reached, e.time, end)
             raise
 
     def free(self):
@@ -293,3 +338,153 @@ class Slave:
         self._fmu.fmi2FreeInstance(self._fmu.component)
         self._fmu = None
         self.raw = self.component = None
+
+
+def _reached_end(reached, start, end):
+    """Whether the time an FMU reached is the end of its step (to a millionth of the
+    step: the FMU may sum start + step in its own way)."""
+    if reached is None or end is None or start is None:
+        return False
+    return reached >= end - 1e-6 * abs(end - start)
+
+
+# -- FMI 3.0 -------------------------------------------------------------------------
+
+class Slave3(Slave):
+    """An instantiated FMI 3.0 co-simulation FMU, as :class:`Slave`: Float64, Int32,
+    Boolean and String variables by name, every call checked, the FMU's messages
+    kept. It runs without event mode and without early return (instantiated with
+    eventModeUsed and earlyReturnAllowed false), so clocks are not supported (the
+    loaders refuse them by name, see :mod:`orchestrator.scenario`).
+
+    FMI 3.0's logger is not variadic: each instance has a callback of its own. A
+    terminate request (doStep's terminateSimulation) ends the run as an FMI 2.0
+    FMU's does: ``raise FMUError`` with ``terminate_request`` set (status ok)."""
+
+    fmi_version = 3
+    PREFIX = "fmi3"
+    CALLS = {"Float64": "Float64", "Int32": "Int32", "Boolean": "Boolean",
+             "String": "String"}
+    CASTS = {"Float64": float, "Int32": int, "Boolean": bool, "String": str}
+
+    def __init__(self, path, instance_name=None, unzip_dir=None):
+        from fmpy.fmi3 import FMU3Slave
+        self.path = str(path)
+        self.model_description = md = read_model_description(self.path)
+        if md.coSimulation is None:
+            raise ValueError(f"{self.path}: not a co-simulation FMU")
+        self.name = instance_name or md.modelName
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
+                          else extracted(self.path))
+        self.messages = []
+        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=self.name)
+        me = weakref.ref(self)
+
+        def log_message(environment, status, category, message):
+            slave = me()
+            if slave is not None:
+                slave.messages.append((status, _text(message)))
+        self.time = None
+        self.start_time = 0.0
+        self.stop_time = None
+        self._fatal = False
+        self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, loggingOn=True,
+                   logMessage=log_message)
+        self.raw = self._fmu._functions
+        self.component = self._fmu.component
+        self._terminate = ctypes.c_bool()
+        self._event, self._early = ctypes.c_bool(), ctypes.c_bool()
+        self._last = ctypes.c_double()
+
+    def _call(self, call, function, *args, **kwargs):
+        try:
+            result = function(*args, **kwargs)
+        except FMICallException as e:
+            self.check(e.status, call)
+        except Exception as e:          # FMPy raises a bare Exception on instantiation
+            if call == "fmi3InstantiateCoSimulation":
+                raise FMUError(self.name, call, None, ERROR, self.messages + [
+                    (ERROR, str(e))]) from None
+            raise
+        if type(result) is int and result == WARNING:
+            self.check(WARNING, call)
+        elif self.messages:
+            self.check(OK, call)
+        return result
+
+    def setup(self, start_time=0.0, stop_time=None):
+        """FMI 3.0 has no setupExperiment: the times go to enterInitializationMode."""
+        self.time = self.start_time = start_time
+        self.stop_time = stop_time
+
+    def enter_initialization(self):
+        self._call("fmi3EnterInitializationMode", self._fmu.enterInitializationMode,
+                   startTime=self.start_time, stopTime=self.stop_time)
+
+    def exit_initialization(self):
+        self._call("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def step_function(self):
+        """fmi3DoStep as a ctypes function of its own (no argument conversion)."""
+        function = self._fmu.dll["fmi3DoStep"]
+        function.restype = ctypes.c_int
+        function.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                             ctypes.c_bool, ctypes.POINTER(ctypes.c_bool),
+                             ctypes.POINTER(ctypes.c_bool), ctypes.POINTER(ctypes.c_bool),
+                             ctypes.POINTER(ctypes.c_double))
+        return function
+
+    def step_arguments(self):
+        """The out-arguments of fmi3DoStep the master passes (read after the call)."""
+        return (ctypes.byref(self._event), ctypes.byref(self._terminate),
+                ctypes.byref(self._early), ctypes.byref(self._last))
+
+    def do_step(self, time, step):
+        self.time = time
+        status = self.raw["fmi3DoStep"](self.component, time, step, True,
+                                        *self.step_arguments())
+        if status or self.messages or self._terminate.value:
+            self.step_status(status, time + step)
+        self.time = time + step
+
+    def step_status(self, status, end=None):
+        """Check a doStep status and its terminateSimulation flag: a request to end
+        the simulation raises FMUError with ``terminate_request`` set, ``reached``
+        the time reached (lastSuccessfulTime on an early return, else the step's
+        end) and ``completed`` whether that is the end of the step."""
+        start = self.time
+        if self._terminate.value and status <= WARNING:
+            self._terminate.value = False
+            if status == WARNING:
+                self.check(WARNING, "fmi3DoStep")
+            messages, self.messages = self.messages, []
+            e = FMUError(self.name, "fmi3DoStep", start, OK, messages)
+            e.terminate_request = True
+            e.reached = self._last.value if self._early.value else end
+            e.completed = _reached_end(e.reached, start, end)
+            raise e
+        return self.check(status, "fmi3DoStep")
+
+    def free(self):
+        if self._fmu is None:
+            return
+        if self._fatal:
+            self._fmu = None
+            return
+        try:
+            self._fmu.terminate()
+        except FMICallException:
+            pass
+        self._fmu.fmi3FreeInstance(self._fmu.component)
+        self._fmu = None
+        self.raw = self.component = None
+
+
+def slave(path, instance_name=None, unzip_dir=None):
+    """A :class:`Slave` or :class:`Slave3`, by the FMU's FMI version."""
+    md = read_model_description(str(path))
+    cls = Slave3 if (md.fmiVersion or "").startswith("3.") else Slave
+    return cls(path, instance_name, unzip_dir)

@@ -90,13 +90,68 @@ def _read(path, shown):
 
 # -- export ---------------------------------------------------------------------------
 
-def _typed(parent, ns, variable_type, unit=None, value=None):
+#: the SSP type of each FMI 2.0 and 3.0 type the master supports
+SSP_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer",
+            "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
+#: the one name of every component's parameter set: importers that apply sets by
+#: name (ecos: ``init(parameter_set="parameters")``) apply the whole system's values
+PARAMETER_SET = "parameters"
+
+
+def _typed(parent, ns, variable_type, unit=None, value=None, enumeration=None):
+    """A typed element (ssc:Real, ssv:Enumeration, ...); ``enumeration`` names an
+    ssc:Enumeration of the file's Enumerations (which SSP 1.0 requires)."""
     attrib = {}
-    if unit:
+    kind = SSP_TYPE.get(variable_type, variable_type)
+    if unit and kind == "Real":
         attrib["unit"] = unit
     if value is not None:
         attrib["value"] = _text(value)
-    return etree.SubElement(parent, _q(ns, variable_type), attrib)
+    if kind == "Enumeration" and enumeration is not None:
+        attrib["name"] = enumeration
+    return etree.SubElement(parent, _q(ns, kind), attrib)
+
+
+class _Enumerations:
+    """The Enumerations an export declares: one per FMU declared type, by its name
+    (the FMU's model name prefixed if two FMUs declare different items under one
+    name)."""
+
+    def __init__(self):
+        self.items = {}             # name -> {item: value}
+
+    def name_of(self, md, v):
+        from .scenario import enumeration_items
+        items = enumeration_items(v)
+        base = v.declaredType.name if v.declaredType is not None and \
+            v.declaredType.name else v.name
+        for name in (base, f"{md.modelName}.{base}"):
+            if self.items.setdefault(name, items) == items:
+                return name
+        n = 2
+        while self.items.setdefault(f"{md.modelName}.{base}.{n}", items) != items:
+            n += 1
+        return f"{md.modelName}.{base}.{n}"
+
+    def write(self, root):
+        if not self.items:
+            return
+        node = etree.SubElement(root, _q("ssd", "Enumerations"))
+        for name, items in self.items.items():
+            e = etree.SubElement(node, _q("ssc", "Enumeration"), name=name)
+            for item, value in items.items():
+                etree.SubElement(e, _q("ssc", "Item"), name=item, value=str(value))
+
+
+def _item_name(v, value):
+    """An Enumeration value as SSV writes it: the item's name."""
+    if isinstance(value, str):
+        return value
+    from .scenario import enumeration_items
+    for name, number in enumeration_items(v).items():
+        if number == value:
+            return name
+    return str(value)
 
 
 def export(system: System, path) -> Path:
@@ -110,7 +165,7 @@ def export(system: System, path) -> Path:
                          generationTool="astftsmc-fmi orchestrator")
     ssd_system = etree.SubElement(root, _q("ssd", "System"), name=system.name)
     elements = etree.SubElement(ssd_system, _q("ssd", "Elements"))
-    resources, units = {}, {}
+    resources, units, enumerations = {}, {}, _Enumerations()
     for name, comp in system.components.items():
         md = descriptions[name]
         resource = resources.setdefault(comp.fmu.resolve(), f"resources/{comp.fmu.name}")
@@ -123,8 +178,10 @@ def export(system: System, path) -> Path:
                                                       and v.name in comp.values):
                 c = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name,
                                      kind=v.causality)
-                _typed(c, "ssc", v.type, v.unit)
-                if v.unit:
+                enumeration = enumerations.name_of(md, v) \
+                    if v.type == "Enumeration" else None
+                _typed(c, "ssc", v.type, v.unit, enumeration=enumeration)
+                if v.unit and SSP_TYPE.get(v.type) == "Real":
                     units[v.unit] = next((u for u in md.unitDefinitions
                                           if u.name == v.unit), None)
         if comp.values:
@@ -132,11 +189,16 @@ def export(system: System, path) -> Path:
             binding = etree.SubElement(bindings, _q("ssd", "ParameterBinding"))
             values = etree.SubElement(binding, _q("ssd", "ParameterValues"))
             pset = etree.SubElement(values, _q("ssv", "ParameterSet"), version="1.0",
-                                    name=name)
+                                    name=PARAMETER_SET)
             params = etree.SubElement(pset, _q("ssv", "Parameters"))
             for var, value in comp.values.items():
                 p = etree.SubElement(params, _q("ssv", "Parameter"), name=var)
-                _typed(p, "ssv", variables[var].type, value=value)
+                v = variables[var]
+                if v.type == "Enumeration":
+                    _typed(p, "ssv", v.type, value=_item_name(v, value),
+                           enumeration=enumerations.name_of(md, v))
+                else:
+                    _typed(p, "ssv", v.type, value=value)
     connections = etree.SubElement(ssd_system, _q("ssd", "Connections")) \
         if system.connections else None
     for c in system.connections:
@@ -146,6 +208,7 @@ def export(system: System, path) -> Path:
         if c.transform:
             etree.SubElement(conn, _q("ssc", "LinearTransformation"),
                              factor=repr(c.factor), offset=repr(c.offset))
+    enumerations.write(root)
     if units:
         units_node = etree.SubElement(root, _q("ssd", "Units"))
         for unit_name, definition in units.items():
@@ -243,7 +306,7 @@ def _value(element, where):
         return _integer(text, where)
     if kind == "Boolean":
         return _boolean(text, where)
-    if kind == "String":
+    if kind in ("String", "Enumeration"):       # an Enumeration by its item's name
         return text
     raise ScenarioError(f"{where}: parameter type {kind} is not supported")
 

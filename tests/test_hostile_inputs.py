@@ -709,8 +709,10 @@ def _rewrite_fmu(src, dst, edit=None, drop=None):
 
 
 @pytest.mark.parametrize("name, edit, drop, words", [
+    ("fmi4", lambda d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="4.0"'), None,
+     ["FMI 4.0 FMU", "FMI 2.0 and 3.0 co-simulation"]),
     ("fmi3", lambda d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"'), None,
-     ["FMI 3.0 FMU", "FMI 2.0 co-simulation"]),
+     ["invalid modelDescription.xml"]),           # FMI 2.0 elements under FMI 3.0
     ("fmi1", lambda d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"'), None,
      ["FMI 1.0 FMU"]),
     ("me", lambda d: d.replace(b"<CoSimulation", b"<ModelExchange"), None,

@@ -136,3 +136,46 @@ def test_a_stop_request_ends_both_at_the_same_point(compiled, fmu_dir):
     a, b, used = both(system, stop_at=500)
     assert used == "compiled" and str(a.error) == "stopped by the test at t=0.5 s"
     assert_same(a, b)
+
+
+@pytest.fixture(scope="module")
+def types_fmu(tmp_path_factory):
+    import typed_fmus
+    needs.program("cc", "gcc")
+    return typed_fmus.build_types(tmp_path_factory.mktemp("stepper_types"))
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("feedthrough", [True, False])
+def test_a_completed_terminate_request_and_outputs_nobody_reads(compiled, types_fmu,
+                                                                algorithm, feedthrough):
+    """a completes its step to 9 ms and asks to terminate: both loops keep that row
+    (b's step and the exchange of that point included) and name 9 ms; b.y, a
+    feedthrough output nobody reads, is recorded after the exchange's sets (with
+    feedthrough) or before them (without), alike in both loops."""
+    system = System(
+        "chain", {"a": Component("a", types_fmu, {"stop_at": 0.009, "x": 1.5}),
+                  "b": Component("b", types_fmu, {"gain": -2.0})},
+        [Connection("a", "integral", "b", "x"), Connection("a", "count", "b", "count_in"),
+         Connection("a", "mode", "b", "mode_in")],
+        Experiment(stop_time=0.05, step=1e-3, algorithm=algorithm,
+                   feedthrough=feedthrough),
+        record=("a.integral", "a.count", "a.mode", "b.y", "b.integral", "b.count", "b.mode"))
+    a, b, used = both(system)
+    assert used == "compiled" and a.error is None
+    assert a.terminated.startswith("a asked to terminate at t=0.009 s")
+    assert len(a.rows) == 10 and a.rows["time"][-1] == 0.009
+    lag = not feedthrough and algorithm == "jacobi"     # b.x set after b.y is read
+    expected = -2.0 * a.rows["a.integral"][:-1] if lag else -2.0 * a.rows["a.integral"][1:]
+    assert np.array_equal(a.rows["b.y"][1:], expected)
+    assert_same(a, b)
+
+
+def test_string_ports_run_in_the_python_loop(compiled, types_fmu):
+    system = System("text", {"a": Component("a", types_fmu, {"label": "A"}),
+                             "b": Component("b", types_fmu, {"label": "B"})},
+                    [Connection("a", "text", "b", "text_in")],
+                    Experiment(stop_time=0.01, step=1e-3), record=("b.text", "b.y"))
+    a, b, used = both(system)
+    assert used == "python" and list(b.rows["b.text"]) == ["B|A|"] * 11
+    assert_same(a, b)
