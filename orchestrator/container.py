@@ -22,6 +22,7 @@ def description(system: System, outputs):
     under that name."""
     bad = [c for c in system.connections if c.transform]
     bad += [n for n, c in system.components.items() if c.step_multiple != 1]
+    bad += [f"the input table of {t.component}" for t in system.inputs]
     if bad:
         raise ScenarioError(f"{system.source}: a container cannot carry "
                             + ", ".join(map(str, bad)))

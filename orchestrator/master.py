@@ -55,7 +55,7 @@ from . import stepper
 from .recording import Recorder
 from .scenario import fmi_value
 from .slave import FMUError, claim_logger, slave as load_slave
-from .system import System
+from .system import Connection, System
 
 
 class AlgebraicLoopError(ValueError):
@@ -99,7 +99,8 @@ def exchange_plan(system: System, descriptions: dict, outputs=None):
     port level: a loop between components through a state output is no loop. Returns
     (plan, order): plan is a list of ("set" | "get", component, [variables]), order the
     components by their first read. Raises AlgebraicLoopError naming a loop of ports.
-    ``outputs`` ({component: [outputs to read]}) defaults to the connected ones.
+    ``outputs`` ({component: [outputs to read]}) defaults to the connected ones. An
+    input driven by an input table (``system.inputs``) is set with no read before it.
     """
     import heapq
 
@@ -111,8 +112,10 @@ def exchange_plan(system: System, descriptions: dict, outputs=None):
         for c in system.connections:
             if c.source_variable not in outputs[c.source]:
                 outputs[c.source].append(c.source_variable)
+    targets = [(c.target, c.target_variable) for c in system.connections]
+    targets += [(t.component, v) for t in system.inputs for v in t.variables]
     nodes = [("get", n, v) for n in names for v in outputs[n]]
-    nodes += [("set", c.target, c.target_variable) for c in system.connections]
+    nodes += [("set", comp, var) for comp, var in targets]
     edges = {node: [] for node in nodes}
     indegree = dict.fromkeys(nodes, 0)
     for c in system.connections:
@@ -122,9 +125,9 @@ def exchange_plan(system: System, descriptions: dict, outputs=None):
         indegree[dst] += 1
     for n in names:
         for out in outputs[n]:
-            for c in system.connections:
-                if c.target == n and c.target_variable in deps[n].get(out, ()):
-                    edges[("set", n, c.target_variable)].append(("get", n, out))
+            for comp, var in targets:
+                if comp == n and var in deps[n].get(out, ()):
+                    edges[("set", n, var)].append(("get", n, out))
                     indegree[("get", n, out)] += 1
 
     def key(node):
@@ -546,6 +549,71 @@ class _Step3(_Step):
         return None
 
 
+#: the pseudo component whose "outputs" are the input tables' columns
+TABLES = "[inputs]"
+
+
+def table_values(table, variables, times):
+    """{variable: (value at the start before an event there, [value at each of
+    ``times`` after an event there])} of an InputTable, as FMPy's Input applies
+    it: a continuous Real input interpolated linearly, every other input held, the
+    table's values cast to the input's type first (Integer and Boolean truncated)."""
+    from fmpy.simulation import Input
+    signals = table.signals
+    t = np.asarray(signals[signals.dtype.names[0]], dtype=np.float64)
+    groups = {}
+    for var in table.variables:
+        v = variables[var]
+        real = v.type in ("Real", "Float64")
+        continuous = real and v.variability not in ("discrete", "tunable")
+        groups.setdefault((continuous, real), []).append(var)
+    out = {}
+    for (continuous, real), names in groups.items():
+        data = np.stack([np.asarray(signals[n], dtype=np.float64 if real else np.int32)
+                         for n in names])
+        before = Input.interpolate(time=times[0], t=t, table=data,
+                                   discrete=not continuous, after_event=False)[0]
+        after = np.array([Input.interpolate(time=x, t=t, table=data,
+                                            discrete=not continuous,
+                                            after_event=True)[0] for x in times])
+        for j, n in enumerate(names):
+            out[n] = (before[j], after[:, j])
+    return out
+
+
+class _Table:
+    """The values of input-table columns of one bus at each grid point, loaded into
+    their (contiguous) bus slots: at a point, the table's value at that time."""
+
+    def __init__(self, bus, kind, offset, initial, values):
+        self.kind, self.n = kind, len(initial)
+        dtype = _BUS_TYPE[kind][0]
+        self.slots = bus.arrays[kind][offset:offset + self.n]
+        self.initial = np.array(initial).astype(dtype)
+        self.values = np.ascontiguousarray(np.column_stack(values).astype(dtype)
+                                           if kind not in ("Boolean", "Bool8") else
+                                           (np.column_stack(values) != 0).astype(dtype))
+        if kind in ("Boolean", "Bool8"):
+            self.initial = (np.array(initial) != 0).astype(dtype)
+        self.target = bus.pointer(kind, offset)
+
+    def load_initial(self):
+        self.slots[:] = self.initial
+
+    def load(self, k):
+        self.slots[:] = self.values[k]
+
+    def run(self, k):                 # after base step k: the point k + 1
+        self.slots[:] = self.values[k + 1]
+
+    def c_op(self, keep):
+        code = {"Real": stepper.LOAD_REAL, "Integer": stepper.LOAD_INT}.get(self.kind)
+        if code is None:
+            return None
+        return stepper.Op(kind=code, n=self.n, values=ctypes.cast(self.target, c_void_p),
+                          table=self.values.ctypes.data)
+
+
 _running = weakref.WeakSet()         # the Masters in a run, for stop_on_signals
 
 
@@ -682,6 +750,9 @@ class Master:
             if kind == "get":
                 planned_gets[name].append(list(variables))
         read = {n: [v for block in planned_gets[n] for v in block] for n in names}
+        table_connections = [Connection(TABLES, f"{t.component}.{v}", t.component, v)
+                             for t in sys_.inputs for v in t.variables]
+        connections = list(sys_.connections) + table_connections
         unplanned = {n: [] for n in names}
         for comp, var in record_index:
             if var not in read[comp] and var not in unplanned[comp]:
@@ -701,7 +772,27 @@ class Master:
                     self.slot[(n, var)] = (kind, sizes[kind])
                     self.calls[(n, var)] = call
                     sizes[kind] += 1
+        table_slots = {}                                # kind -> [(connection)]
+        for c in table_connections:
+            kind, _ = self._kind(c.target, c.target_variable)
+            self.slot[(TABLES, c.source_variable)] = (kind, sizes[kind])
+            sizes[kind] += 1
+            table_slots.setdefault(kind, []).append(c)
         self.bus = _Bus(sizes)
+        self.table_ops = []
+        if table_connections:
+            times = [self.grid.time(k) for k in range(self.grid.n_steps + 1)]
+            columns = {}
+            for t in sys_.inputs:
+                values = table_values(t, self.slaves[t.component].variables, times)
+                for v, column in values.items():
+                    columns[f"{t.component}.{v}"] = column
+            for kind, conns in table_slots.items():
+                self.table_ops.append(_Table(
+                    self.bus, kind, self.slot[(TABLES, conns[0].source_variable)][1],
+                    [columns[c.source_variable][0] for c in conns],
+                    [columns[c.source_variable][1] for c in conns]))
+        self.table_feeds = {(c.target, c.target_variable) for c in table_connections}
         self.slot_names = [key for key, (kind, _) in sorted(
             self.slot.items(), key=lambda item: item[1]) if kind == "Real"]
 
@@ -736,7 +827,7 @@ class Master:
                     ops.append((frozenset((name, c.target_variable) for c in mine), op))
             return ops
 
-        into = {n: [c for c in sys_.connections if c.target == n] for n in names}
+        into = {n: [c for c in connections if c.target == n] for n in names}
         self.exchange_ops = []          # ("get" | "set", component, [(ports, op)])
         for kind, name, variables in self.exchange:
             if kind == "get":
@@ -749,7 +840,10 @@ class Master:
         # a component's whole range is contiguous: one get per kind reads it
         self.all_output_ops = {n: get_ops(n, [v for b in layout[n] for v in b])
                                for n in names}
-        self.all_input_ops = {n: set_ops(n, into[n]) for n in names}
+        # (an input from a table is set with the exchange of its component's points,
+        # never before a Gauss-Seidel step: it holds the value of its point)
+        self.all_input_ops = {n: set_ops(n, [c for c in into[n] if c.source != TABLES])
+                              for n in names}
         self.step_ops = {n: (_Step3 if self.slaves[n].fmi_version == 3 else _Step)(
             self.slaves[n], c.step_multiple, self.grid)
             for n, c in sys_.components.items()}
@@ -757,7 +851,7 @@ class Master:
 
         # which inputs a read refreshes, and which read outputs a set makes stale
         self.feeds = {}
-        for c in sys_.connections:
+        for c in connections:
             self.feeds.setdefault((c.source, c.source_variable), set()).add(
                 (c.target, c.target_variable))
         self.affects = {}
@@ -815,6 +909,9 @@ class Master:
             for name in self.system.components:
                 if name in due:
                     step(name)
+        if self.table_ops:              # the tables' values of the point reached
+            ops.extend(self.table_ops)
+            unsynced.update(self.table_feeds)
         if exp.feedthrough:
             for kind, name, blocks in self.exchange_ops:
                 if kind == "get":
@@ -847,6 +944,8 @@ class Master:
             if values:
                 slave.set({var: fmi_value(slave.variables[var], value)
                            for var, value in values.items()})
+        for op in self.table_ops:
+            op.load_initial()
         for slave in self.slaves.values():
             slave.enter_initialization()
         for _ in range(len(self.slaves) + 2):
@@ -860,6 +959,25 @@ class Master:
         self._initial_exchange()
         self._refuse_non_finite()
         self.recorder.sample(self.time)
+        self._table_events_at_start()
+
+    def _table_events_at_start(self):
+        """An input table with an event at the start time: the first row has the
+        values before it (as FMPy's initialization applies them), the first step
+        the values after it (as FMPy's first step does)."""
+        if not self.table_ops:
+            return
+        for op in self.table_ops:
+            op.load(0)
+        changed = False
+        for kind, _, blocks in self.exchange_ops:
+            for ports, op in blocks:
+                if kind == "set" and ports & self.table_feeds:
+                    changed |= op.run_if_changed()
+        if changed:                   # outputs fed through: read them all again
+            for ops in self.all_output_ops.values():
+                for _, op in ops:
+                    op.run(None)
 
     def _refuse_non_finite(self):
         """Stop at the first output that is NaN or infinite, naming it and the time;

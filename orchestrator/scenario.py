@@ -6,10 +6,10 @@
       "controller.u_phi -> plant.u_phi",
       { from = "a.y", to = "b.u", factor = 1.0, offset = 0.0 },   # u = factor y + offset
     ]
-    [experiment]
-    start_time = 0.0
-    stop_time = 20.0
-    step = 1e-3                        # base communication step (s)
+    [experiment]                       # start_time, stop_time and step may be left
+    start_time = 0.0                   # out when the FMUs' default experiments give
+    stop_time = 20.0                   # them (one FMU: its own; several: those that
+    step = 1e-3                        # declare one must agree); base step in s
     algorithm = "gauss-seidel"         # or "jacobi"
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
@@ -20,6 +20,10 @@
     step_multiple = 1                  # steps every k base steps
     [components.plant.parameters]      # parameters and start values, set before init
     theta0 = 0.1
+    [inputs]                           # unconnected inputs from a table:
+    plant = "inputs/plant_torques.csv" # FMPy's input format (time, then the
+                                       # component's inputs by name), as fmpy
+                                       # simulate --input-file applies it
     [recording]
     variables = ["plant.phi"]          # default: every output of every component
     [variants.ASTSMC]                  # for comparisons (compare, reproduce)
@@ -27,7 +31,12 @@
     fmu = "ASTSMC.fmu"                 # another FMU: its parameters replace the base's
     parameters = { eps = 1.0 }         # (without fmu: merged over the base's)
 
-Every mistake is reported as a :class:`ScenarioError` naming the file and the key.
+Values may be of every FMI type: numbers, booleans, strings, and an Enumeration's
+item by name ("Fast") or by value; each is checked against the variable's type, its
+declared min/max and items. An FMI 3.0 co-simulation FMU is a component like any
+other (Float64, Int32, Boolean and String variables; what else it has is refused by
+name). Every mistake is reported as a :class:`ScenarioError` naming the file and the
+key.
 """
 
 import functools
@@ -340,7 +349,7 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     source = str(path)
     data = read_toml(path)
     known = {"name", "description", "experiment", "components", "connections",
-             "recording", "variants"}
+             "recording", "variants", "inputs"}
     if set(data) - known:
         raise ScenarioError(f"{source}: unknown keys {sorted(set(data) - known)}")
     name = _string(data.get("name", path.stem), f"{source}:", "name")
@@ -358,13 +367,10 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                             f"{', '.join(map(repr, FMU_BUILDS))}, not {build!r}")
     if fmu_dir is None or Path(fmu_dir).resolve() == DEFAULT_FMU_DIR:
         fmu_dir = FMU_BUILDS[build]
-    for key in ("stop_time", "step"):
-        if key not in exp:
-            raise ScenarioError(f"{where} needs {key!r}")
-    experiment = Experiment(
-        start_time=_number(exp.get("start_time", 0.0), where, "start_time"),
-        stop_time=_number(exp["stop_time"], where, "stop_time"),
-        step=_number(exp["step"], where, "step"),
+    times = {key: _number(exp[key], where, key)
+             for key in ("start_time", "stop_time", "step") if key in exp}
+    experiment_where = where
+    experiment = dict(
         algorithm=_string(exp.get("algorithm", "gauss-seidel"), where, "algorithm"),
         order=_strings(exp["order"], where, "order") if "order" in exp else None,
         feedthrough=_bool(exp.get("feedthrough", True), where, "feedthrough"))
@@ -394,6 +400,13 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
         descriptions[name_] = _model_description(fmu, where)
     if not components:
         raise ScenarioError(f"{source}: no [components.*]")
+    times = {**default_experiment(descriptions, components, experiment_where,
+                                  [k for k in ("start_time", "stop_time", "step")
+                                   if k not in times]), **times}
+    experiment = Experiment(start_time=times.get("start_time", 0.0),
+                            stop_time=times["stop_time"], step=times["step"],
+                            **experiment)
+    inputs = _input_tables(data.get("inputs", {}), source, path.parent, components)
 
     connections = []
     for where, sc, sv, tc, tv, factor, offset, transform in _parse_connections(
@@ -440,11 +453,144 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                     connections=connections, experiment=experiment,
                     record=(_strings(record, f"{source}: [recording]", "variables")
                             if record is not None else None), source=source,
-                    variants=variants)
+                    variants=variants, inputs=inputs)
     check(system, descriptions)
     for label in variants:
         check(system.with_variant(label))
     return system
+
+
+#: [experiment] key -> the FMI DefaultExperiment attribute that may supply it
+DEFAULT_EXPERIMENT = {"start_time": "startTime", "stop_time": "stopTime",
+                      "step": "stepSize"}
+
+
+def default_experiment(descriptions, components, where, missing):
+    """{key: value} for the [experiment] keys in ``missing`` that the FMUs' default
+    experiments supply: one FMU's own, or the value every FMU that declares it
+    agrees on; refused (ScenarioError) if they disagree, naming them, or if none
+    declares a key that has no default of ours (stop_time, step)."""
+    found = {}
+    for key in missing:
+        declared = {}
+        for name, md in descriptions.items():
+            d = md.defaultExperiment
+            text = getattr(d, DEFAULT_EXPERIMENT[key], None) if d is not None else None
+            if text is None:
+                continue
+            try:
+                value = float(text)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"{where} {key}: {components[name].fmu.name} "
+                                    f"declares {DEFAULT_EXPERIMENT[key]}={text!r}, not "
+                                    "a number") from None
+            declared[name] = value
+        if len(set(declared.values())) > 1:
+            listed = ", ".join(f"{n} ({components[n].fmu.name}): {v!r}"
+                               for n, v in declared.items())
+            raise ScenarioError(f"{where} needs {key!r}: the FMUs' default experiments "
+                                f"disagree on {DEFAULT_EXPERIMENT[key]} ({listed})")
+        if declared:
+            found[key] = next(iter(declared.values()))
+            if not finite(found[key]):
+                raise ScenarioError(f"{where} {key}: the FMUs' default experiment gives "
+                                    f"{found[key]!r}, not a finite number")
+        elif key != "start_time":
+            raise ScenarioError(f"{where} needs {key!r} (no FMU declares a default "
+                                f"experiment with {DEFAULT_EXPERIMENT[key]})")
+    return found
+
+
+def read_input_table(path, where):
+    """A CSV in FMPy's input format (a time column first, one column per input by
+    name, as ``fmpy simulate --input-file`` takes) as a structured array of
+    float64; ScenarioError naming the file and what is wrong."""
+    from fmpy.util import read_csv
+    import numpy as np
+    try:
+        signals = read_csv(str(path))
+    except FileNotFoundError:
+        raise ScenarioError(f"{where}: no input table {str(path)!r}") from None
+    except (OSError, ValueError, IndexError, TypeError) as e:
+        raise ScenarioError(f"{where}: {path}: not a table of numbers in FMPy's input "
+                            f"format (a time column, then one column per input): "
+                            f"{' '.join(str(e).split())}") from None
+    names = signals.dtype.names
+    if len(names) < 2 or len(signals) < 1:
+        raise ScenarioError(f"{where}: {path}: needs a time column, one column per "
+                            "input and at least one row")
+    for name in names:
+        if signals.dtype[name].shape:
+            raise ScenarioError(f"{where}: {path}: column {name!r} holds arrays")
+        if not np.all(np.isfinite(signals[name])):
+            raise ScenarioError(f"{where}: {path}: column {name!r} has a value that is "
+                                "not a finite number")
+    t = signals[names[0]]
+    if np.any(np.diff(t) < 0):
+        i = int(np.flatnonzero(np.diff(t) < 0)[0])
+        raise ScenarioError(f"{where}: {path}: the time column {names[0]!r} goes back "
+                            f"from {float(t[i])!r} to {float(t[i + 1])!r} (line {i + 3})")
+    return signals
+
+
+def _input_tables(spec, source, folder, components):
+    """[inputs] COMPONENT = "table.csv": the component's unconnected inputs from a
+    CSV in FMPy's input format, relative to the scenario."""
+    from .system import InputTable
+    tables = []
+    for comp, file in _table(spec, f"{source}:", "[inputs]").items():
+        where = f"{source}: [inputs] {comp}"
+        if comp not in components:
+            raise ScenarioError(f"{where}: no component {comp!r} (components: "
+                                f"{', '.join(components)})")
+        file = _string(file, where, "")
+        if not file or "\x00" in file:
+            raise ScenarioError(f"{where} must name a CSV file, not {file!r}")
+        path = (folder / file).resolve()
+        tables.append(InputTable(comp, path, read_input_table(path, where)))
+    return tuple(tables)
+
+
+def _check_inputs(system, variables):
+    """Each input table names inputs of its component, none connected, of a type a
+    table can give (not String), with values in their min/max (and items)."""
+    import numpy as np
+    src = system.source
+    connected = {(c.target, c.target_variable): c for c in system.connections}
+    seen = {}
+    for table in system.inputs:
+        where = f"{src}: [inputs] {table.component}: {Path(table.source).name}"
+        if table.component not in variables:
+            raise ScenarioError(f"{where}: no component {table.component!r}")
+        for var in table.variables:
+            v = variables[table.component].get(var)
+            if v is None or v.causality != "input":
+                what = "no variable" if v is None else f"{v.causality} {var!r}, not an input"
+                raise ScenarioError(f"{where}: column {var!r}: {table.component} has "
+                                    + (f"no input {var!r}" if v is None else what))
+            key = (table.component, var)
+            if key in connected:
+                raise ScenarioError(f"{where}: column {var!r}: {table.component}.{var} "
+                                    f"is connected ({connected[key]}); a table drives "
+                                    "unconnected inputs only")
+            if key in seen:
+                raise ScenarioError(f"{where}: {table.component}.{var} is in two input "
+                                    "tables")
+            seen[key] = table
+            kind = CANONICAL_TYPE.get(v.type)
+            if kind not in ("Real", "Integer", "Enumeration", "Boolean"):
+                raise ScenarioError(f"{where}: column {var!r}: {table.component}.{var} "
+                                    f"is {v.type}; a table of numbers drives Real, "
+                                    "Integer, Enumeration and Boolean inputs")
+            column = table.signals[var]
+            if kind in ("Integer", "Enumeration", "Boolean"):
+                column = np.trunc(column)            # as FMPy casts them
+            if kind == "Boolean":
+                continue
+            for value in {float(np.min(column)), float(np.max(column))} | (
+                    set(np.unique(column).tolist()) if kind == "Enumeration" else set()):
+                typed = value if kind == "Real" else int(value)
+                check_value(f"{where}: column", Path(table.source).name, v, var, typed)
 
 
 def _unit(variable):
@@ -655,6 +801,7 @@ def check(system: System, descriptions=None):
             raise ScenarioError(f"{src}: {c.target}.{c.target_variable} is connected "
                                 f"twice ({targets[key]} and {c})")
         targets[key] = c
+    _check_inputs(system, variables)
     for item in system.record or ():
         if not isinstance(item, str):
             raise ScenarioError(f"{src}: [recording] {item!r} is not 'component.variable'")

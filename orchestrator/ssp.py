@@ -5,8 +5,12 @@ component's connectors (inputs, outputs and bound parameters, typed, with units)
 inline parameter bindings, the connections with their linear transformations, the
 units, the default experiment, and the FMUs under ``resources/``. What SSP 1.0 cannot
 say (communication step, algorithm, step multiples, Gauss-Seidel order, recording,
-variants) goes into an annotation of type ``org.astftsmc-fmi.master`` that other tools
-ignore. The file validates against the SSP 1.0 schema that FMPy ships.
+variants, input tables: their CSV under ``resources/inputs/``) goes into an annotation
+of type ``org.astftsmc-fmi.master`` that other tools ignore. Every component's
+parameter values are one parameter set named ``parameters`` (PARAMETER_SET), so that
+an importer applying sets by name (ecos) applies the whole system's; Enumerations are
+declared with their items. The file validates against the SSP 1.0 schema that FMPy
+ships.
 
 :func:`load` reads an .ssp (or a SystemStructure.ssd in a folder) written by any tool
 into the same :class:`~orchestrator.system.System` the TOML scenarios give; parameter
@@ -238,6 +242,12 @@ def export(system: System, path) -> Path:
         etree.SubElement(master, _q("m", "Order"), component=name)
     for item in system.record or ():
         etree.SubElement(master, _q("m", "Record"), variable=item)
+    tables = {}
+    for table in system.inputs:
+        resource = f"resources/inputs/{table.component}.csv"
+        tables[resource] = table.source
+        etree.SubElement(master, _q("m", "Inputs"), component=table.component,
+                         source=resource)
     for label, v in system.variants.items():
         var = etree.SubElement(master, _q("m", "Variant"), label=label,
                                component=v.component)
@@ -257,6 +267,8 @@ def export(system: System, path) -> Path:
                                   encoding="UTF-8"))
         for fmu, resource in resources.items():
             z.write(fmu, resource)
+        for resource, table in tables.items():
+            z.write(table, resource)
     return path
 
 
@@ -450,6 +462,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
     master = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                        f"[@type='{ANNOTATION}']/m:Master", NS)
     algorithm, order, record, variants, feedthrough = "gauss-seidel", None, None, {}, True
+    inputs = []
     if master is not None:
         where = f"{source}: annotation {ANNOTATION}"
         if step is None and master.get("step") is not None:
@@ -467,6 +480,16 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                       for m in master.findall("m:Order", NS)) or None
         record = tuple(_attr(m, "variable", where, required=True)
                        for m in master.findall("m:Record", NS)) or None
+        for m in master.findall("m:Inputs", NS):
+            from .scenario import read_input_table
+            from .system import InputTable
+            comp = _attr(m, "component", where, required=True)
+            if comp not in components:
+                raise ScenarioError(f"{where}: m:Inputs names no component: {comp!r}")
+            table = inside(folder, _attr(m, "source", where, required=True), where,
+                           "input table")
+            inputs.append(InputTable(comp, table, read_input_table(
+                table, f"{source}: input table of {comp!r}")))
         for v in master.findall("m:Variant", NS):
             label = _attr(v, "label", where, required=True)
             vwhere = f"{source}: variant {label!r}"
@@ -492,7 +515,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                     experiment=Experiment(start, stop, step, algorithm, order,
                                           feedthrough),
                     record=record, source=source, variants=variants,
-                    workspace=workspace)
+                    inputs=tuple(inputs), workspace=workspace)
     check(system)
     for label in variants:
         check(system.with_variant(label))

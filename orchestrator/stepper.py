@@ -24,8 +24,8 @@ from pathlib import Path
 
 log = logging.getLogger("orchestrator")
 SOURCE = Path(__file__).resolve().parent / "csrc" / "stepper.c"
-ABI_VERSION = 1
-STEP, GET_REAL, GET_INT, SET_REAL, SET_INT = range(5)
+ABI_VERSION = 2
+STEP, GET_REAL, GET_INT, SET_REAL, SET_INT, LOAD_REAL, LOAD_INT = range(7)
 NON_FINITE = -1
 
 
@@ -33,7 +33,8 @@ class Op(Structure):
     _fields_ = [("kind", c_int), ("function", c_void_p), ("component", c_void_p),
                 ("refs", POINTER(c_uint)), ("n", c_size_t), ("values", c_void_p),
                 ("gather", POINTER(c_long)), ("factor", POINTER(c_double)),
-                ("offset", POINTER(c_double)), ("multiple", c_long)]
+                ("offset", POINTER(c_double)), ("multiple", c_long),
+                ("table", c_void_p)]
 
 
 class Schedule(Structure):

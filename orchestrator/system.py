@@ -52,6 +52,23 @@ class Experiment:
 
 
 @dataclass(frozen=True)
+class InputTable:
+    """Unconnected inputs of one component driven from a table in FMPy's input
+    format (``fmpy simulate --input-file``): a time column first, then one column
+    per input, named after it. At each of the component's communication points the
+    input takes the table's value at that time (continuous Real inputs linearly
+    interpolated, every other input held from the last row at or before it, the
+    row after an event at its time), as FMPy applies an input table."""
+    component: str
+    source: Path                        # the CSV file, for messages and exports
+    signals: object = field(compare=False, repr=False)   # structured array, time first
+
+    @property
+    def variables(self):
+        return tuple(self.signals.dtype.names[1:])
+
+
+@dataclass(frozen=True)
 class Variant:
     """Another component in one place of the system, for comparisons: the controller
     swapped for a baseline, or the same FMU with some values changed."""
@@ -70,6 +87,7 @@ class System:
     record: tuple | None = None        # "component.variable"; None: every output
     source: str = "<python>"           # where the description came from, for messages
     variants: dict = field(default_factory=dict)   # label -> Variant
+    inputs: tuple = ()                 # InputTable: unconnected inputs from tables
     #: what the loader unpacked for this system (an SSP's private folder, see
     #: orchestrator.archive.PrivateFolder), shared by every copy made with replace();
     #: close() removes it. ``with ssp.load(path) as system:`` does so on every path.

@@ -1,8 +1,9 @@
 """The compiled step loop (orchestrator/csrc/stepper.c) against the master's Python
 loop, its readable reference: the same rows, bit for bit, and the same errors, on
 every kind of system the master runs (both algorithms, without feedthrough,
-multi-rate, transformations, Integer ports, a failing FMU, a terminate request, a
-non-finite output, a stop request)."""
+multi-rate, transformations, Integer and Enumeration ports, a failing FMU, a terminate
+request with and without the step it completed, outputs nobody reads, input tables,
+a non-finite output, a stop request); String ports run in the Python loop."""
 
 import subprocess
 import zipfile
@@ -178,4 +179,25 @@ def test_string_ports_run_in_the_python_loop(compiled, types_fmu):
                     Experiment(stop_time=0.01, step=1e-3), record=("b.text", "b.y"))
     a, b, used = both(system)
     assert used == "python" and list(b.rows["b.text"]) == ["B|A|"] * 11
+    assert_same(a, b)
+
+
+def test_input_tables_are_loaded_alike_by_both_loops(compiled, types_fmu, tmp_path):
+    """An input table (interpolated Real, held Integer, an event on the grid and two
+    rows at the start, of which FMPy's interpolation takes the first) loads the same
+    values in C as in Python, into a component stepping every 2 ms."""
+    from orchestrator.scenario import read_input_table
+    from orchestrator.system import InputTable
+    path = tmp_path / "in.csv"
+    path.write_text("time,x,count_in\n0,1,7\n0,2,1\n0.005,3,2\n0.005,-1,3\n0.0125,0.5,4\n")
+    table = InputTable("a", path, read_input_table(path, "test"))
+    system = System("table", {"a": Component("a", types_fmu, {}, 2),
+                              "b": Component("b", types_fmu)},
+                    [Connection("a", "y", "b", "x")],
+                    Experiment(stop_time=0.02, step=1e-3, algorithm="jacobi"),
+                    record=("a.y", "a.count", "b.y", "b.integral"), inputs=(table,))
+    a, b, used = both(system)
+    assert used == "compiled" and a.error is None
+    # count_in at a's points 0, 2, ..., 18 ms: 7, 1, 1, then 3 from 5 ms, 4 from 12.5 ms
+    assert a.rows["a.y"][0] == 2.0 and a.rows["a.count"][-1] == 7 + 1 + 1 + 3 * 4 + 4 * 3
     assert_same(a, b)

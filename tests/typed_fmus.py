@@ -54,11 +54,14 @@ def _xml(text):
 
 
 def types_model_description(guid="{7e9e5000-0000-4000-8000-000000000001}",
-                            default_experiment=None, enumerations=True):
+                            default_experiment=None, enumerations=True,
+                            variable_step=True):
     """modelDescription.xml of the Types FMU; ``default_experiment``: its
     DefaultExperiment attributes ({"stopTime": "2.0", "stepSize": "0.1"});
     ``enumerations=False`` leaves out the Enumeration variables (for libcosim 0.0.6,
-    which aborts on an SSP with an Enumeration connector)."""
+    which aborts on an SSP with an Enumeration connector); ``variable_step=False``
+    declares canHandleVariableCommunicationStepSize false (FMPy then keeps to its
+    output grid, without steps to an input table's events)."""
     rows, index = [], {}
     variables = [v for v in TYPES_VARIABLES if enumerations or v[1] != "Enumeration"]
     for i, (name, kind, causality, variability, vr, start, extra) in enumerate(
@@ -86,7 +89,7 @@ def types_model_description(guid="{7e9e5000-0000-4000-8000-000000000001}",
             f'fmiVersion="2.0" modelName="Types" guid="{guid}" '
             f'generationTool="a C toolchain" variableNamingConvention="flat">'
             f'<CoSimulation modelIdentifier="Types" '
-            f'canHandleVariableCommunicationStepSize="true"/>'
+            f'canHandleVariableCommunicationStepSize="{str(variable_step).lower()}"/>'
             f'{types}{experiment}'
             f'<ModelVariables>{"".join(rows)}</ModelVariables>'
             f'<ModelStructure><Outputs>{unknowns}</Outputs>'

@@ -1,8 +1,9 @@
 /* The master's base steps in C: the compiled twin of the loop in
  * orchestrator/master.py (Master._loop_python), which stays the readable reference.
  *
- * A schedule is the list of FMI calls of one base step (doStep, fmi2Get*, fmi2Set*),
- * compiled once in Python; schedules link to the next one. This file runs them over
+ * A schedule is the list of FMI calls of one base step (doStep, fmi2Get*, fmi2Set*)
+ * and of loads of input-table values into the bus, compiled once in Python;
+ * schedules link to the next one. This file runs them over
  * many steps with no Python in between: each call's status is checked, the Real
  * outputs are tested for NaN and inf after each step's exchange, and one row is
  * recorded per communication point. On anything but fmi2OK it returns to Python,
@@ -15,8 +16,10 @@
  * and fmi2Boolean an int, fmi2Status an int-sized enum). */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
-enum { STEP = 0, GET_REAL = 1, GET_INT = 2, SET_REAL = 3, SET_INT = 4 };
+enum { STEP = 0, GET_REAL = 1, GET_INT = 2, SET_REAL = 3, SET_INT = 4, LOAD_REAL = 5,
+       LOAD_INT = 6 };
 #define NON_FINITE (-1)
 
 typedef int (*do_step_fn)(void *, double, double, int);
@@ -37,6 +40,8 @@ typedef struct {
     const double *factor;     /* set: value = factor * source + offset; NULL: 1, 0 */
     const double *offset;
     long multiple;            /* step: the component steps every `multiple` steps */
+    const void *table;        /* load: rows of n values, one per grid point; after
+                                 base step k, row k + 1 goes to `values` (the bus) */
 } stepper_op;
 
 typedef struct {
@@ -58,7 +63,7 @@ typedef struct {
     long n_record_int;
 } stepper_run;
 
-int stepper_abi_version(void) { return 1; }
+int stepper_abi_version(void) { return 2; }
 
 static double grid_time(const stepper_run *r, long k)
 {
@@ -95,6 +100,14 @@ static int run_op(const stepper_run *r, const stepper_op *o, long k)
         }
         return ((set_int_fn)o->function)(o->component, o->refs, o->n,
                                          (const int *)o->values);
+    case LOAD_REAL:
+        memcpy(o->values, (const double *)o->table + (size_t)(k + 1) * o->n,
+               o->n * sizeof(double));
+        return 0;
+    case LOAD_INT:
+        memcpy(o->values, (const int *)o->table + (size_t)(k + 1) * o->n,
+               o->n * sizeof(int));
+        return 0;
     }
     return 4;                 /* an operation we do not know: fmi2Fatal */
 }
