@@ -63,48 +63,14 @@ def types_system(fmu, algorithm="gauss-seidel", feedthrough=True, stop_time=0.02
 
 
 def reference(values, chain, n, algorithm, feedthrough, order="abc"):
-    """The chain computed with TypesModel: the master's exchange written out plainly
-    (Gauss-Seidel: each component's inputs set from the values its sources have
-    when it steps; Jacobi: all step on the values of the step's start; after a step
-    every input is set from the sources' new values, the row read after (feedthrough
-    resolved) or before those sets (feedthrough = false))."""
+    """The chain computed with TypesModel (typed_fmus.simulate_chain)."""
     modes = typed_fmus.MODES
     models = {}
     for name, v in zip(order, values):
         v = {k: modes.get(x, x) if k in ("initial_mode", "mode_in") else x
              for k, x in v.items()}
         models[name] = typed_fmus.TypesModel(**v)
-
-    def set_inputs(name):
-        for s, sv, t, tv in chain:
-            if t == name:
-                models[t].set(tv, models[s].outputs()[sv])
-
-    def row():
-        return {f"{name}.{o}": value for name, m in models.items()
-                for o, value in m.outputs().items()}
-    for name in models:
-        set_inputs(name)
-    rows = [row()]
-    t = [k / 1000 for k in range(n + 1)]          # the master's t_k, as doubles
-    for k in range(n):
-        h = t[k + 1] - t[k]
-        if algorithm == "gauss-seidel":
-            for name in models:
-                set_inputs(name)
-                models[name].step(h)
-        else:
-            for m in models.values():
-                m.step(h)
-        if feedthrough:
-            for name in models:
-                set_inputs(name)
-            rows.append(row())
-        else:
-            rows.append(row())
-            for name in models:
-                set_inputs(name)
-    return t, rows
+    return typed_fmus.simulate_chain(models, chain, n, algorithm, feedthrough)
 
 
 def assert_rows(result, t, rows):

@@ -150,3 +150,126 @@ class TypesModel:
 
     def set(self, name, value):
         setattr(self, name, value)
+
+
+# -- FMI 3.0 -------------------------------------------------------------------------
+
+#: (name, type, causality, variability, value reference, start, extra attributes)
+COUNTER3_VARIABLES = [
+    ("time", "Float64", "independent", "continuous", 0, None, {}),
+    ("u", "Float64", "input", "continuous", 1, "0.0", {}),
+    ("y", "Float64", "output", "continuous", 2, None, {}),
+    ("integral", "Float64", "output", "continuous", 3, None, {}),
+    ("k", "Float64", "parameter", "fixed", 4, "2.0", {"min": "-5", "max": "5"}),
+    ("stop_at", "Float64", "parameter", "fixed", 5, "1e300", {}),
+    ("n_in", "Int32", "input", "discrete", 6, "1", {}),
+    ("n", "Int32", "output", "discrete", 7, None, {}),
+    ("b_in", "Boolean", "input", "discrete", 8, "false", {}),
+    ("b", "Boolean", "output", "discrete", 9, None, {}),
+    ("label", "String", "parameter", "fixed", 10, "three", {}),
+    ("text", "String", "output", "discrete", 11, None, {}),
+]
+COUNTER3_DEPENDS = {"y": ["u"], "integral": [], "n": [], "b": ["b_in"], "text": []}
+
+
+def counter3_model_description(extra_variables=""):
+    """modelDescription.xml (FMI 3.0) of tests/fmus/c/fmi3.c; ``extra_variables``:
+    more ModelVariables (to make an FMU with what we do not support)."""
+    rows, vr_of = [], {}
+    for name, kind, causality, variability, vr, start, extra in COUNTER3_VARIABLES:
+        vr_of[name] = vr
+        attrs = "".join(f' {k}="{_xml(v)}"' for k, v in extra.items())
+        inner = ""
+        if start is not None:
+            if kind == "String":
+                inner = f'<Start value="{_xml(start)}"/>'
+            else:
+                attrs += f' start="{_xml(start)}"'
+        rows.append(f'<{kind} name="{name}" valueReference="{vr}" causality="{causality}" '
+                    f'variability="{variability}"{attrs}>{inner}</{kind}>')
+    outputs = "".join(
+        f'<Output valueReference="{vr_of[o]}" dependencies="'
+        f'{" ".join(str(vr_of[d]) for d in deps)}"/>' for o, deps in COUNTER3_DEPENDS.items())
+    initial = "".join(f'<InitialUnknown valueReference="{vr_of[o]}"/>'
+                      for o in COUNTER3_DEPENDS)
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription '
+            f'fmiVersion="3.0" modelName="Counter3" '
+            f'instantiationToken="{{3e9e5000-0000-4000-8000-000000000003}}" '
+            f'generationTool="a C toolchain">'
+            f'<CoSimulation modelIdentifier="Counter3" '
+            f'canHandleVariableCommunicationStepSize="true"/>'
+            f'<ModelVariables>{"".join(rows)}{extra_variables}</ModelVariables>'
+            f'<ModelStructure>{outputs}{initial}</ModelStructure>'
+            f'</fmiModelDescription>')
+
+
+def build_counter3(out, name="Counter3", extra_variables=""):
+    """The FMI 3.0 FMU at out/<name>.fmu, compiled against FMPy's FMI 3.0 headers."""
+    out = Path(out)
+    lib = out / "Counter3.so"
+    if not lib.is_file():
+        compile_library(C_SOURCES / "fmi3.c", out, "Counter3")
+    return pack(out / f"{name}.fmu", counter3_model_description(extra_variables), lib,
+                "Counter3", platform=fmpy.platform_tuple)
+
+
+class Counter3Model:
+    """fmi3.c in Python."""
+
+    def __init__(self, **values):
+        self.p = dict(k=2.0, stop_at=1e300, label="three")
+        self.p.update({k: v for k, v in values.items() if k in self.p})
+        self.u, self.n_in, self.b_in = (values.get("u", 0.0), values.get("n_in", 1),
+                                        values.get("b_in", False))
+        self.integral, self.n = 0.0, 0
+
+    def outputs(self):
+        return {"y": self.p["k"] * self.u, "integral": self.integral, "n": self.n,
+                "b": not self.b_in, "text": self.p["label"]}
+
+    def step(self, h):
+        self.integral += self.u * h
+        self.n += self.n_in
+
+    def set(self, name, value):
+        setattr(self, name, value)
+
+
+def simulate_chain(models, chain, n, algorithm, feedthrough, step=1e-3):
+    """Rows of the models ({name: model}, in stepping order) connected by ``chain``
+    ([(source, output, target, input)]), the master's exchange written out plainly:
+    Gauss-Seidel sets each model's inputs from its sources' values when it steps,
+    Jacobi steps all on the values of the step's start; after a step every input is
+    set from the sources' new values and the row read after those sets (feedthrough
+    resolved) or before them (feedthrough = false). Returns (times, rows)."""
+    def set_inputs(name):
+        for s, sv, t, tv in chain:
+            if t == name:
+                models[t].set(tv, models[s].outputs()[sv])
+
+    def row():
+        return {f"{name}.{o}": value for name, m in models.items()
+                for o, value in m.outputs().items()}
+    for name in models:
+        set_inputs(name)
+    rows = [row()]
+    ticks = int(round(step * 1e9))
+    t = [k * ticks / 1e9 for k in range(n + 1)]        # the master's t_k
+    for k in range(n):
+        h = t[k + 1] - t[k]
+        if algorithm == "gauss-seidel":
+            for name in models:
+                set_inputs(name)
+                models[name].step(h)
+        else:
+            for m in models.values():
+                m.step(h)
+        if feedthrough:
+            for name in models:
+                set_inputs(name)
+            rows.append(row())
+        else:
+            rows.append(row())
+            for name in models:
+                set_inputs(name)
+    return t, rows
