@@ -29,7 +29,7 @@ from pathlib import Path
 from astftsmc.paper import CASES, PAPER_TABLES
 
 from .metrics import AXES, PAPER_SUM_HORIZON, paper_comparison
-from .recording import unqualified, write
+from .recording import numeric, unqualified, write
 
 
 def _span(t0, t1):
@@ -126,7 +126,7 @@ def _report(rows, name, plot, title, controller="ASTFTSMC", units=None, changed=
         else:
             reason = why or ("the closed-loop figure needs the columns "
                              + ", ".join(missing))
-            plots.save(plots.outputs_figure(rows, title, units), plot)
+            plots.save(plots.outputs_figure(numeric(rows), title, units), plot)
             print(f"note: {plot} shows every recorded output against time, one panel "
                   f"per component and unit: {reason}")
     except (KeyError, ValueError) as e:

@@ -532,7 +532,7 @@ class _Step3(_Step):
         self.function = slave.step_function()
         self.component = c_void_p(slave.component)
         self.out = slave.step_arguments()
-        self.terminate = slave._terminate
+        self.flagged = slave.flagged
 
     def run(self, k):
         slave, grid = self.slave, self.grid
@@ -541,7 +541,7 @@ class _Step3(_Step):
         h = end - t
         slave.time = t
         status = self.function(self.component, t, h, True, *self.out)
-        if status or slave.messages or self.terminate.value:
+        if status or slave.messages or self.flagged():
             slave.step_status(status, end)
         slave.time = t + h
 

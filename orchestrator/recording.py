@@ -468,6 +468,16 @@ def write(path, result, metadata, replace_other=True):
     return csv, meta
 
 
+def numeric(result):
+    """The result's numeric columns as float64 (Integers, Enumerations and Booleans
+    converted), without its String columns: what a figure can draw."""
+    names = [n for n in result.dtype.names if result.dtype[n].kind in "fiub"]
+    out = np.empty(result.shape, [(n, np.float64) for n in names])
+    for n in names:
+        out[n] = result[n]
+    return out
+
+
 def unqualified(result):
     """The result with columns renamed from "component.variable" to "variable" (the
     port names plots and metrics use); refuses names that would collide."""

@@ -446,16 +446,31 @@ class Slave3(Slave):
         self.time = time
         status = self.raw["fmi3DoStep"](self.component, time, step, True,
                                         *self.step_arguments())
-        if status or self.messages or self._terminate.value:
+        if status or self.messages or self.flagged():
             self.step_status(status, time + step)
         self.time = time + step
 
+    def flagged(self):
+        """Whether the last fmi3DoStep set terminateSimulation, eventHandlingNeeded or
+        earlyReturn (which :meth:`step_status` acts on)."""
+        return self._terminate.value or self._event.value or self._early.value
+
     def step_status(self, status, end=None):
-        """Check a doStep status and its terminateSimulation flag: a request to end
-        the simulation raises FMUError with ``terminate_request`` set, ``reached``
-        the time reached (lastSuccessfulTime on an early return, else the step's
-        end) and ``completed`` whether that is the end of the step."""
+        """Check a doStep status and its flags: a request to end the simulation
+        (terminateSimulation) raises FMUError with ``terminate_request`` set,
+        ``reached`` the time reached (the step's end) and ``completed`` true; an FMU
+        asking for event handling (eventHandlingNeeded) or returning early, neither
+        of which this master allows, raises FMUError (error) saying so."""
         start = self.time
+        if status <= WARNING and (self._event.value or self._early.value):
+            what = ("asked for event handling (eventHandlingNeeded), but this master "
+                    "does not use FMI 3.0's event mode" if self._event.value else
+                    f"returned early (at t={self._last.value:.9g} s), which this master "
+                    "does not allow")
+            self._event.value = self._early.value = False
+            messages, self.messages = self.messages, []
+            raise FMUError(self.name, "fmi3DoStep", start, ERROR,
+                           messages + [(ERROR, f"the FMU {what}")])
         if self._terminate.value and status <= WARNING:
             self._terminate.value = False
             if status == WARNING:

@@ -173,3 +173,13 @@ def test_what_we_do_not_support_of_fmi3_is_refused_by_name(fmus, tmp_path, extra
     text = str(info.value)
     assert "is an FMI 3.0 FMU with what this master does not support" in text, text
     assert words in text, text
+
+
+def test_an_fmu_asking_for_event_handling_stops_the_run_saying_so(fmus):
+    """Instantiated without event mode, an FMU that still sets eventHandlingNeeded
+    cannot be served: the run stops there with the rows so far and says why."""
+    r = run(mixed(fmus, c_values={**C, "event_at": 0.004}))
+    assert r.terminated is None and len(r.rows) == 4
+    assert str(r.error).startswith("c: fmi3DoStep at t=0.003 s returned error: the FMU "
+                                   "asked for event handling (eventHandlingNeeded), but "
+                                   "this master does not use FMI 3.0's event mode")

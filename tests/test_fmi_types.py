@@ -383,3 +383,22 @@ def test_libcosim_agrees_with_our_feedthrough_false_record_in_every_column(
     for j, column in enumerate(columns):
         assert [r[j] for r in theirs] == ours[column][1:].tolist(), column
     assert len(set(ours["b.y"].tolist())) > 10          # b.y moves, and agrees
+
+
+def test_a_figure_of_typed_outputs_leaves_the_strings_out(types_fmu, tmp_path):
+    scenario = tmp_path / "plot.toml"
+    scenario.write_text(f'''
+connections = ["a.text -> b.text_in", "a.mode -> b.mode_in", "a.flag -> b.flag_in"]
+[experiment]
+stop_time = 0.01
+step = 0.001
+[components.a]
+fmu = "{types_fmu}"
+[components.b]
+fmu = "{types_fmu}"
+''')
+    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
+                        "--output-file", str(tmp_path / "o.csv"), "--plot",
+                        str(tmp_path / "o.png")], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "o.png").stat().st_size > 10_000

@@ -168,6 +168,7 @@ COUNTER3_VARIABLES = [
     ("b", "Boolean", "output", "discrete", 9, None, {}),
     ("label", "String", "parameter", "fixed", 10, "three", {}),
     ("text", "String", "output", "discrete", 11, None, {}),
+    ("event_at", "Float64", "parameter", "fixed", 12, "1e300", {}),
 ]
 COUNTER3_DEPENDS = {"y": ["u"], "integral": [], "n": [], "b": ["b_in"], "text": []}
 

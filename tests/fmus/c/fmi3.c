@@ -10,14 +10,15 @@
  *   String   label (parameter)  text = label     output
  *
  * At the step that reaches stop_at, doStep completes the step and sets
- * terminateSimulation. Value references: 0 time, then the variables as listed. No
+ * terminateSimulation; at the step that reaches event_at (parameter) it sets
+ * eventHandlingNeeded, as an FMU that needs FMI 3.0's event mode would. Value references: 0 time, then the variables as listed. No
  * event mode, no early return, no clocks: the functions for them return fmi3Error. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fmi3Functions.h"
 
-enum { TIME, U, Y, INTEGRAL, K, STOP_AT, N_IN, N, B_IN, B, LABEL, TEXT, N_VR };
+enum { TIME, U, Y, INTEGRAL, K, STOP_AT, N_IN, N, B_IN, B, LABEL, TEXT, EVENT_AT, N_VR };
 #define TEXT_SIZE 256
 
 typedef struct {
@@ -31,7 +32,7 @@ typedef struct {
     char name[128];
 } Instance;
 
-static int is_real(fmi3ValueReference vr) { return vr <= STOP_AT; }
+static int is_real(fmi3ValueReference vr) { return vr <= STOP_AT || vr == EVENT_AT; }
 static int is_int(fmi3ValueReference vr) { return vr == N_IN || vr == N; }
 static int is_bool(fmi3ValueReference vr) { return vr == B_IN || vr == B; }
 static int is_string(fmi3ValueReference vr) { return vr == LABEL || vr == TEXT; }
@@ -51,6 +52,7 @@ static void start(Instance *m)
     memset(m->b, 0, sizeof m->b);
     m->r[K] = 2.0;
     m->r[STOP_AT] = 1e300;
+    m->r[EVENT_AT] = 1e300;
     m->i[N_IN] = 1;
     strcpy(m->s[LABEL], "three");
     m->time = 0.0;
@@ -324,7 +326,8 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     m->i[N] += m->i[N_IN];
     m->time = t + h;
     update(m);
-    *eventHandlingNeeded = false;
+    /* an FMU that wants event handling although the importer said it uses none */
+    *eventHandlingNeeded = t + h >= m->r[EVENT_AT] - 1e-12;
     *earlyReturn = false;
     *lastSuccessfulTime = m->time;
     *terminateSimulation = t + h >= m->r[STOP_AT] - 1e-12;
