@@ -25,8 +25,19 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
 - Every FMI call is checked (:mod:`orchestrator.slave`): a warning is logged;
   discard, error and fatal stop the run with the component, the call, the time and
   the FMU's own messages, and the rows recorded so far are kept. An FMU that asks to
-  terminate (discard with fmi2Terminated, no error logged) ends the run cleanly at
-  the last communication point: RunResult.terminated says who, when and why.
+  terminate (discard with fmi2Terminated, no error logged; FMI 3.0's
+  terminateSimulation) ends the run cleanly: if it completed its step
+  (fmi2LastSuccessfulTime is the step's end) the other components finish that base
+  step (no call into the FMU that asked, but reads), the exchange of the point is
+  made and its row recorded; else the run ends at the last point. RunResult.terminated
+  says who, at what time the FMU reached, and why.
+- Values of every FMI 2.0 type move on typed buses (Real; Integer with Enumeration;
+  Boolean; String, in Python), FMI 3.0's Float64, Int32, Boolean and String too; the
+  C loop (csrc/stepper.c) moves Real and Integer values and input tables, and a
+  system with other ports runs the Python loop (``Master.loop_used``).
+- An input table (``System.inputs``) is a source with no read: its values at every
+  grid point are computed once (FMPy's interpolation), loaded after each base step's
+  steps and set with the exchange of its component's points.
 
 - Nothing is looked up or allocated per step: every read output has a slot in a
   typed bus (one array per FMI type) that fmi2Get* writes into, sets gather from it
@@ -36,7 +47,9 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
 
 Recording (:mod:`orchestrator.recording`) sees one row at the start, after
 initialization and the exchange, and one per communication point, after the
-exchange of that point: outputs are read after every input of that point is set.
+exchange of that point: outputs are read after every input of that point is set
+(with ``feedthrough = false``: every output, the recorded ones too, before any input
+is set, as libcosim's observer sees them).
 """
 
 import ctypes
@@ -571,11 +584,12 @@ def table_values(table, variables, times):
     for (continuous, real), names in groups.items():
         data = np.stack([np.asarray(signals[n], dtype=np.float64 if real else np.int32)
                          for n in names])
-        before = Input.interpolate(time=times[0], t=t, table=data,
-                                   discrete=not continuous, after_event=False)[0]
-        after = np.array([Input.interpolate(time=x, t=t, table=data,
-                                            discrete=not continuous,
-                                            after_event=True)[0] for x in times])
+        def at(x, after_event):       # (FMPy gives a one-row table back as it is)
+            return np.asarray(Input.interpolate(
+                time=x, t=t, table=data, discrete=not continuous,
+                after_event=after_event)[0]).reshape(len(names))
+        before = at(times[0], False)
+        after = np.array([at(x, True) for x in times])
         for j, n in enumerate(names):
             out[n] = (before[j], after[:, j])
     return out

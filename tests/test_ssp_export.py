@@ -123,3 +123,19 @@ def test_ecos_applies_the_parameter_set_and_agrees_with_our_jacobi(
     defaults = _ecos_angles(path, None, 0, tmp_path / "defaults")
     if scenario == "robustness.toml":
         assert defaults[0][1] == pytest.approx(0.1) and mine[0][1] == 0.5
+
+
+def test_libcosim_agrees_with_every_recorded_column_of_case2(fmu_dir, tmp_path):
+    """Every output of every component of Case 2 (the controller's s_*, direct
+    feedthrough outputs connected to nothing, too), 0.5 s: libcosim's observer and
+    our Jacobi with feedthrough = false hold the same doubles."""
+    from independent import libcosim_record
+    system = load(SCENARIOS / "case2.toml", fmu_dir)
+    path = ssp.export(system, tmp_path / "case2.ssp")
+    ours = run(system, stop_time=0.5, algorithm="jacobi", feedthrough=False).rows
+    columns = [c for c in ours.dtype.names if c != "time"]
+    assert len(columns) > 40 and "controller.s_phi" in columns
+    theirs = libcosim_record(path, [tuple(c.split(".", 1)) for c in columns], 500)
+    mine = np.column_stack([ours[c] for c in columns])[1:]
+    differ = [c for j, c in enumerate(columns) if not np.array_equal(theirs[:, j], mine[:, j])]
+    assert differ == []
