@@ -33,8 +33,9 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
   says who, at what time the FMU reached, and why.
 - Values of every FMI 2.0 type move on typed buses (Real; Integer with Enumeration;
   Boolean; String, in Python), FMI 3.0's Float64, Int32, Boolean and String too; the
-  C loop (csrc/stepper.c) moves Real and Integer values and input tables, and a
-  system with other ports runs the Python loop (``Master.loop_used``).
+  C loop (csrc/stepper.c) moves Real and Integer values (FMI 2.0 and 3.0) and input
+  tables, and a system with Boolean or String ports runs the Python loop
+  (``Master.loop_used``).
 - An input table (``System.inputs``) is a source with no read: its values at every
   grid point are computed once (FMPy's interpolation), loaded after each base step's
   steps and set with the exchange of its component's points.
@@ -290,10 +291,11 @@ class _Get:
 
     def c_op(self, keep):
         """This call for the compiled step loop (None: it cannot take it)."""
-        kind = {"fmi2GetReal": stepper.GET_REAL, "fmi2GetInteger": stepper.GET_INT}
-        if self.call not in kind:           # Booleans, FMI 3.0: the Python loop
+        kind = {"fmi2GetReal": stepper.GET_REAL, "fmi2GetInteger": stepper.GET_INT,
+                "fmi3GetFloat64": stepper.GET_REAL3, "fmi3GetInt32": stepper.GET_INT3}
+        if self.call not in kind:           # Booleans: the Python loop
             return None
-        component, refs, n, target = self.args
+        component, refs, n, target = self.args[:4]
         return stepper.Op(kind=kind[self.call], function=_address(self.function),
                           component=component, refs=refs, n=n,
                           values=ctypes.cast(target, c_void_p))
@@ -426,15 +428,14 @@ class _Set:
 
     def c_op(self, keep):
         """This call for the compiled step loop (None: it cannot take it)."""
-        if self.slave.fmi_version != 2:
-            return None
+        fmi3 = self.slave.fmi_version == 3
         if self.kind == "Real" and self.source_kinds == ["Real"]:
-            code = stepper.SET_REAL
+            code = stepper.SET_REAL3 if fmi3 else stepper.SET_REAL
         elif self.kind == "Integer" and self.source_kinds == ["Integer"] and self.identity:
-            code = stepper.SET_INT
+            code = stepper.SET_INT3 if fmi3 else stepper.SET_INT
         else:
             return None
-        component, refs, n, pointer = self.args
+        component, refs, n, pointer = self.args[:4]
         op = stepper.Op(kind=code, function=_address(self.function),
                         component=component, refs=refs, n=n,
                         values=ctypes.cast(pointer, c_void_p))
@@ -538,7 +539,7 @@ class _Step:
 
 class _Step3(_Step):
     """fmi3DoStep of one FMI 3.0 component; its terminateSimulation flag is a
-    request to end the run (the Python loop only)."""
+    request to end the run, its eventHandlingNeeded and earlyReturn an error."""
 
     def __init__(self, slave, multiple, grid):
         self.slave, self.m, self.grid = slave, multiple, grid
@@ -559,7 +560,9 @@ class _Step3(_Step):
         slave.time = t + h
 
     def c_op(self, keep):
-        return None
+        return stepper.Op(kind=stepper.STEP3, function=_address(self.function),
+                          component=self.component, multiple=self.m,
+                          values=ctypes.addressof(self.slave.step_out))
 
 
 #: the pseudo component whose "outputs" are the input tables' columns
@@ -1102,10 +1105,9 @@ class Master:
     def _compiled_chain(self, first, advance, limit=4096):
         """The schedules from ``first`` on, until they repeat, as the C loop's
         arrays: (entries, C schedules, what they point to); None if an operation is
-        one the C loop does not take (Boolean ports, transformed or mixed-type
-        Integer sets) or the schedules do not repeat within ``limit``."""
-        if any(kind in ("Boolean", "Bool8", "String") for kind, _ in self.slot.values()) \
-                or any(s.fmi_version != 2 for s in self.slaves.values()):
+        one the C loop does not take (Boolean or String ports, transformed or
+        mixed-type Integer sets) or the schedules do not repeat within ``limit``."""
+        if any(kind in ("Boolean", "Bool8", "String") for kind, _ in self.slot.values()):
             return None
         entries, index = [], {}
         entry = first
@@ -1189,6 +1191,6 @@ class Master:
         raises, or returns for a warning (logged)."""
         if isinstance(op, _Step):
             op.slave.time = self.grid.time(k + 1 - op.m)
-            op.slave.step_status(status, self.grid.time(k + 1))
+            op.slave.step_status(max(status, 0), self.grid.time(k + 1))
         else:
             op.slave.check(status, op.call)

@@ -395,9 +395,9 @@ class Slave3(Slave):
                    logMessage=log_message)
         self.raw = self._fmu._functions
         self.component = self._fmu.component
-        self._terminate = ctypes.c_bool()
-        self._event, self._early = ctypes.c_bool(), ctypes.c_bool()
-        self._last = ctypes.c_double()
+        from .stepper import Step3Out
+        #: fmi3DoStep's out-arguments, shared with the compiled step loop
+        self.step_out = Step3Out()
 
     def _call(self, call, function, *args, **kwargs):
         try:
@@ -439,8 +439,13 @@ class Slave3(Slave):
 
     def step_arguments(self):
         """The out-arguments of fmi3DoStep the master passes (read after the call)."""
-        return (ctypes.byref(self._event), ctypes.byref(self._terminate),
-                ctypes.byref(self._early), ctypes.byref(self._last))
+        out, cls = self.step_out, type(self.step_out)
+        address = ctypes.addressof(out)
+        return tuple(ctypes.cast(address + getattr(cls, f).offset, ctypes.POINTER(t))
+                     for f, t in (("event_handling_needed", ctypes.c_bool),
+                                  ("terminate_simulation", ctypes.c_bool),
+                                  ("early_return", ctypes.c_bool),
+                                  ("last_successful_time", ctypes.c_double)))
 
     def do_step(self, time, step):
         self.time = time
@@ -453,7 +458,8 @@ class Slave3(Slave):
     def flagged(self):
         """Whether the last fmi3DoStep set terminateSimulation, eventHandlingNeeded or
         earlyReturn (which :meth:`step_status` acts on)."""
-        return self._terminate.value or self._event.value or self._early.value
+        out = self.step_out
+        return out.terminate_simulation or out.event_handling_needed or out.early_return
 
     def step_status(self, status, end=None):
         """Check a doStep status and its flags: a request to end the simulation
@@ -461,24 +467,24 @@ class Slave3(Slave):
         ``reached`` the time reached (the step's end) and ``completed`` true; an FMU
         asking for event handling (eventHandlingNeeded) or returning early, neither
         of which this master allows, raises FMUError (error) saying so."""
-        start = self.time
-        if status <= WARNING and (self._event.value or self._early.value):
+        start, out = self.time, self.step_out
+        if status <= WARNING and (out.event_handling_needed or out.early_return):
             what = ("asked for event handling (eventHandlingNeeded), but this master "
-                    "does not use FMI 3.0's event mode" if self._event.value else
-                    f"returned early (at t={self._last.value:.9g} s), which this master "
-                    "does not allow")
-            self._event.value = self._early.value = False
+                    "does not use FMI 3.0's event mode" if out.event_handling_needed
+                    else f"returned early (at t={out.last_successful_time:.9g} s), "
+                    "which this master does not allow")
+            out.event_handling_needed = out.early_return = False
             messages, self.messages = self.messages, []
             raise FMUError(self.name, "fmi3DoStep", start, ERROR,
                            messages + [(ERROR, f"the FMU {what}")])
-        if self._terminate.value and status <= WARNING:
-            self._terminate.value = False
+        if out.terminate_simulation and status <= WARNING:
+            out.terminate_simulation = False
             if status == WARNING:
                 self.check(WARNING, "fmi3DoStep")
             messages, self.messages = self.messages, []
             e = FMUError(self.name, "fmi3DoStep", start, OK, messages)
             e.terminate_request = True
-            e.reached = self._last.value if self._early.value else end
+            e.reached = end
             e.completed = _reached_end(e.reached, start, end)
             raise e
         return self.check(status, "fmi3DoStep")

@@ -18,15 +18,17 @@ import os
 import shutil
 import subprocess
 import tempfile
-from ctypes import POINTER, Structure, c_double, c_int, c_long, c_longlong, c_size_t, \
-    c_uint, c_void_p
+from ctypes import POINTER, Structure, c_bool, c_double, c_int, c_long, c_longlong, \
+    c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 log = logging.getLogger("orchestrator")
 SOURCE = Path(__file__).resolve().parent / "csrc" / "stepper.c"
-ABI_VERSION = 2
-STEP, GET_REAL, GET_INT, SET_REAL, SET_INT, LOAD_REAL, LOAD_INT = range(7)
+ABI_VERSION = 3
+(STEP, GET_REAL, GET_INT, SET_REAL, SET_INT, LOAD_REAL, LOAD_INT, STEP3, GET_REAL3,
+ GET_INT3, SET_REAL3, SET_INT3) = range(12)
 NON_FINITE = -1
+STEP_FLAGGED = -2           # an fmi3DoStep returned fmi3OK with a flag set
 
 
 class Op(Structure):
@@ -35,6 +37,12 @@ class Op(Structure):
                 ("gather", POINTER(c_long)), ("factor", POINTER(c_double)),
                 ("offset", POINTER(c_double)), ("multiple", c_long),
                 ("table", c_void_p)]
+
+
+class Step3Out(Structure):
+    """fmi3DoStep's out-arguments (csrc/stepper.c's step3_out)."""
+    _fields_ = [("event_handling_needed", c_bool), ("terminate_simulation", c_bool),
+                ("early_return", c_bool), ("last_successful_time", c_double)]
 
 
 class Schedule(Structure):

@@ -74,7 +74,7 @@ def test_an_fmi3_fmu_chained_with_fmi2_ones(fmus, algorithm, feedthrough):
     master = Master(system)
     r = master.run()
     assert r.error is None and r.order == ("a", "c", "b")
-    assert master.loop_used == "python"          # FMI 3.0 calls: the Python loop
+    assert master.loop_used == "python"          # Boolean and String ports
     kinds = {n: r.rows.dtype[n].kind for n in ("c.y", "c.n", "c.b", "c.text")}
     assert kinds == {"c.y": "f", "c.n": "i", "c.b": "b", "c.text": "O"}
     t, rows = expected(20, algorithm, feedthrough)

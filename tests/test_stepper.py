@@ -201,3 +201,34 @@ def test_input_tables_are_loaded_alike_by_both_loops(compiled, types_fmu, tmp_pa
     # count_in at a's points 0, 2, ..., 18 ms: 7, 1, 1, then 3 from 5 ms, 4 from 12.5 ms
     assert a.rows["a.y"][0] == 2.0 and a.rows["a.count"][-1] == 7 + 1 + 1 + 3 * 4 + 4 * 3
     assert_same(a, b)
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_fmi3_components_run_compiled_alike(compiled, types_fmu, tmp_path_factory,
+                                            algorithm):
+    """An FMI 3.0 FMU between two FMI 2.0 ones on Real and Integer ports runs in the
+    C loop (fmi3DoStep with its flags, fmi3Get/SetFloat64 and Int32) as in Python,
+    its terminate request (terminateSimulation after the step to 7 ms) too; and one
+    that asks for event handling stops both alike."""
+    import typed_fmus
+    fmi3 = typed_fmus.build_counter3(tmp_path_factory.mktemp("stepper_fmi3"))
+    for values, words in [({"k": 3.0}, None), ({"stop_at": 0.007}, "terminate"),
+                          ({"event_at": 0.004}, "error")]:
+        system = System(
+            "mixed", {"a": Component("a", types_fmu, {"x": 1.5, "count_in": 2}),
+                      "c": Component("c", fmi3, values, 2),
+                      "b": Component("b", types_fmu)},
+            [Connection("a", "y", "c", "u"), Connection("a", "count", "c", "n_in"),
+             Connection("c", "y", "b", "x"), Connection("c", "n", "b", "count_in")],
+            Experiment(stop_time=0.02, step=1e-3, algorithm=algorithm),
+            record=("a.y", "c.y", "c.integral", "c.n", "b.y", "b.count"))
+        a, b, used = both(system)
+        assert used == "compiled"
+        if words == "terminate":
+            assert a.terminated.startswith("c asked to terminate at t=0.008 s")
+            assert a.rows["time"][-1] == 0.008        # c steps every 2 ms: 6 -> 8 ms
+        elif words == "error":
+            assert "eventHandlingNeeded" in str(a.error)
+        else:
+            assert a.error is None and len(a.rows) == 21
+        assert_same(a, b)

@@ -11,22 +11,39 @@
  *
  * Times are those of master.py: t_k = (start_ticks + k step_ticks) / 1e9, integer
  * nanoseconds converted exactly and divided once, so every double is the same.
- * C99, no FMI header needed: the FMI 2.0 types are spelled out (fmi2Component is a
- * void pointer, fmi2ValueReference an unsigned int, fmi2Real a double, fmi2Integer
- * and fmi2Boolean an int, fmi2Status an int-sized enum). */
+ * C99, no FMI header needed: the FMI 2.0 and 3.0 types are spelled out
+ * (fmi2Component is a void pointer, fmi2ValueReference an unsigned int, fmi2Real a
+ * double, fmi2Integer and fmi2Boolean an int, fmi2Status an int-sized enum; FMI 3.0
+ * below). */
 #include <math.h>
+#include <stdbool.h>
 #include <stddef.h>
 #include <string.h>
 
 enum { STEP = 0, GET_REAL = 1, GET_INT = 2, SET_REAL = 3, SET_INT = 4, LOAD_REAL = 5,
-       LOAD_INT = 6 };
+       LOAD_INT = 6, STEP3 = 7, GET_REAL3 = 8, GET_INT3 = 9, SET_REAL3 = 10,
+       SET_INT3 = 11 };
 #define NON_FINITE (-1)
+#define STEP_FLAGGED (-2)    /* fmi3DoStep returned fmi3OK with a flag set */
 
 typedef int (*do_step_fn)(void *, double, double, int);
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
 typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*get_int_fn)(void *, const unsigned int *, size_t, int *);
 typedef int (*set_int_fn)(void *, const unsigned int *, size_t, const int *);
+/* FMI 3.0: fmi3Instance a void pointer, fmi3ValueReference a uint32, fmi3Float64 a
+ * double, fmi3Int32 an int32, fmi3Boolean a C bool; gets and sets take nValues */
+typedef int (*do_step3_fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
+typedef int (*get_real3_fn)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*set_real3_fn)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*get_int3_fn)(void *, const unsigned int *, size_t, int *, size_t);
+typedef int (*set_int3_fn)(void *, const unsigned int *, size_t, const int *, size_t);
+
+/* fmi3DoStep's out-arguments, kept by the Python Slave3 (same layout) */
+typedef struct {
+    bool event_handling_needed, terminate_simulation, early_return;
+    double last_successful_time;
+} step3_out;
 
 typedef struct {
     int kind;
@@ -63,16 +80,34 @@ typedef struct {
     long n_record_int;
 } stepper_run;
 
-int stepper_abi_version(void) { return 2; }
+int stepper_abi_version(void) { return 3; }
 
 static double grid_time(const stepper_run *r, long k)
 {
     return (double)(r->start_ticks + (long long)k * r->step_ticks) / 1e9;
 }
 
-static int run_op(const stepper_run *r, const stepper_op *o, long k)
+static void gather_real(const stepper_run *r, const stepper_op *o)
 {
     size_t i;
+    double *v = (double *)o->values;
+    if (!o->gather) return;
+    for (i = 0; i < o->n; i++)
+        v[i] = o->factor ? o->factor[i] * r->real_bus[o->gather[i]] + o->offset[i]
+                         : r->real_bus[o->gather[i]];
+}
+
+static void gather_int(const stepper_run *r, const stepper_op *o)
+{
+    size_t i;
+    int *v = (int *)o->values;
+    if (!o->gather) return;
+    for (i = 0; i < o->n; i++)
+        v[i] = r->int_bus[o->gather[i]];
+}
+
+static int run_op(const stepper_run *r, const stepper_op *o, long k)
+{
     switch (o->kind) {
     case STEP: {
         double t = grid_time(r, k + 1 - o->multiple);
@@ -84,22 +119,41 @@ static int run_op(const stepper_run *r, const stepper_op *o, long k)
     case GET_INT:
         return ((get_int_fn)o->function)(o->component, o->refs, o->n, (int *)o->values);
     case SET_REAL:
-        if (o->gather) {
-            double *v = (double *)o->values;
-            for (i = 0; i < o->n; i++)
-                v[i] = o->factor ? o->factor[i] * r->real_bus[o->gather[i]] + o->offset[i]
-                                 : r->real_bus[o->gather[i]];
-        }
+        gather_real(r, o);
         return ((set_real_fn)o->function)(o->component, o->refs, o->n,
                                           (const double *)o->values);
     case SET_INT:
-        if (o->gather) {
-            int *v = (int *)o->values;
-            for (i = 0; i < o->n; i++)
-                v[i] = r->int_bus[o->gather[i]];
-        }
+        gather_int(r, o);
         return ((set_int_fn)o->function)(o->component, o->refs, o->n,
                                          (const int *)o->values);
+    case STEP3: {
+        double t = grid_time(r, k + 1 - o->multiple);
+        double h = grid_time(r, k + 1) - t;
+        step3_out *out = (step3_out *)o->values;
+        int status = ((do_step3_fn)o->function)(o->component, t, h, true,
+                                                &out->event_handling_needed,
+                                                &out->terminate_simulation,
+                                                &out->early_return,
+                                                &out->last_successful_time);
+        if (status == 0 && (out->event_handling_needed || out->terminate_simulation ||
+                            out->early_return))
+            return STEP_FLAGGED;
+        return status;
+    }
+    case GET_REAL3:
+        return ((get_real3_fn)o->function)(o->component, o->refs, o->n,
+                                           (double *)o->values, o->n);
+    case GET_INT3:
+        return ((get_int3_fn)o->function)(o->component, o->refs, o->n,
+                                          (int *)o->values, o->n);
+    case SET_REAL3:
+        gather_real(r, o);
+        return ((set_real3_fn)o->function)(o->component, o->refs, o->n,
+                                           (const double *)o->values, o->n);
+    case SET_INT3:
+        gather_int(r, o);
+        return ((set_int3_fn)o->function)(o->component, o->refs, o->n,
+                                          (const int *)o->values, o->n);
     case LOAD_REAL:
         memcpy(o->values, (const double *)o->table + (size_t)(k + 1) * o->n,
                o->n * sizeof(double));
@@ -114,9 +168,10 @@ static int run_op(const stepper_run *r, const stepper_op *o, long k)
 
 /* Base steps *k .. k_end - 1, from schedule *current and its operation *op (0 at a
  * step's start). Returns 0 once k_end is reached; else the status of the call that
- * did not return fmi2OK (*op is then that call: fmi2Warning means it ran), or
- * NON_FINITE when a Real output is NaN or infinite after the exchange of step *k
- * (before its row). *row counts the rows recorded. */
+ * did not return fmi2OK (*op is then that call: fmi2Warning means it ran),
+ * STEP_FLAGGED when an fmi3DoStep returned fmi3OK with a flag set (the step ran;
+ * Python reads the flags), or NON_FINITE when a Real output is NaN or infinite after
+ * the exchange of step *k (before its row). *row counts the rows recorded. */
 int stepper_run_steps(const stepper_run *r, const stepper_schedule *schedules,
                       int *current, long *k, long k_end, int *op, long *row)
 {
