@@ -217,14 +217,16 @@ FMI3_TYPES = ("Float64", "Int32", "Boolean", "String")
 
 def _fmi3_unsupported(md):
     """Why an FMI 3.0 co-simulation FMU cannot run here (None: it can): clocks,
-    arrays, ports of a type other than Float64, Int32, Boolean and String, and
-    structural parameters, each named; event mode and early return are never used
-    (the master instantiates without them)."""
+    array ports or parameters, ports and parameters of a type other than Float64,
+    Int32, Boolean and String, and structural parameters, each named; event mode and
+    early return are never used (the master instantiates without them, and an FMU
+    asking for either stops the run saying so)."""
     found = []
     clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
     if clocks:
         found.append("clocks (" + ", ".join(clocks[:5]) + ")")
-    arrays = [v.name for v in md.modelVariables if v.dimensions]
+    arrays = [v.name for v in md.modelVariables if v.dimensions
+              and v.causality in ("input", "output", "parameter")]
     if arrays:
         found.append("arrays (" + ", ".join(arrays[:5]) + ")")
     structural = [v.name for v in md.modelVariables
