@@ -6,10 +6,10 @@
       "controller.u_phi -> plant.u_phi",
       { from = "a.y", to = "b.u", factor = 1.0, offset = 0.0 },   # u = factor y + offset
     ]
-    [experiment]
-    start_time = 0.0
-    stop_time = 20.0
-    step = 1e-3                        # base communication step (s)
+    [experiment]                       # start_time, stop_time and step may be left
+    start_time = 0.0                   # out when the FMUs' default experiments give
+    stop_time = 20.0                   # them (one FMU: its own; several: those that
+    step = 1e-3                        # declare one must agree); base step in s
     algorithm = "gauss-seidel"         # or "jacobi"
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
@@ -20,6 +20,10 @@
     step_multiple = 1                  # steps every k base steps
     [components.plant.parameters]      # parameters and start values, set before init
     theta0 = 0.1
+    [inputs]                           # unconnected inputs from a table:
+    plant = "inputs/plant_torques.csv" # FMPy's input format (time, then the
+                                       # component's inputs by name), as fmpy
+                                       # simulate --input-file applies it
     [recording]
     variables = ["plant.phi"]          # default: every output of every component
     [variants.ASTSMC]                  # for comparisons (compare, reproduce)
@@ -27,7 +31,12 @@
     fmu = "ASTSMC.fmu"                 # another FMU: its parameters replace the base's
     parameters = { eps = 1.0 }         # (without fmu: merged over the base's)
 
-Every mistake is reported as a :class:`ScenarioError` naming the file and the key.
+Values may be of every FMI type: numbers, booleans, strings, and an Enumeration's
+item by name ("Fast") or by value; each is checked against the variable's type, its
+declared min/max and items. An FMI 3.0 co-simulation FMU is a component like any
+other (Float64, Int32, Boolean and String variables; what else it has is refused by
+name). Every mistake is reported as a :class:`ScenarioError` naming the file and the
+key.
 """
 
 import functools
@@ -170,24 +179,29 @@ def _checked_description(path, mtime_ns, size):
     except Exception as e:  # noqa: BLE001 - any unreadable description is the FMU's
         return None, f"unreadable modelDescription.xml: {' '.join(str(e).split())}"
     version = root.get("fmiVersion")
-    if version != "2.0":
+    supported = "this master runs FMI 2.0 and 3.0 co-simulation FMUs"
+    if version != "2.0" and not (version or "").startswith("3."):
         name = {"1.0": "FMI 1.0"}.get(version, f"FMI {version}" if version else
                                        "of no FMI version")
-        return None, (f"is an {name} FMU; this master runs FMI 2.0 co-simulation FMUs"
+        return None, (f"is an {name} FMU; {supported}"
                       if version else "declares no fmiVersion")
     if root.find("CoSimulation") is None:
-        return None, ("is a model-exchange-only FMU; this master runs FMI 2.0 "
-                      "co-simulation FMUs" if root.find("ModelExchange") is not None
+        return None, (f"is a model-exchange-only FMU; {supported}"
+                      if root.find("ModelExchange") is not None
                       else "declares neither co-simulation nor model exchange")
     try:
         md = read_model_description(path)
     except Exception as e:  # noqa: BLE001 - any unreadable FMU is the user's to fix
         return None, f"invalid modelDescription.xml: {' '.join(str(e).split())}"
     if md.coSimulation is None:
-        return None, ("is a model-exchange-only FMU; this master runs FMI 2.0 "
-                      "co-simulation FMUs")
-    binary = (f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}"
-              f"{fmpy.sharedLibraryExtension}")
+        return None, f"is a model-exchange-only FMU; {supported}"
+    fmi3 = version.startswith("3.")
+    if fmi3:
+        why = _fmi3_unsupported(md)
+        if why:
+            return None, why
+    binary = (f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/"
+              f"{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}")
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names
                        if n.startswith("binaries/") and n.count("/") >= 2 and
@@ -195,6 +209,40 @@ def _checked_description(path, mtime_ns, size):
         return None, (f"has no binary for this platform ({binary} is missing; it has "
                       f"{', '.join(have) or 'no binaries'})")
     return md, None
+
+
+#: the FMI 3.0 types this master moves (the Python loop does), and the rest by name
+FMI3_TYPES = ("Float64", "Int32", "Boolean", "String")
+
+
+def _fmi3_unsupported(md):
+    """Why an FMI 3.0 co-simulation FMU cannot run here (None: it can): clocks,
+    array ports or parameters, ports and parameters of a type other than Float64,
+    Int32, Boolean and String, and structural parameters, each named; event mode and
+    early return are never used (the master instantiates without them, and an FMU
+    asking for either stops the run saying so)."""
+    found = []
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
+    if clocks:
+        found.append("clocks (" + ", ".join(clocks[:5]) + ")")
+    arrays = [v.name for v in md.modelVariables if v.dimensions
+              and v.causality in ("input", "output", "parameter")]
+    if arrays:
+        found.append("arrays (" + ", ".join(arrays[:5]) + ")")
+    structural = [v.name for v in md.modelVariables
+                  if v.causality == "structuralParameter"]
+    if structural:
+        found.append("structural parameters (" + ", ".join(structural[:5]) + ")")
+    typed = [f"{v.name} ({v.type})" for v in md.modelVariables
+             if v.causality in ("input", "output", "parameter")
+             and v.type not in FMI3_TYPES and v.type != "Clock" and not v.dimensions]
+    if typed:
+        found.append("variables of types other than " + ", ".join(FMI3_TYPES) + ": "
+                     + ", ".join(typed[:5]))
+    if not found:
+        return None
+    return "is an FMI 3.0 FMU with what this master does not support: " + \
+        "; ".join(found)
 
 
 def _model_description(path, where):
@@ -303,7 +351,7 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     source = str(path)
     data = read_toml(path)
     known = {"name", "description", "experiment", "components", "connections",
-             "recording", "variants"}
+             "recording", "variants", "inputs"}
     if set(data) - known:
         raise ScenarioError(f"{source}: unknown keys {sorted(set(data) - known)}")
     name = _string(data.get("name", path.stem), f"{source}:", "name")
@@ -321,13 +369,10 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                             f"{', '.join(map(repr, FMU_BUILDS))}, not {build!r}")
     if fmu_dir is None or Path(fmu_dir).resolve() == DEFAULT_FMU_DIR:
         fmu_dir = FMU_BUILDS[build]
-    for key in ("stop_time", "step"):
-        if key not in exp:
-            raise ScenarioError(f"{where} needs {key!r}")
-    experiment = Experiment(
-        start_time=_number(exp.get("start_time", 0.0), where, "start_time"),
-        stop_time=_number(exp["stop_time"], where, "stop_time"),
-        step=_number(exp["step"], where, "step"),
+    times = {key: _number(exp[key], where, key)
+             for key in ("start_time", "stop_time", "step") if key in exp}
+    experiment_where = where
+    experiment = dict(
         algorithm=_string(exp.get("algorithm", "gauss-seidel"), where, "algorithm"),
         order=_strings(exp["order"], where, "order") if "order" in exp else None,
         feedthrough=_bool(exp.get("feedthrough", True), where, "feedthrough"))
@@ -357,6 +402,13 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
         descriptions[name_] = _model_description(fmu, where)
     if not components:
         raise ScenarioError(f"{source}: no [components.*]")
+    times = {**default_experiment(descriptions, components, experiment_where,
+                                  [k for k in ("start_time", "stop_time", "step")
+                                   if k not in times]), **times}
+    experiment = Experiment(start_time=times.get("start_time", 0.0),
+                            stop_time=times["stop_time"], step=times["step"],
+                            **experiment)
+    inputs = _input_tables(data.get("inputs", {}), source, path.parent, components)
 
     connections = []
     for where, sc, sv, tc, tv, factor, offset, transform in _parse_connections(
@@ -403,11 +455,144 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                     connections=connections, experiment=experiment,
                     record=(_strings(record, f"{source}: [recording]", "variables")
                             if record is not None else None), source=source,
-                    variants=variants)
+                    variants=variants, inputs=inputs)
     check(system, descriptions)
     for label in variants:
         check(system.with_variant(label))
     return system
+
+
+#: [experiment] key -> the FMI DefaultExperiment attribute that may supply it
+DEFAULT_EXPERIMENT = {"start_time": "startTime", "stop_time": "stopTime",
+                      "step": "stepSize"}
+
+
+def default_experiment(descriptions, components, where, missing):
+    """{key: value} for the [experiment] keys in ``missing`` that the FMUs' default
+    experiments supply: one FMU's own, or the value every FMU that declares it
+    agrees on; refused (ScenarioError) if they disagree, naming them, or if none
+    declares a key that has no default of ours (stop_time, step)."""
+    found = {}
+    for key in missing:
+        declared = {}
+        for name, md in descriptions.items():
+            d = md.defaultExperiment
+            text = getattr(d, DEFAULT_EXPERIMENT[key], None) if d is not None else None
+            if text is None:
+                continue
+            try:
+                value = float(text)
+            except (TypeError, ValueError):
+                raise ScenarioError(f"{where} {key}: {components[name].fmu.name} "
+                                    f"declares {DEFAULT_EXPERIMENT[key]}={text!r}, not "
+                                    "a number") from None
+            declared[name] = value
+        if len(set(declared.values())) > 1:
+            listed = ", ".join(f"{n} ({components[n].fmu.name}): {v!r}"
+                               for n, v in declared.items())
+            raise ScenarioError(f"{where} needs {key!r}: the FMUs' default experiments "
+                                f"disagree on {DEFAULT_EXPERIMENT[key]} ({listed})")
+        if declared:
+            found[key] = next(iter(declared.values()))
+            if not finite(found[key]):
+                raise ScenarioError(f"{where} {key}: the FMUs' default experiment gives "
+                                    f"{found[key]!r}, not a finite number")
+        elif key != "start_time":
+            raise ScenarioError(f"{where} needs {key!r} (no FMU declares a default "
+                                f"experiment with {DEFAULT_EXPERIMENT[key]})")
+    return found
+
+
+def read_input_table(path, where):
+    """A CSV in FMPy's input format (a time column first, one column per input by
+    name, as ``fmpy simulate --input-file`` takes) as a structured array of
+    float64; ScenarioError naming the file and what is wrong."""
+    from fmpy.util import read_csv
+    import numpy as np
+    try:
+        signals = read_csv(str(path))
+    except FileNotFoundError:
+        raise ScenarioError(f"{where}: no input table {str(path)!r}") from None
+    except (OSError, ValueError, IndexError, TypeError) as e:
+        raise ScenarioError(f"{where}: {path}: not a table of numbers in FMPy's input "
+                            f"format (a time column, then one column per input): "
+                            f"{' '.join(str(e).split())}") from None
+    names = signals.dtype.names
+    if len(names) < 2 or len(signals) < 1:
+        raise ScenarioError(f"{where}: {path}: needs a time column, one column per "
+                            "input and at least one row")
+    for name in names:
+        if signals.dtype[name].shape:
+            raise ScenarioError(f"{where}: {path}: column {name!r} holds arrays")
+        if not np.all(np.isfinite(signals[name])):
+            raise ScenarioError(f"{where}: {path}: column {name!r} has a value that is "
+                                "not a finite number")
+    t = signals[names[0]]
+    if np.any(np.diff(t) < 0):
+        i = int(np.flatnonzero(np.diff(t) < 0)[0])
+        raise ScenarioError(f"{where}: {path}: the time column {names[0]!r} goes back "
+                            f"from {float(t[i])!r} to {float(t[i + 1])!r} (line {i + 3})")
+    return signals
+
+
+def _input_tables(spec, source, folder, components):
+    """[inputs] COMPONENT = "table.csv": the component's unconnected inputs from a
+    CSV in FMPy's input format, relative to the scenario."""
+    from .system import InputTable
+    tables = []
+    for comp, file in _table(spec, f"{source}:", "[inputs]").items():
+        where = f"{source}: [inputs] {comp}"
+        if comp not in components:
+            raise ScenarioError(f"{where}: no component {comp!r} (components: "
+                                f"{', '.join(components)})")
+        file = _string(file, where, "")
+        if not file or "\x00" in file:
+            raise ScenarioError(f"{where} must name a CSV file, not {file!r}")
+        path = (folder / file).resolve()
+        tables.append(InputTable(comp, path, read_input_table(path, where)))
+    return tuple(tables)
+
+
+def _check_inputs(system, variables):
+    """Each input table names inputs of its component, none connected, of a type a
+    table can give (not String), with values in their min/max (and items)."""
+    import numpy as np
+    src = system.source
+    connected = {(c.target, c.target_variable): c for c in system.connections}
+    seen = {}
+    for table in system.inputs:
+        where = f"{src}: [inputs] {table.component}: {Path(table.source).name}"
+        if table.component not in variables:
+            raise ScenarioError(f"{where}: no component {table.component!r}")
+        for var in table.variables:
+            v = variables[table.component].get(var)
+            if v is None or v.causality != "input":
+                what = "no variable" if v is None else f"{v.causality} {var!r}, not an input"
+                raise ScenarioError(f"{where}: column {var!r}: {table.component} has "
+                                    + (f"no input {var!r}" if v is None else what))
+            key = (table.component, var)
+            if key in connected:
+                raise ScenarioError(f"{where}: column {var!r}: {table.component}.{var} "
+                                    f"is connected ({connected[key]}); a table drives "
+                                    "unconnected inputs only")
+            if key in seen:
+                raise ScenarioError(f"{where}: {table.component}.{var} is in two input "
+                                    "tables")
+            seen[key] = table
+            kind = CANONICAL_TYPE.get(v.type)
+            if kind not in ("Real", "Integer", "Enumeration", "Boolean"):
+                raise ScenarioError(f"{where}: column {var!r}: {table.component}.{var} "
+                                    f"is {v.type}; a table of numbers drives Real, "
+                                    "Integer, Enumeration and Boolean inputs")
+            column = table.signals[var]
+            if kind in ("Integer", "Enumeration", "Boolean"):
+                column = np.trunc(column)            # as FMPy casts them
+            if kind == "Boolean":
+                continue
+            for value in {float(np.min(column)), float(np.max(column))} | (
+                    set(np.unique(column).tolist()) if kind == "Enumeration" else set()):
+                typed = value if kind == "Real" else int(value)
+                check_value(f"{where}: column", Path(table.source).name, v, var, typed)
 
 
 def _unit(variable):
@@ -427,13 +612,38 @@ def _unit_definition(md, name):
     return None
 
 
+#: FMI 2.0 and 3.0 types as one: an FMI 3.0 Float64 port connects to a Real one
+CANONICAL_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer",
+                  "Int32": "Integer", "Enumeration": "Enumeration",
+                  "Boolean": "Boolean", "String": "String"}
+
+
+def enumeration_items(v):
+    """{item name: value} of an Enumeration variable (empty if none declared)."""
+    declared = v.declaredType
+    return {i.name: int(i.value) for i in (declared.items if declared else ())}
+
+
 def _check_types_and_units(src, c, out, inp, out_md, in_md):
     """Refuse a connection of different types or units (unless it declares a
-    factor/offset); warn when a unit is missing on one side."""
-    if out.type != inp.type:
-        raise ScenarioError(f"{src}: connection {c}: {c.source}.{c.source_variable} is "
-                            f"{out.type} but {c.target}.{c.target_variable} is {inp.type}")
-    if out.type != "Real":
+    factor/offset); warn when a unit is missing on one side. An Enumeration output
+    may feed an Integer input (its value is an FMI Integer), not the reverse (an
+    Integer need not be an item); two Enumerations must have the same items."""
+    source, target = f"{c.source}.{c.source_variable}", f"{c.target}.{c.target_variable}"
+    kind_out = CANONICAL_TYPE.get(out.type, out.type)
+    kind_in = CANONICAL_TYPE.get(inp.type, inp.type)
+    if kind_out == "Enumeration" and kind_in == "Enumeration":
+        a, b = enumeration_items(out), enumeration_items(inp)
+        if a != b:
+            raise ScenarioError(f"{src}: connection {c}: {source} and {target} are "
+                                f"Enumerations with different items ({a} and {b})")
+    elif kind_out != kind_in and not (kind_out == "Enumeration" and kind_in == "Integer"):
+        hint = (" (an Integer need not be one of the Enumeration's items: only an "
+                "Enumeration may feed an Integer)" if kind_in == "Enumeration" and
+                kind_out == "Integer" else "")
+        raise ScenarioError(f"{src}: connection {c}: {source} is {out.type} but "
+                            f"{target} is {inp.type}{hint}")
+    if kind_out != "Real":
         if c.transform:
             raise ScenarioError(f"{src}: connection {c}: a factor/offset needs Real "
                                 f"variables, not {out.type}")
@@ -455,28 +665,73 @@ def _check_types_and_units(src, c, out, inp, out_md, in_md):
                             "declare the conversion as a factor/offset")
 
 
+def _bound(v, key, kind):
+    """The variable's min or max (its own, else its declared type's), or None."""
+    text = getattr(v, key, None)
+    if text is None and v.declaredType is not None:
+        text = getattr(v.declaredType, key, None)
+    if text is None:
+        return None
+    try:
+        return float(text) if kind == "Real" else int(float(text))
+    except (TypeError, ValueError):
+        return None
+
+
 def check_value(where, fmu_name, v, var, value):
     """Refuse a value for model variable ``v`` (None: no such variable) that the FMU
-    cannot take: not settable, of another type, not finite, out of Integer range."""
+    cannot take: not settable, of another type, not finite, out of Integer range,
+    outside its declared min/max, not one of an Enumeration's items (given by name
+    or by value). Each refusal names the value and the bound or the items."""
     if v is None:
         raise ScenarioError(f"{where} {fmu_name} has no variable {var!r}")
     settable = v.causality in ("parameter", "input") or v.initial in ("exact", "approx")
     if not settable or v.variability == "constant":
         raise ScenarioError(f"{where} {var} is {v.causality}, not a parameter or start "
                             "value")
-    kinds = dict(Real=(int, float), Integer=(int,), Enumeration=(int,), Boolean=(bool,),
-                 String=(str,))
-    ok = isinstance(value, kinds.get(v.type, ())) and \
-        not (v.type != "Boolean" and isinstance(value, bool))
+    kind = CANONICAL_TYPE.get(v.type)
+    kinds = dict(Real=(int, float), Integer=(int,), Enumeration=(int, str),
+                 Boolean=(bool,), String=(str,))
+    ok = isinstance(value, kinds.get(kind, ())) and \
+        not (kind != "Boolean" and isinstance(value, bool))
     if not ok:
         raise ScenarioError(f"{where} {var} is {v.type}, not {kind_of(value)}")
-    if v.type == "Real" and not finite(value):
+    if kind == "Real" and not finite(value):
         raise ScenarioError(f"{where} {var} = {value!r} is not a finite number")
-    if v.type in ("Integer", "Enumeration") and not INT32[0] <= value <= INT32[1]:
+    if kind in ("Integer", "Enumeration") and isinstance(value, int) and \
+            not INT32[0] <= value <= INT32[1]:
         raise ScenarioError(f"{where} {var} = {value!r} is outside the 32-bit range of "
                             "an FMI Integer")
-    if v.type == "String" and "\x00" in value:
+    if kind == "String" and "\x00" in value:
         raise ScenarioError(f"{where} {var} must not contain a NUL character")
+    if kind == "Enumeration":
+        items = enumeration_items(v)
+        shown = ", ".join(f"{n} = {i}" for n, i in items.items())
+        if isinstance(value, str):
+            if value not in items:
+                raise ScenarioError(f"{where} {var} = {value!r} is not an item of its "
+                                    f"Enumeration ({shown or 'no items declared'})")
+            value = items[value]
+        elif items and value not in items.values():
+            raise ScenarioError(f"{where} {var} = {value!r} is not the value of an item "
+                                f"of its Enumeration ({shown})")
+    if kind in ("Real", "Integer", "Enumeration"):
+        low, high = _bound(v, "min", kind), _bound(v, "max", kind)
+        declared = ", ".join(f"{k} {b!r}" for k, b in (("min", low), ("max", high))
+                             if b is not None)
+        if low is not None and value < low:
+            raise ScenarioError(f"{where} {var} = {value!r} is below its minimum "
+                                f"{low!r} ({declared})")
+        if high is not None and value > high:
+            raise ScenarioError(f"{where} {var} = {value!r} is above its maximum "
+                                f"{high!r} ({declared})")
+
+
+def fmi_value(v, value):
+    """A checked value as the FMU takes it: an Enumeration item's name as its value."""
+    if CANONICAL_TYPE.get(v.type) == "Enumeration" and isinstance(value, str):
+        return enumeration_items(v)[value]
+    return value
 
 
 def check(system: System, descriptions=None):
@@ -548,6 +803,7 @@ def check(system: System, descriptions=None):
             raise ScenarioError(f"{src}: {c.target}.{c.target_variable} is connected "
                                 f"twice ({targets[key]} and {c})")
         targets[key] = c
+    _check_inputs(system, variables)
     for item in system.record or ():
         if not isinstance(item, str):
             raise ScenarioError(f"{src}: [recording] {item!r} is not 'component.variable'")

@@ -5,8 +5,12 @@ component's connectors (inputs, outputs and bound parameters, typed, with units)
 inline parameter bindings, the connections with their linear transformations, the
 units, the default experiment, and the FMUs under ``resources/``. What SSP 1.0 cannot
 say (communication step, algorithm, step multiples, Gauss-Seidel order, recording,
-variants) goes into an annotation of type ``org.astftsmc-fmi.master`` that other tools
-ignore. The file validates against the SSP 1.0 schema that FMPy ships.
+variants, input tables: their CSV under ``resources/inputs/``) goes into an annotation
+of type ``org.astftsmc-fmi.master`` that other tools ignore. Every component's
+parameter values are one parameter set named ``parameters`` (PARAMETER_SET), so that
+an importer applying sets by name (ecos) applies the whole system's; Enumerations are
+declared with their items. The file validates against the SSP 1.0 schema that FMPy
+ships.
 
 :func:`load` reads an .ssp (or a SystemStructure.ssd in a folder) written by any tool
 into the same :class:`~orchestrator.system.System` the TOML scenarios give; parameter
@@ -90,13 +94,68 @@ def _read(path, shown):
 
 # -- export ---------------------------------------------------------------------------
 
-def _typed(parent, ns, variable_type, unit=None, value=None):
+#: the SSP type of each FMI 2.0 and 3.0 type the master supports
+SSP_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer",
+            "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
+#: the one name of every component's parameter set: importers that apply sets by
+#: name (ecos: ``init(parameter_set="parameters")``) apply the whole system's values
+PARAMETER_SET = "parameters"
+
+
+def _typed(parent, ns, variable_type, unit=None, value=None, enumeration=None):
+    """A typed element (ssc:Real, ssv:Enumeration, ...); ``enumeration`` names an
+    ssc:Enumeration of the file's Enumerations (which SSP 1.0 requires)."""
     attrib = {}
-    if unit:
+    kind = SSP_TYPE.get(variable_type, variable_type)
+    if unit and kind == "Real":
         attrib["unit"] = unit
     if value is not None:
         attrib["value"] = _text(value)
-    return etree.SubElement(parent, _q(ns, variable_type), attrib)
+    if kind == "Enumeration" and enumeration is not None:
+        attrib["name"] = enumeration
+    return etree.SubElement(parent, _q(ns, kind), attrib)
+
+
+class _Enumerations:
+    """The Enumerations an export declares: one per FMU declared type, by its name
+    (the FMU's model name prefixed if two FMUs declare different items under one
+    name)."""
+
+    def __init__(self):
+        self.items = {}             # name -> {item: value}
+
+    def name_of(self, md, v):
+        from .scenario import enumeration_items
+        items = enumeration_items(v)
+        base = v.declaredType.name if v.declaredType is not None and \
+            v.declaredType.name else v.name
+        for name in (base, f"{md.modelName}.{base}"):
+            if self.items.setdefault(name, items) == items:
+                return name
+        n = 2
+        while self.items.setdefault(f"{md.modelName}.{base}.{n}", items) != items:
+            n += 1
+        return f"{md.modelName}.{base}.{n}"
+
+    def write(self, root):
+        if not self.items:
+            return
+        node = etree.SubElement(root, _q("ssd", "Enumerations"))
+        for name, items in self.items.items():
+            e = etree.SubElement(node, _q("ssc", "Enumeration"), name=name)
+            for item, value in items.items():
+                etree.SubElement(e, _q("ssc", "Item"), name=item, value=str(value))
+
+
+def _item_name(v, value):
+    """An Enumeration value as SSV writes it: the item's name."""
+    if isinstance(value, str):
+        return value
+    from .scenario import enumeration_items
+    for name, number in enumeration_items(v).items():
+        if number == value:
+            return name
+    return str(value)
 
 
 def export(system: System, path) -> Path:
@@ -110,7 +169,7 @@ def export(system: System, path) -> Path:
                          generationTool="astftsmc-fmi orchestrator")
     ssd_system = etree.SubElement(root, _q("ssd", "System"), name=system.name)
     elements = etree.SubElement(ssd_system, _q("ssd", "Elements"))
-    resources, units = {}, {}
+    resources, units, enumerations = {}, {}, _Enumerations()
     for name, comp in system.components.items():
         md = descriptions[name]
         resource = resources.setdefault(comp.fmu.resolve(), f"resources/{comp.fmu.name}")
@@ -123,8 +182,10 @@ def export(system: System, path) -> Path:
                                                       and v.name in comp.values):
                 c = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name,
                                      kind=v.causality)
-                _typed(c, "ssc", v.type, v.unit)
-                if v.unit:
+                enumeration = enumerations.name_of(md, v) \
+                    if v.type == "Enumeration" else None
+                _typed(c, "ssc", v.type, v.unit, enumeration=enumeration)
+                if v.unit and SSP_TYPE.get(v.type) == "Real":
                     units[v.unit] = next((u for u in md.unitDefinitions
                                           if u.name == v.unit), None)
         if comp.values:
@@ -132,11 +193,16 @@ def export(system: System, path) -> Path:
             binding = etree.SubElement(bindings, _q("ssd", "ParameterBinding"))
             values = etree.SubElement(binding, _q("ssd", "ParameterValues"))
             pset = etree.SubElement(values, _q("ssv", "ParameterSet"), version="1.0",
-                                    name=name)
+                                    name=PARAMETER_SET)
             params = etree.SubElement(pset, _q("ssv", "Parameters"))
             for var, value in comp.values.items():
                 p = etree.SubElement(params, _q("ssv", "Parameter"), name=var)
-                _typed(p, "ssv", variables[var].type, value=value)
+                v = variables[var]
+                if v.type == "Enumeration":
+                    _typed(p, "ssv", v.type, value=_item_name(v, value),
+                           enumeration=enumerations.name_of(md, v))
+                else:
+                    _typed(p, "ssv", v.type, value=value)
     connections = etree.SubElement(ssd_system, _q("ssd", "Connections")) \
         if system.connections else None
     for c in system.connections:
@@ -146,6 +212,7 @@ def export(system: System, path) -> Path:
         if c.transform:
             etree.SubElement(conn, _q("ssc", "LinearTransformation"),
                              factor=repr(c.factor), offset=repr(c.offset))
+    enumerations.write(root)
     if units:
         units_node = etree.SubElement(root, _q("ssd", "Units"))
         for unit_name, definition in units.items():
@@ -175,6 +242,12 @@ def export(system: System, path) -> Path:
         etree.SubElement(master, _q("m", "Order"), component=name)
     for item in system.record or ():
         etree.SubElement(master, _q("m", "Record"), variable=item)
+    tables = {}
+    for table in system.inputs:
+        resource = f"resources/inputs/{table.component}.csv"
+        tables[resource] = table.source
+        etree.SubElement(master, _q("m", "Inputs"), component=table.component,
+                         source=resource)
     for label, v in system.variants.items():
         var = etree.SubElement(master, _q("m", "Variant"), label=label,
                                component=v.component)
@@ -194,6 +267,8 @@ def export(system: System, path) -> Path:
                                   encoding="UTF-8"))
         for fmu, resource in resources.items():
             z.write(fmu, resource)
+        for resource, table in tables.items():
+            z.write(table, resource)
     return path
 
 
@@ -243,7 +318,7 @@ def _value(element, where):
         return _integer(text, where)
     if kind == "Boolean":
         return _boolean(text, where)
-    if kind == "String":
+    if kind in ("String", "Enumeration"):       # an Enumeration by its item's name
         return text
     raise ScenarioError(f"{where}: parameter type {kind} is not supported")
 
@@ -387,6 +462,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
     master = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                        f"[@type='{ANNOTATION}']/m:Master", NS)
     algorithm, order, record, variants, feedthrough = "gauss-seidel", None, None, {}, True
+    inputs = []
     if master is not None:
         where = f"{source}: annotation {ANNOTATION}"
         if step is None and master.get("step") is not None:
@@ -404,6 +480,16 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                       for m in master.findall("m:Order", NS)) or None
         record = tuple(_attr(m, "variable", where, required=True)
                        for m in master.findall("m:Record", NS)) or None
+        for m in master.findall("m:Inputs", NS):
+            from .scenario import read_input_table
+            from .system import InputTable
+            comp = _attr(m, "component", where, required=True)
+            if comp not in components:
+                raise ScenarioError(f"{where}: m:Inputs names no component: {comp!r}")
+            table = inside(folder, _attr(m, "source", where, required=True), where,
+                           "input table")
+            inputs.append(InputTable(comp, table, read_input_table(
+                table, f"{source}: input table of {comp!r}")))
         for v in master.findall("m:Variant", NS):
             label = _attr(v, "label", where, required=True)
             vwhere = f"{source}: variant {label!r}"
@@ -429,7 +515,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                     experiment=Experiment(start, stop, step, algorithm, order,
                                           feedthrough),
                     record=record, source=source, variants=variants,
-                    workspace=workspace)
+                    inputs=tuple(inputs), workspace=workspace)
     check(system)
     for label in variants:
         check(system.with_variant(label))

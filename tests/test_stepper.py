@@ -1,8 +1,9 @@
 """The compiled step loop (orchestrator/csrc/stepper.c) against the master's Python
 loop, its readable reference: the same rows, bit for bit, and the same errors, on
 every kind of system the master runs (both algorithms, without feedthrough,
-multi-rate, transformations, Integer ports, a failing FMU, a terminate request, a
-non-finite output, a stop request)."""
+multi-rate, transformations, Integer and Enumeration ports, a failing FMU, a terminate
+request with and without the step it completed, outputs nobody reads, input tables,
+a non-finite output, a stop request); String ports run in the Python loop."""
 
 import subprocess
 import zipfile
@@ -136,3 +137,98 @@ def test_a_stop_request_ends_both_at_the_same_point(compiled, fmu_dir):
     a, b, used = both(system, stop_at=500)
     assert used == "compiled" and str(a.error) == "stopped by the test at t=0.5 s"
     assert_same(a, b)
+
+
+@pytest.fixture(scope="module")
+def types_fmu(tmp_path_factory):
+    import typed_fmus
+    needs.program("cc", "gcc")
+    return typed_fmus.build_types(tmp_path_factory.mktemp("stepper_types"))
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("feedthrough", [True, False])
+def test_a_completed_terminate_request_and_outputs_nobody_reads(compiled, types_fmu,
+                                                                algorithm, feedthrough):
+    """a completes its step to 9 ms and asks to terminate: both loops keep that row
+    (b's step and the exchange of that point included) and name 9 ms; b.y, a
+    feedthrough output nobody reads, is recorded after the exchange's sets (with
+    feedthrough) or before them (without), alike in both loops."""
+    system = System(
+        "chain", {"a": Component("a", types_fmu, {"stop_at": 0.009, "x": 1.5}),
+                  "b": Component("b", types_fmu, {"gain": -2.0})},
+        [Connection("a", "integral", "b", "x"), Connection("a", "count", "b", "count_in"),
+         Connection("a", "mode", "b", "mode_in")],
+        Experiment(stop_time=0.05, step=1e-3, algorithm=algorithm,
+                   feedthrough=feedthrough),
+        record=("a.integral", "a.count", "a.mode", "b.y", "b.integral", "b.count", "b.mode"))
+    a, b, used = both(system)
+    assert used == "compiled" and a.error is None
+    assert a.terminated.startswith("a asked to terminate at t=0.009 s")
+    assert len(a.rows) == 10 and a.rows["time"][-1] == 0.009
+    lag = not feedthrough and algorithm == "jacobi"     # b.x set after b.y is read
+    expected = -2.0 * a.rows["a.integral"][:-1] if lag else -2.0 * a.rows["a.integral"][1:]
+    assert np.array_equal(a.rows["b.y"][1:], expected)
+    assert_same(a, b)
+
+
+def test_string_ports_run_in_the_python_loop(compiled, types_fmu):
+    system = System("text", {"a": Component("a", types_fmu, {"label": "A"}),
+                             "b": Component("b", types_fmu, {"label": "B"})},
+                    [Connection("a", "text", "b", "text_in")],
+                    Experiment(stop_time=0.01, step=1e-3), record=("b.text", "b.y"))
+    a, b, used = both(system)
+    assert used == "python" and list(b.rows["b.text"]) == ["B|A|"] * 11
+    assert_same(a, b)
+
+
+def test_input_tables_are_loaded_alike_by_both_loops(compiled, types_fmu, tmp_path):
+    """An input table (interpolated Real, held Integer, an event on the grid and two
+    rows at the start, of which FMPy's interpolation takes the first) loads the same
+    values in C as in Python, into a component stepping every 2 ms."""
+    from orchestrator.scenario import read_input_table
+    from orchestrator.system import InputTable
+    path = tmp_path / "in.csv"
+    path.write_text("time,x,count_in\n0,1,7\n0,2,1\n0.005,3,2\n0.005,-1,3\n0.0125,0.5,4\n")
+    table = InputTable("a", path, read_input_table(path, "test"))
+    system = System("table", {"a": Component("a", types_fmu, {}, 2),
+                              "b": Component("b", types_fmu)},
+                    [Connection("a", "y", "b", "x")],
+                    Experiment(stop_time=0.02, step=1e-3, algorithm="jacobi"),
+                    record=("a.y", "a.count", "b.y", "b.integral"), inputs=(table,))
+    a, b, used = both(system)
+    assert used == "compiled" and a.error is None
+    # count_in at a's points 0, 2, ..., 18 ms: 7, 1, 1, then 3 from 5 ms, 4 from 12.5 ms
+    assert a.rows["a.y"][0] == 2.0 and a.rows["a.count"][-1] == 7 + 1 + 1 + 3 * 4 + 4 * 3
+    assert_same(a, b)
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_fmi3_components_run_compiled_alike(compiled, types_fmu, tmp_path_factory,
+                                            algorithm):
+    """An FMI 3.0 FMU between two FMI 2.0 ones on Real and Integer ports runs in the
+    C loop (fmi3DoStep with its flags, fmi3Get/SetFloat64 and Int32) as in Python,
+    its terminate request (terminateSimulation after the step to 7 ms) too; and one
+    that asks for event handling stops both alike."""
+    import typed_fmus
+    fmi3 = typed_fmus.build_counter3(tmp_path_factory.mktemp("stepper_fmi3"))
+    for values, words in [({"k": 3.0}, None), ({"stop_at": 0.007}, "terminate"),
+                          ({"event_at": 0.004}, "error")]:
+        system = System(
+            "mixed", {"a": Component("a", types_fmu, {"x": 1.5, "count_in": 2}),
+                      "c": Component("c", fmi3, values, 2),
+                      "b": Component("b", types_fmu)},
+            [Connection("a", "y", "c", "u"), Connection("a", "count", "c", "n_in"),
+             Connection("c", "y", "b", "x"), Connection("c", "n", "b", "count_in")],
+            Experiment(stop_time=0.02, step=1e-3, algorithm=algorithm),
+            record=("a.y", "c.y", "c.integral", "c.n", "b.y", "b.count"))
+        a, b, used = both(system)
+        assert used == "compiled"
+        if words == "terminate":
+            assert a.terminated.startswith("c asked to terminate at t=0.008 s")
+            assert a.rows["time"][-1] == 0.008        # c steps every 2 ms: 6 -> 8 ms
+        elif words == "error":
+            assert "eventHandlingNeeded" in str(a.error)
+        else:
+            assert a.error is None and len(a.rows) == 21
+        assert_same(a, b)
