@@ -16,7 +16,7 @@ import struct
 from pathlib import Path
 
 #: Must equal ASTFTSMC_KERNELS_ABI_VERSION in csrc/astftsmc_kernels.h.
-ABI_VERSION = 1
+ABI_VERSION = 2
 CSRC = Path(__file__).resolve().parent / "csrc"
 #: Every source, in the order compiled (the header first: it is hashed, not compiled).
 SOURCES = ("astftsmc_kernels.h", "sig.c", "integrate.c", "dynamics.c", "observer.c",
@@ -115,7 +115,7 @@ _I = ctypes.c_int
 #: Sizes fixed by csrc/astftsmc_kernels.h (ASTFTSMC_IO_SIZE, ASTFTSMC_MAX_PARAMETERS,
 #: 6 x ASTF_PROFILE_SIZE, 3 x 4): every buffer has one ctypes array type, so the
 #: argument types are checked cheaply.
-IO_SIZE, MAX_PARAMETERS, PROFILES_SIZE, HARMONICS_SIZE = 64, 23, 6 * 18, 12
+IO_SIZE, MAX_PARAMETERS, PROFILES_SIZE, HARMONICS_SIZE = 64, 24, 6 * 18, 12
 _IO = ctypes.c_double * IO_SIZE
 _PARAMS = ctypes.c_double * MAX_PARAMETERS
 _PROFILES = ctypes.c_double * PROFILES_SIZE
@@ -213,6 +213,7 @@ class CompiledKernels:
         self._step_out = {n: _S(f"{n}d") for n in set(self._state_size.values())}
         self._outputs_in = {n: _S(f"15d{n}d") for n in set(self._state_size.values())}
         self._d6, self._d9, self._d2 = _S("6d"), _S("9d"), _S("2d")
+        self._u_held_in = _S("4d")
         self._plant_in, self._x6 = _S("22d"), _S("6d")
         self._quat_in, self._quat_out, self._quat_outputs_in = \
             _S("24d"), _S("10d"), _S("10d")
@@ -243,11 +244,15 @@ class CompiledKernels:
     # -- the kernels ----------------------------------------------------------------
 
     def controller_step(self, law, params, x, last, current, mode, t, t_last, step,
-                        internal_step):
+                        internal_step, u_held=None):
         n = self._states(law, x)
         io = self._io
         self._step_in[n].pack_into(io, 0, t, t_last, step, internal_step, mode,
                                    *last, *current, *x)
+        if u_held is None:
+            io[35 + n] = 0.0
+        else:
+            self._u_held_in.pack_into(io, (35 + n) * 8, 1.0, *u_held)
         self._controller_step(law, self._params(law, params), io)
         return self._step_out[n].unpack_from(io, 35 * 8)
 

@@ -14,11 +14,26 @@ Per axis i:
 
 The braces are the commanded acceleration: U maps it through the controller's own
 model, so that f + g U equals it exactly (J Psi (-f) = N x2 cancels the inverse).
+
+Sampled data (a co-simulation, or :func:`astftsmc.reference_sim.simulate` with a
+``sample_time``): the plant receives U of the communication point, held over the
+step, while the law runs on inside it. Channel 2 of the observer is then told one of
+two accelerations (``observer_torque``):
+
+- ``"commanded"`` (the paper's law, the default): the acceleration the law commands
+  at each instant. The plant gets f + g U_held instead, so channel 2 sees the matched
+  disturbance d2 plus the held torque's acceleration error
+  d2_hold = (f + g U_held) - a_commanded, and estimates their sum (the lumped matched
+  disturbance d2 + d2_hold); the law subtracts the estimate, which compensates the
+  hold as well as d2.
+- ``"applied"``: f + g U_held, the acceleration of the torque the plant receives
+  (in the controller's model). d2_hold is then zero and channel 2 estimates d2
+  alone; the hold is no longer compensated.
 """
 
 from typing import NamedTuple
 
-from .dynamics import torque_for_acceleration
+from .dynamics import attitude_acceleration, torque_for_acceleration
 from .observer import matched_observer_rates, mismatched_observer_rates
 from .sig import sig, sign
 
@@ -27,6 +42,10 @@ from .sig import sig, sign
 AXIS_STATE = ("z10", "z11", "z12", "z20", "z21", "w", "K1")
 AXES = ("phi", "theta", "psi")
 STATE_NAMES = tuple(f"{n}_{ax}" for ax in AXES for n in AXIS_STATE)
+
+#: What channel 2 of the observer is told the plant's acceleration is, under a held
+#: torque: the law's commanded acceleration (default) or that of the held torque.
+OBSERVER_TORQUES = ("commanded", "applied")
 
 
 class ASTFTSMCGains(NamedTuple):
@@ -106,12 +125,14 @@ def gain_adaptation_rate(s, K1, om1, l1, mu, Km, eta):
 
 
 def axis_law(x1, x2, ref, dref, ddref, z10, z11, z12, z20, z21, w, K1, q,
-             g: ASTFTSMCGains, observer_feedback):
+             g: ASTFTSMCGains, observer_feedback, applied_acceleration=None):
     """One axis of the observer and the law.
 
     Returns (commanded acceleration, s, z10', z11', z12', z20', z21', w', K1').
     With ``observer_feedback`` false the estimates still run but d1_hat, d2_hat and
-    v11 are zero inside s and U (the paper's Fig. 4 setting).
+    v11 are zero inside s and U (the paper's Fig. 4 setting). ``applied_acceleration``
+    (observer_torque "applied"): channel 2 is told f + g U_held of the held torque
+    instead of the commanded acceleration.
     """
     dz10, dz11, dz12 = mismatched_observer_rates(z10, z11, z12, x1, x2,
                                                  g.l10, g.l11, g.l12, g.L1)
@@ -125,7 +146,8 @@ def axis_law(x1, x2, ref, dref, ddref, z10, z11, z12, z20, z21, w, K1, q,
     acc = commanded_acceleration(e, xt2, s, w, K1, d2_hat, dd1_hat, ddref,
                                  g.lam, g.a, q, g.rho1)
     # f + g U equals acc by construction of U, so channel 2 gets it directly.
-    dz20, dz21 = matched_observer_rates(z20, z21, x2, acc, g.l20, g.l21, g.L2)
+    observed = acc if applied_acceleration is None else applied_acceleration
+    dz20, dz21 = matched_observer_rates(z20, z21, x2, observed, g.l20, g.l21, g.L2)
     return (acc, s, dz10, dz11, dz12, dz20, dz21,
             super_twisting_rate(s, K1, g.rho1, g.eps),
             gain_adaptation_rate(s, K1, g.om1, g.l1, g.mu, g.Km, g.eta))
@@ -136,8 +158,9 @@ def astftsmc_law(phi, theta, psi, dphi, dtheta, dpsi, ref, state, g: ASTFTSMCGai
     """The whole controller: torques, sliding variables and state derivative.
 
     ``ref`` is (phi_ref, theta_ref, psi_ref, dphi_ref, dtheta_ref, dpsi_ref,
-    ddphi_ref, ddtheta_ref, ddpsi_ref); ``state`` the 21 values of STATE_NAMES.
-    Returns ((u_phi, u_theta, u_psi), (s_phi, s_theta, s_psi), state derivative).
+    ddphi_ref, ddtheta_ref, ddpsi_ref); ``state`` the 21 values of STATE_NAMES (more
+    are ignored). Returns ((u_phi, u_theta, u_psi), (s_phi, s_theta, s_psi), state
+    derivative).
     """
     a_phi, s_phi, *r_phi = axis_law(phi, dphi, ref[0], ref[3], ref[6], *state[0:7],
                                     g.q_phi, g, observer_feedback)
@@ -148,6 +171,33 @@ def astftsmc_law(phi, theta, psi, dphi, dtheta, dpsi, ref, state, g: ASTFTSMCGai
     u = torque_for_acceleration(phi, theta, dphi, dtheta, dpsi, a_phi, a_th, a_psi,
                                 Jxx, Jyy, Jzz)
     return u, (s_phi, s_th, s_psi), (*r_phi, *r_th, *r_psi)
+
+
+def held_torque_rates(phi, theta, psi, dphi, dtheta, dpsi, ref, state,
+                      g: ASTFTSMCGains, Jxx, Jyy, Jzz, observer_feedback, applied,
+                      u_held):
+    """The controller's state derivative inside a communication step whose torque
+    ``u_held`` is held, and the held torque's acceleration error.
+
+    Returns the 21 derivatives of STATE_NAMES followed by
+    d2_hold = (f + g U_held) - (what channel 2 is told), per axis, in the controller's
+    model (its J): with ``applied`` false (observer_torque "commanded") channel 2 is
+    told the commanded acceleration and d2_hold is the part of the lumped matched
+    disturbance d2 + d2_hold that the hold adds; with ``applied`` true channel 2 is
+    told f + g U_held and d2_hold is zero. In "commanded" mode the 21 derivatives are
+    those of :func:`astftsmc_law`, bit for bit.
+    """
+    a_held = attitude_acceleration(phi, theta, dphi, dtheta, dpsi, *u_held,
+                                   Jxx, Jyy, Jzz)
+    out, hold = [], []
+    for i, (x1, x2, q) in enumerate(((phi, dphi, g.q_phi), (theta, dtheta, g.q_theta),
+                                     (psi, dpsi, g.q_psi))):
+        acc, _, *rates = axis_law(x1, x2, ref[i], ref[3 + i], ref[6 + i],
+                                  *state[7 * i:7 * i + 7], q, g, observer_feedback,
+                                  a_held[i] if applied else None)
+        out += rates
+        hold.append(a_held[i] - (a_held[i] if applied else acc))
+    return (*out, *hold)
 
 
 def initial_state(phi, theta, psi, dphi, dtheta, dpsi, K1_phi, K1_theta, K1_psi):

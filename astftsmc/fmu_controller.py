@@ -53,6 +53,7 @@ class ControllerSlave(DeclaredSlave):
         self._params = None       # ... and flat, as the kernels take them
         self._cache = None        # the output vector for the current inputs and state
         self._last_inputs = None  # (time, inputs) of the previous communication point
+        self._torque_out = None   # u of the last output evaluation since the last step
         self._start_time = 0.0
         self._state_outputs = []  # (state index, transform or None), output order
         for name, value in zip(("Jxx", "Jyy", "Jzz"), J):
@@ -134,6 +135,8 @@ class ControllerSlave(DeclaredSlave):
         states = tuple(x[i] if transform is None else transform(x[i])
                        for i, transform in self._state_outputs)
         self._cache = u + s + states if self.sliding_variable else u + states
+        if self._state is not None:
+            self._torque_out = u
         return self._cache
 
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -161,12 +164,17 @@ class ControllerSlave(DeclaredSlave):
         self.choose_kernels()
 
     def do_step(self, current_time, step_size):
+        # The torque held over the step is the one last output, evaluated from the
+        # inputs as they were then: a Gauss-Seidel host may set the inputs of the
+        # step's end (the plant stepped first) before it calls fmi2DoStep. Never
+        # evaluated since the last step: the kernel takes u(state, current inputs).
         current = self._inputs()
         t_last, last = self._last_inputs
         self._state = self.kernels.controller_step(
             self.law_id, self._params, self._state, last, current,
             self.input_interpolation, current_time, t_last, step_size,
-            self.internal_step)
+            self.internal_step, self._torque_out)
         self._cache = None
+        self._torque_out = None
         self._last_inputs = (current_time, current)
         return True

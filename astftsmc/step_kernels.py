@@ -20,7 +20,7 @@ from math import cos, pi
 
 from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
                         astsmc_law, pid_law)
-from .control import ASTFTSMCGains, astftsmc_law
+from .control import OBSERVER_TORQUES, ASTFTSMCGains, astftsmc_law, held_torque_rates
 from .dynamics import body_rates, plant_rates
 from .integrate import rk4_step, substeps
 from .rigid_body import euler_from_quaternion, euler_rates, normalized, rigid_body_rates
@@ -31,20 +31,30 @@ KERNELS = ("compiled", "python")
 
 #: Controller laws, numbered as the C kernels know them.
 ASTFTSMC_LAW, ASTSMC_LAW, ASTNTSMC_LAW, PID_LAW = 0, 1, 2, 3
-#: law -> (gains type, controller states)
-LAWS = {ASTFTSMC_LAW: (ASTFTSMCGains, 21), ASTSMC_LAW: (ASTSMCGains, 6),
+#: law -> (gains type, controller states). ASTFTSMC's 24: the 21 of
+#: astftsmc.control.STATE_NAMES, integrated, then d2_hold per axis, not integrated:
+#: the mean of the held torque's acceleration error over the last communication step
+#: (set by :func:`controller_step`, 0 before the first).
+LAWS = {ASTFTSMC_LAW: (ASTFTSMCGains, 24), ASTSMC_LAW: (ASTSMCGains, 6),
         ASTNTSMC_LAW: (ASTNTSMCGains, 6), PID_LAW: (PIDGains, 3)}
 
 #: input_interpolation values (see :func:`input_ramp`)
 HOLD, RAMP_FROM_PREVIOUS, EXTRAPOLATE = 0, 1, 2
 
 
-def law_parameters(law, gains, J, observer_feedback=True):
+#: Where ASTFTSMC's d2_hold starts in its kernel state.
+D2_HOLD = 21
+
+
+def law_parameters(law, gains, J, observer_feedback=True, observer_torque="commanded"):
     """The flat parameter tuple of a law: the gains in their NamedTuple's order, then
-    Jxx, Jyy, Jzz, and for ASTFTSMC the observer feedback switch as 1.0 or 0.0."""
+    Jxx, Jyy, Jzz, and for ASTFTSMC the observer feedback switch as 1.0 or 0.0 and
+    ``observer_torque`` (astftsmc.control.OBSERVER_TORQUES) as 1.0 for "applied",
+    else 0.0 (the FMU refuses other values when initialization ends)."""
     params = tuple(float(v) for v in gains) + tuple(float(v) for v in J)
     if law == ASTFTSMC_LAW:
-        params += (1.0 if observer_feedback else 0.0,)
+        params += (1.0 if observer_feedback else 0.0,
+                   1.0 if observer_torque == OBSERVER_TORQUES[1] else 0.0)
     return params
 
 
@@ -82,8 +92,20 @@ def input_ramp(mode, t, step, t_last, last, current):
     return current, (0.0,) * len(current)
 
 
+@lru_cache(maxsize=64)
+def held_torque_function(params):
+    """(meas, ref, x, u_held) -> :func:`astftsmc.control.held_torque_rates` of the
+    ASTFTSMC law with its parameters."""
+    n = len(ASTFTSMCGains._fields)
+    g = ASTFTSMCGains(*params[:n])
+    Jxx, Jyy, Jzz = params[n:n + 3]
+    feedback, applied = params[n + 3] != 0.0, params[n + 4] != 0.0
+    return lambda meas, ref, x, u_held: held_torque_rates(
+        *meas, ref, x, g, Jxx, Jyy, Jzz, feedback, applied, u_held)
+
+
 def controller_step(law, params, x, last, current, mode, t, t_last, step,
-                    internal_step):
+                    internal_step, u_held=None):
     """The controller state after one communication step [t, t + step].
 
     ``x``: the law's state (ASTFTSMC: z10, z11, z12, z20, z21, w, K1 per axis, the
@@ -92,11 +114,33 @@ def controller_step(law, params, x, last, current, mode, t, t_last, step,
     derivatives) of the previous and of this communication point, ramped by
     :func:`input_ramp`; RK4 with :func:`~astftsmc.integrate.substeps` equal substeps
     no longer than ``internal_step``, every stage seeing the inputs of its own time.
+
+    ASTFTSMC: ``u_held`` is the torque held over the step, the one the FMU last
+    output (None: u(x, ``current``), the torque of this state and these inputs); its
+    acceleration error d2_hold
+    (:func:`astftsmc.control.held_torque_rates`) is integrated by the same RK4
+    alongside the state and stored, divided by ``step``, as the step's mean.
     """
     n = substeps(step, internal_step)
     h = step / n
     start, slope = input_ramp(mode, t, step, t_last, last, current)
     held = not any(slope)
+    if law == ASTFTSMC_LAW:
+        if u_held is None:
+            u_held = controller_outputs(law, params, x, current)[0]
+        u_held = tuple(u_held)
+        g = held_torque_function(params)
+
+        def held_rates(tau, y):
+            v = start if held else tuple(a + tau * b for a, b in zip(start, slope))
+            return g(v[:6], v[6:], y, u_held)
+
+        # the quadrature of d2_hold restarts at each step; RK4 treats the 24 values
+        # element by element, so the 21 states are those of the law alone, bit for bit
+        y = tuple(x[:D2_HOLD]) + (0.0, 0.0, 0.0)
+        for k in range(n):
+            y = rk4_step(held_rates, k * h, y, h)
+        return y[:D2_HOLD] + tuple(v / step for v in y[D2_HOLD:])
     f = law_function(law, params)
 
     def rates(tau, x):
@@ -216,7 +260,7 @@ class PythonKernels:
 
 PYTHON = PythonKernels()
 
-__all__ = ["KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
+__all__ = ["D2_HOLD", "KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
            "controller_outputs", "controller_step", "disturbance_outputs",
            "input_ramp", "law_parameters", "plant_outputs", "plant_step",
            "quaternion_outputs", "quaternion_step", "reference_outputs",
@@ -233,6 +277,8 @@ def self_check_calls(n=8, seed=1):
     rnd = random.Random(seed)
     J = CASE2.J_controller
     laws = ((ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True)),
+            (ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True,
+                                          "applied")),
             (ASTSMC_LAW, law_parameters(ASTSMC_LAW, ASTSMC_ROBUSTNESS[0], J)),
             (ASTNTSMC_LAW, law_parameters(ASTNTSMC_LAW, astntsmc_settings(CASE2)[0], J)),
             (PID_LAW, law_parameters(PID_LAW, pid_settings(CASE2), J)))
@@ -250,7 +296,8 @@ def self_check_calls(n=8, seed=1):
             x = tuple(v + 2.0 for v in values(LAWS[law][1]))
             inputs = values(15)
             calls.append(("controller_step", (law, params, x, values(15), inputs, k % 3,
-                                              0.01, 0.009, 1e-3, 1e-4)))
+                                              0.01, 0.009, 1e-3, 1e-4,
+                                              values(3) if k % 2 else None)))
             calls.append(("controller_outputs", (law, params, x, inputs)))
         x, u, d1, d2 = values(6), values(3), values(3), values(3)
         calls.append(("plant_step", (x, u, d1, d2, J, 0.0, 1e-3, 1e-4, 0.05)))

@@ -91,6 +91,10 @@ OTHER_ASTFTSMC = sk.law_parameters(
     sk.ASTFTSMC_LAW, CASE2.gains._replace(lam=8.0, q_theta=2.0, L1=1.5, L2=2.0, l11=8.0,
                                           eps=0.2, mu=0.03),
     (0.05, 0.06, 0.12), False)
+#: ASTFTSMC with observer_torque "applied": channel 2 told the held torque's
+#: acceleration (control.held_torque_rates' other branch).
+APPLIED_ASTFTSMC = sk.law_parameters(sk.ASTFTSMC_LAW, CASE2.gains, J_CONTROLLER, True,
+                                     "applied")
 
 
 def random_inputs(rng):
@@ -110,6 +114,8 @@ def random_state(rng, law, Km=0.8):
         axes = [(rng.uniform(-0.6, 0.6), rng.normal(0, 0.1), rng.normal(0, 0.1),
                  rng.normal(0, 0.7), rng.normal(0, 0.2), rng.normal(0, 1.0),
                  rng.uniform(0.3 * Km, 10.0)) for _ in range(3)]
+        # d2_hold of a previous step: overwritten by a step, ignored by the outputs
+        axes.append(tuple(rng.normal(0, 0.05, 3)))
     elif law in (sk.ASTSMC_LAW, sk.ASTNTSMC_LAW):
         axes = [(rng.normal(0, 1.0), rng.uniform(0.3 * Km, 10.0)) for _ in range(3)]
     else:
@@ -121,13 +127,14 @@ def random_state(rng, law, Km=0.8):
     pytest.param(law, params, id=name) for name, law, params in (
         ("ASTFTSMC", sk.ASTFTSMC_LAW, LAW_PARAMETERS[sk.ASTFTSMC_LAW]),
         ("ASTFTSMC-no-feedback", sk.ASTFTSMC_LAW, OTHER_ASTFTSMC),
+        ("ASTFTSMC-applied", sk.ASTFTSMC_LAW, APPLIED_ASTFTSMC),
         ("ASTSMC", sk.ASTSMC_LAW, LAW_PARAMETERS[sk.ASTSMC_LAW]),
         ("ASTNTSMC", sk.ASTNTSMC_LAW, LAW_PARAMETERS[sk.ASTNTSMC_LAW]),
         ("CascadedPID", sk.PID_LAW, LAW_PARAMETERS[sk.PID_LAW]))])
 def test_controller_kernels_agree_on_random_states(C, law, params):
     """controller_step (every input_interpolation mode, steps of 1 ms in 10 substeps
     and odd ones) and controller_outputs, on N_RANDOM random states and inputs."""
-    rng = np.random.default_rng(2024 + law)
+    rng = np.random.default_rng(2024 + law + (params == APPLIED_ASTFTSMC))
     for k in range(N_RANDOM):
         x = random_state(rng, law)
         last, current = random_inputs(rng), random_inputs(rng)

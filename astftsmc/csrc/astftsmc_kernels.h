@@ -16,7 +16,7 @@
 #include <stdint.h>
 
 /* Raised whenever a signature or a parameter layout of the exported API changes. */
-#define ASTFTSMC_KERNELS_ABI_VERSION 1
+#define ASTFTSMC_KERNELS_ABI_VERSION 2
 
 #ifdef _WIN32
 #define ASTFTSMC_API __declspec(dllexport)
@@ -25,7 +25,7 @@
 #endif
 
 #define ASTF_PI 3.141592653589793   /* math.pi */
-#define ASTF_MAX_STATE 21
+#define ASTF_MAX_STATE 24   /* ASTFTSMC: 21 states, then d2_hold[3] */
 
 /* sig.c: the odd power of the paper */
 double astf_sign(double y);
@@ -98,12 +98,19 @@ double astf_super_twisting_gain(double K1, double rho1, double eps);
 double astf_super_twisting_rate(double s, double K1, double rho1, double eps);
 double astf_gain_adaptation_rate(double s, double K1, double om1, double l1, double mu,
                                  double Km, double eta);
+/* applied_acceleration: NULL for the commanded acceleration (Python's None) */
 void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
                    const double st[7], double q, const astf_astftsmc_gains *g,
-                   int observer_feedback, double *acc, double *s, double rates[7]);
+                   int observer_feedback, const double *applied_acceleration,
+                   double *acc, double *s, double rates[7]);
 void astf_astftsmc_law(const double meas[6], const double ref[9], const double *state,
                        const astf_astftsmc_gains *g, double Jxx, double Jyy, double Jzz,
                        int observer_feedback, double u[3], double s[3], double *dstate);
+/* control.held_torque_rates: 21 state derivatives, then d2_hold[3] */
+void astf_held_torque_rates(const double meas[6], const double ref[9],
+                            const double *state, const astf_astftsmc_gains *g,
+                            double Jxx, double Jyy, double Jzz, int observer_feedback,
+                            int applied, const double u_held[3], double *dstate);
 
 /* baselines.c: spec section 4 */
 typedef struct {
@@ -155,11 +162,13 @@ ASTFTSMC_API int astftsmc_kernels_abi_version(void);
 ASTFTSMC_API const char *astftsmc_kernels_source_hash(void);
 ASTFTSMC_API int astftsmc_law_state_size(int law);
 ASTFTSMC_API int astftsmc_law_parameter_count(int law);
+/* u_held: ASTFTSMC's torque held over the step (the one last output), or NULL for
+ * u(x, current) */
 ASTFTSMC_API int astftsmc_controller_step(int law, const double *params, double *x,
                                           const double last[15],
                                           const double current[15], int mode,
                                           double t, double t_last, double step,
-                                          double internal_step);
+                                          double internal_step, const double *u_held);
 ASTFTSMC_API int astftsmc_controller_outputs(int law, const double *params,
                                              const double *x, const double inputs[15],
                                              double u[3], double s[3]);
@@ -184,7 +193,8 @@ ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12
  * one pointer: ``io`` is read, then overwritten with the results, laid out as
  * (offsets in doubles):
  *   controller_step_io:    in  t, t_last, step, internal_step, mode, last[15],
- *                              current[15], x[n]      out x[n] at 35
+ *                              current[15], x[n], given, u_held[3] (given 0.0:
+ *                              u_held is u(x, current))  out x[n] at 35
  *   controller_outputs_io: in  -[6], inputs[15], x[n]  out u[3], s[3] at 0
  *   plant_step_io:         in  t0, step, internal_step, cos_theta_min, u[3], d1[3],
  *                              d2[3], J[3], x[6]      out x[6] at 16, and if locked
@@ -197,7 +207,7 @@ ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12
  *   reference_outputs_io:  in  t                        out [9] at 1
  * ``params`` has at most ASTFTSMC_MAX_PARAMETERS entries; ``profiles`` 6 x
  * ASTF_PROFILE_SIZE, ``harmonics`` 3 x 4. */
-#define ASTFTSMC_MAX_PARAMETERS 23
+#define ASTFTSMC_MAX_PARAMETERS 24
 #define ASTFTSMC_IO_SIZE 64
 ASTFTSMC_API int astftsmc_controller_step_io(int law, const double *params, double *io);
 ASTFTSMC_API int astftsmc_controller_outputs_io(int law, const double *params,

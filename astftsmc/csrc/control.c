@@ -1,6 +1,7 @@
 /* control.py: sliding surface, control law, super-twisting and gain adaptation,
  * paper eqs. 7-11 (spec section 3), with the observer of eq. 6. */
 #include <math.h>
+#include <stddef.h>
 
 #include "astftsmc_kernels.h"
 
@@ -57,7 +58,8 @@ void astf_prepare_astftsmc_gains(astf_astftsmc_gains *g)
 
 void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
                    const double st[7], double q, const astf_astftsmc_gains *g,
-                   int observer_feedback, double *acc, double *s, double rates[7])
+                   int observer_feedback, const double *applied_acceleration,
+                   double *acc, double *s, double rates[7])
 {
     double z10 = st[0], z11 = st[1], z12 = st[2], z20 = st[3], z21 = st[4];
     double w = st[5], K1 = st[6];
@@ -76,7 +78,9 @@ void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
     *acc = astf_commanded_acceleration(e, xt2, *s, w, K1, d2_hat, dd1_hat, ddref,
                                        g->lam, g->a, q, g->rho1);
     /* f + g U equals acc by construction of U, so channel 2 gets it directly */
-    astf_matched_observer_rates_f(z20, z21, x2, *acc, &g->observer, dz2);
+    astf_matched_observer_rates_f(z20, z21, x2,
+                                  applied_acceleration ? *applied_acceleration : *acc,
+                                  &g->observer, dz2);
     rates[3] = dz2[0];
     rates[4] = dz2[1];
     rates[5] = astf_super_twisting_rate(*s, K1, g->rho1, g->eps);
@@ -92,8 +96,26 @@ void astf_astftsmc_law(const double meas[6], const double ref[9], const double *
     int i;
     for (i = 0; i < 3; i++)
         astf_axis_law(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
-                      state + 7 * i, q[i], g, observer_feedback, &acc[i], &s[i],
+                      state + 7 * i, q[i], g, observer_feedback, NULL, &acc[i], &s[i],
                       dstate + 7 * i);
     astf_torque_for_acceleration(meas[0], meas[1], meas[3], meas[4], meas[5],
                                  acc[0], acc[1], acc[2], Jxx, Jyy, Jzz, u);
+}
+
+void astf_held_torque_rates(const double meas[6], const double ref[9],
+                            const double *state, const astf_astftsmc_gains *g,
+                            double Jxx, double Jyy, double Jzz, int observer_feedback,
+                            int applied, const double u_held[3], double *dstate)
+{
+    double a_held[3], acc, s;
+    const double q[3] = {g->q_phi, g->q_theta, g->q_psi};
+    int i;
+    astf_attitude_acceleration(meas[0], meas[1], meas[3], meas[4], meas[5], u_held[0],
+                               u_held[1], u_held[2], Jxx, Jyy, Jzz, a_held);
+    for (i = 0; i < 3; i++) {
+        astf_axis_law(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
+                      state + 7 * i, q[i], g, observer_feedback,
+                      applied ? &a_held[i] : NULL, &acc, &s, dstate + 7 * i);
+        dstate[21 + i] = a_held[i] - (applied ? a_held[i] : acc);
+    }
 }

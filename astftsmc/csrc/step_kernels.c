@@ -20,7 +20,7 @@ const char *astftsmc_kernels_source_hash(void) { return ASTFTSMC_KERNELS_SOURCE_
 int astftsmc_law_state_size(int law)
 {
     switch (law) {
-    case ASTFTSMC_LAW: return 21;
+    case ASTFTSMC_LAW: return 24;      /* 21 states, then d2_hold[3] (not integrated) */
     case ASTSMC_LAW: return 6;
     case ASTNTSMC_LAW: return 6;
     case PID_LAW: return 3;
@@ -33,7 +33,7 @@ int astftsmc_law_state_size(int law)
 int astftsmc_law_parameter_count(int law)
 {
     switch (law) {
-    case ASTFTSMC_LAW: return 19 + 3 + 1;
+    case ASTFTSMC_LAW: return 19 + 3 + 2;
     case ASTSMC_LAW: return 10 + 3;
     case ASTNTSMC_LAW: return 10 + 3;
     case PID_LAW: return 9 + 3;
@@ -45,7 +45,7 @@ int astftsmc_law_parameter_count(int law)
 typedef struct {
     int law;
     double Jxx, Jyy, Jzz;
-    int observer_feedback;
+    int observer_feedback, observer_applied;
     astf_astftsmc_gains astftsmc;
     astf_astsmc_gains astsmc;
     astf_astntsmc_gains astntsmc;
@@ -68,6 +68,7 @@ static int law_unpack(int law, const double *p, law_t *L)
         astf_prepare_astftsmc_gains(g);
         n = 19;
         L->observer_feedback = p[22] != 0.0;
+        L->observer_applied = p[23] != 0.0;
         break;
     }
     case ASTSMC_LAW: {
@@ -131,6 +132,7 @@ typedef struct {
     law_t law;
     double start[N_INPUTS], slope[N_INPUTS];
     int held;
+    double u_held[3];                          /* ASTFTSMC: the torque held */
 } controller_ctx;
 
 /* the law's state derivative at tau (time since the step's start) */
@@ -145,6 +147,24 @@ static void controller_rates(const void *ctx, double tau, const double *x, doubl
         vp = v;
     }
     law_eval(&c->law, vp, x, u, s, dx);
+}
+
+/* ASTFTSMC under the held torque: 21 derivatives and d2_hold (held_rates of
+ * step_kernels.controller_step) */
+static void held_torque_rates_fn(const void *ctx, double tau, const double *x,
+                                 double *dx)
+{
+    const controller_ctx *c = (const controller_ctx *)ctx;
+    double v[N_INPUTS];
+    const double *vp = c->start;
+    int i;
+    if (!c->held) {
+        for (i = 0; i < N_INPUTS; i++) v[i] = c->start[i] + tau * c->slope[i];
+        vp = v;
+    }
+    astf_held_torque_rates(vp, vp + 6, x, &c->law.astftsmc, c->law.Jxx, c->law.Jyy,
+                           c->law.Jzz, c->law.observer_feedback, c->law.observer_applied,
+                           c->u_held, dx);
 }
 
 /* step_kernels.input_ramp */
@@ -173,7 +193,8 @@ static void input_ramp(int mode, double t, double step, double t_last,
 
 int astftsmc_controller_step(int law, const double *params, double *x,
                              const double last[15], const double current[15], int mode,
-                             double t, double t_last, double step, double internal_step)
+                             double t, double t_last, double step, double internal_step,
+                             const double *u_held)
 {
     controller_ctx c;
     int n_state = astftsmc_law_state_size(law), i;
@@ -186,6 +207,20 @@ int astftsmc_controller_step(int law, const double *params, double *x,
     c.held = 1;                                /* not any(slope): nan counts as set */
     for (i = 0; i < N_INPUTS; i++)
         if (c.slope[i] != 0.0) c.held = 0;
+    if (law == ASTFTSMC_LAW) {
+        /* the torque output at the communication point, held; d2_hold integrated
+         * from 0 alongside the state, then its mean over the step */
+        double s[3], dx[ASTF_MAX_STATE];
+        if (u_held)
+            memcpy(c.u_held, u_held, sizeof c.u_held);
+        else
+            law_eval(&c.law, current, x, c.u_held, s, dx);
+        for (i = 21; i < 24; i++) x[i] = 0.0;
+        for (k = 0; k < n; k++)
+            astf_rk4_step(held_torque_rates_fn, &c, (double)k * h, x, n_state, h);
+        for (i = 21; i < 24; i++) x[i] = x[i] / step;
+        return 0;
+    }
     for (k = 0; k < n; k++)
         astf_rk4_step(controller_rates, &c, (double)k * h, x, n_state, h);
     return 0;
@@ -317,8 +352,11 @@ void astftsmc_reference_outputs(double t, const double harmonics[12], double out
 
 int astftsmc_controller_step_io(int law, const double *params, double *io)
 {
+    int n = astftsmc_law_state_size(law);
+    if (n < 0) return -1;
     return astftsmc_controller_step(law, params, io + 35, io + 5, io + 20, (int)io[4],
-                                    io[0], io[1], io[2], io[3]);
+                                    io[0], io[1], io[2], io[3],
+                                    io[35 + n] != 0.0 ? io + 36 + n : NULL);
 }
 
 int astftsmc_controller_outputs_io(int law, const double *params, double *io)

@@ -49,11 +49,14 @@ typedef struct {
     char stop_reason[MESSAGE_SIZE];
     double out[NM_MAX_OUTPUTS];
     int out_valid;
+    double torque_out[3];                /* controller: u of the last output evaluation */
+    int torque_out_valid;                /* ... since the last step */
 } nm_data;
 
 /* Indices (= value references) of the variables the kind's code reads. */
 typedef struct {
     int J[3], x0[6], internal_step, cos_theta_min, kernel, interpolation, feedback;
+    int observer_torque;                 /* ASTFTSMC's String parameter */
     int plant_inputs[9];                 /* u_*, d1_*, d2_* */
     int inputs[N_CONTROLLER_INPUTS];     /* phi .. dpsi, phi_ref .. ddpsi_ref */
     int gains[ASTFTSMC_MAX_PARAMETERS], start_gains[3];
@@ -204,8 +207,9 @@ static int build_index(nm_instance *c)
                 bad |= (ix->start_gains[i] = find(NM_MODEL.start_gains[i])) < 0;
         ix->interpolation = find("input_interpolation");
         ix->feedback = find("observer_feedback");
+        ix->observer_torque = find("observer_torque");
         bad |= ix->interpolation < 0 || ix->internal_step < 0 || ix->J[0] < 0;
-        bad |= NM_MODEL.law == 0 && ix->feedback < 0;
+        bad |= NM_MODEL.law == 0 && (ix->feedback < 0 || ix->observer_torque < 0);
         break;
     case NM_DISTURBANCE:
         for (i = 0; i < 6; i++) {
@@ -242,13 +246,22 @@ static void read_J(const nm_instance *c, double J[3])
     for (i = 0; i < 3; i++) J[i] = R(c, c->ix.J[i]);
 }
 
-/* step_kernels.law_parameters: the gains, Jxx, Jyy, Jzz, for ASTFTSMC the switch. */
+static const char *observer_torque(const nm_instance *c)
+{
+    return c->d.string[NM_MODEL.variables[c->ix.observer_torque].string_slot];
+}
+
+/* step_kernels.law_parameters: the gains, Jxx, Jyy, Jzz, for ASTFTSMC the switch
+ * and observer_torque (1.0 "applied", else 0.0). */
 static void read_law_parameters(const nm_instance *c, double *params)
 {
     int i, n = NM_MODEL.n_gains;
     for (i = 0; i < n; i++) params[i] = R(c, c->ix.gains[i]);
     for (i = 0; i < 3; i++) params[n + i] = R(c, c->ix.J[i]);
-    if (NM_MODEL.law == 0) params[n + 3] = c->d.integer[c->ix.feedback] ? 1.0 : 0.0;
+    if (NM_MODEL.law == 0) {
+        params[n + 3] = c->d.integer[c->ix.feedback] ? 1.0 : 0.0;
+        params[n + 4] = strcmp(observer_torque(c), "applied") == 0 ? 1.0 : 0.0;
+    }
 }
 
 static void read_controller_inputs(const nm_instance *c, double v[N_CONTROLLER_INPUTS])
@@ -268,6 +281,7 @@ static void controller_start_state(const nm_instance *c, const double meas[6], d
             double *a = x + 7 * i;
             a[0] = meas[i]; a[1] = 0.0; a[2] = 0.0; a[3] = meas[3 + i]; a[4] = 0.0;
             a[5] = 0.0; a[6] = R(c, g[i]);
+            x[21 + i] = 0.0;                /* d2_hold: no step held yet */
         }
         break;
     case 1: case 2:
@@ -370,8 +384,11 @@ static const double *outputs(nm_instance *c)
         }
         break;
     case NM_CONTROLLER:
-        if (d->initialized) controller_vector(c, d->params, d->x, d->out);
-        else {
+        if (d->initialized) {
+            controller_vector(c, d->params, d->x, d->out);
+            memcpy(d->torque_out, d->out, sizeof d->torque_out);
+            d->torque_out_valid = 1;
+        } else {
             double meas[N_CONTROLLER_INPUTS];
             read_law_parameters(c, params);
             read_controller_inputs(c, meas);
@@ -508,6 +525,12 @@ static void check_controller(problems *p, nm_instance *c)
                 check_non_negative(p, c, g[i]);
         check_positive_inertia(p, c);
         for (i = 0; i < 3; i++) check_non_negative(p, c, c->ix.start_gains[i]);
+        if (strcmp(observer_torque(c), "commanded") != 0 &&
+                strcmp(observer_torque(c), "applied") != 0) {
+            char t[NM_STRING_CAPACITY + 8];
+            py_repr_string(observer_torque(c), t, sizeof t);
+            problem(p, "observer_torque=%s must be 'commanded' or 'applied'", t);
+        }
         break;
     }
     case 1: {   /* ASTSMC */
@@ -970,9 +993,11 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     case NM_CONTROLLER: {
         double current[N_CONTROLLER_INPUTS];
         read_controller_inputs(c, current);
+        /* the torque held over the step: the one last output (ControllerSlave.do_step) */
         if (astftsmc_controller_step(NM_MODEL.law, d->params, d->x, d->last_inputs, current,
                                      d->integer[c->ix.interpolation], t, d->t_last, h,
-                                     R(c, c->ix.internal_step))) {
+                                     R(c, c->ix.internal_step),
+                                     d->torque_out_valid ? d->torque_out : NULL)) {
             nm_log(c, fmi2Fatal, "%s: the controller kernel refused law %d", c->name,
                    NM_MODEL.law);
             d->mode = MODE_ERROR;
@@ -980,6 +1005,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
         }
         memcpy(d->last_inputs, current, sizeof current);
         d->t_last = t;
+        d->torque_out_valid = 0;
         break;
     }
     default:    /* signals of time */
