@@ -277,7 +277,7 @@ def controller_law(P):
     lam, a, rho1 = P["lam"], P["a"], P["rho1"]
     feedback = bool(P["observer_feedback"])
 
-    def evaluate(X, u):
+    def evaluate(X, u, observed=None):
         x1, x2 = u[0:3], u[3:6]
         xd, dxd, ddxd = u[6:9], u[9:12], u[12:15]
         z10, z11, z12, z20, z21, w, K1 = X
@@ -298,9 +298,10 @@ def controller_law(P):
         braces = (-f - d2_hat - dd1_hat + ddxd - (lam / a * np.abs(e) ** (1 / a - 1) + q)
                   * xt2 - K1 * sig(s, rho1) - w)
         U = JPsi @ braces
-        # Observer channel 2 (matched d2) gets the model's f + g U
+        # Observer channel 2 (matched d2) gets the model's f + g U, or (observer_torque
+        # "applied") the acceleration ``observed`` of the torque held
         v20 = -P["l20"] * P["L2"] ** 0.5 * sig(z20 - x2, 0.5) + z21
-        dz20 = v20 + f + np.linalg.solve(JPsi, U)
+        dz20 = v20 + (f + np.linalg.solve(JPsi, U) if observed is None else observed)
         dz21 = -P["l21"] * P["L2"] * np.sign(z21 - v20)
         # Super-twisting and adaptation (eqs. 9-11)
         K2 = 2 * rho1 * P["eps"] * K1
@@ -456,6 +457,79 @@ def test_controller_without_observer_feedback(fmu_paths, kernel):
     assert np.max(np.abs(got_off[:, 12:18])) > 1e-3
     # At t = 0 all hats are 0, so s and u coincide in the first row.
     np.testing.assert_allclose(got_on[0, 0:6], got_off[0, 0:6], rtol=0, atol=1e-12)
+
+
+def held_torque_reference(P, t, applied, torque_read_with_new_inputs=False):
+    """(d2_hat, d2_hold) at t_k of the spec's controller in FMPy's loop, with the
+    torque of the communication point held: the torque the FMU last output, which
+    FMPy read at t_k with the inputs of t_(k-1) still set (at t_0: those of t_0).
+    d2_hold is the step mean of (f + g U_held) - (what channel 2 is told): the
+    commanded acceleration, or with ``applied`` f + g U_held itself (then 0)."""
+    evaluate = controller_law(P)
+    J = np.array([P["Jxx"], P["Jyy"], P["Jzz"]])
+    inputs = controller_inputs_at(t)
+    X = controller_reference_model(P)[0](inputs[0])
+    hold = np.zeros(3)
+    rows = [np.concatenate([X[4], hold])]
+    read = evaluate(X, inputs[0])[0]
+    for k in range(len(t) - 1):
+        u, step = inputs[k], t[k + 1] - t[k]
+        if torque_read_with_new_inputs:
+            read = evaluate(X, u)[0]
+        x1, x2 = u[0:3], u[3:6]
+        JPsi = np.diag(J) @ psi_matrix(x1[0], x1[1])
+        N = coupling_matrix(x1, x2, J) @ x2
+        a_held = np.linalg.solve(JPsi, read - N)          # f + g U_held
+
+        def rates(Y):
+            U, _, _, dX = evaluate(Y[:7], u, a_held if applied else None)
+            a_told = a_held if applied else np.linalg.solve(JPsi, U - N)
+            return np.vstack([dX, (a_held - a_told)[None]])
+
+        Y = integrate_held(rates, np.vstack([X, np.zeros((1, 3))]), step,
+                           P["internal_step"])
+        X, hold = Y[:7], Y[7] / step
+        read = evaluate(X, u)[0]            # recorded at t_(k+1), inputs of t_k
+        rows.append(np.concatenate([X[4], hold]))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("observer_torque", ["commanded", "applied"])
+def test_controller_held_torque_outputs_match_reference(fmu_paths, kernel,
+                                                        observer_torque):
+    """d2_hat and d2_hold_* of both observer_torque modes against the spec's
+    controller with the torque held (held_torque_reference). Measured: at most
+    2.7e-15 apart over 0.5 s (bound CONTROLLER_TOL); d2_hold of "commanded" up to
+    1.8 rad/s2 with these inputs, exactly 0 for "applied". Holding the torque of the new inputs instead (the other
+    reading of 'the torque at the communication point') is off by more than 1e-4."""
+    T, h = 0.5, 1e-3
+    P = dict(CUSTOM_CONTROLLER, internal_step=5e-4)
+    t = comm_grid(T, h)
+    names = [f"d2_hat_{a}" for a in AXES] + [f"d2_hold_{a}" for a in AXES]
+    result = run(fmu_paths["ASTFTSMC"], T, h, input_table(t, controller_inputs(t)),
+                 with_kernel(dict(P, observer_torque=observer_torque), kernel))
+    got = columns(result, names)
+    ref = held_torque_reference(P, t, observer_torque == "applied")
+    d = np.max(np.abs(got - ref))
+    print(f"\nobserver_torque={observer_torque}: d2_hat, d2_hold off by {d:.2e}, "
+          f"max |d2_hold| {np.max(np.abs(got[:, 3:])):.2e}")
+    assert d < CONTROLLER_TOL
+    if observer_torque == "applied":
+        assert np.all(got[:, 3:] == 0.0)
+    else:
+        assert np.max(np.abs(got[1:, 3:])) > 1e-3
+        other = held_torque_reference(P, t, False, torque_read_with_new_inputs=True)
+        assert np.max(np.abs(got[:, 3:] - other[:, 3:])) > 1e-4
+    # "commanded" is the law without d2_hold: its d2_hat is the plain reference's
+    if observer_torque == "commanded":
+        plain = controller_reference(t, P)
+        np.testing.assert_allclose(got[:, 0:3], plain[:, 15:18], rtol=0,
+                                   atol=CONTROLLER_TOL)
+
+
+def test_controller_refuses_an_unknown_observer_torque(fmu_paths):
+    error = refusal(str(fmu_paths["ASTFTSMC"]), {"observer_torque": "held"})
+    assert "observer_torque='held' must be 'commanded' or 'applied'" in str(error)
 
 
 # ----------------------------------------------------------------------------------

@@ -111,6 +111,8 @@ def _standalone_cases():
                    {"input_interpolation": 2})]
     cases += [("ASTFTSMC", "tests' controller table", ctrl_table,
                {"observer_feedback": False, "lam": 8.0}),
+              ("ASTFTSMC", "tests' controller table", ctrl_table,
+               {"observer_torque": "applied", "input_interpolation": 1}),
               ("Disturbance", "none", None, {}),
               ("Disturbance", "none", None, {"d2_phi_noise_std": 0.1,
                                              "d2_phi_schedule_n": 2,
@@ -224,6 +226,7 @@ REFUSALS = [
                      "d2_theta_noise_sample_time": 0.0}),
     ("QuadrotorAttitude", {"cos_theta_min": 1.0}),
     ("AttitudeReference", {"kernel": "native"}),
+    ("ASTFTSMC", {"observer_torque": "held", "K1_psi0": -1.0}),
 ]
 
 

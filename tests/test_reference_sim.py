@@ -132,3 +132,49 @@ def test_observer_feedback_switch_changes_the_loop_but_not_the_estimates_inputs(
     assert on["u_phi"][0] == off["u_phi"][0]          # hats are zero at t = 0
     assert np.max(np.abs(on["u_phi"] - off["u_phi"])) > 1e-3
     assert np.max(np.abs(off["d1_hat_phi"])) > 1e-3   # the observer still runs
+
+
+def test_sampled_mode_holds_the_torque_over_each_period():
+    """sample_time: u is computed at each sampling instant and held (rows every RK4
+    step show it constant over each period of 25 steps, changing between periods);
+    d2_hold is 0 until the first period is over, then non-zero ("commanded") or
+    exactly 0 ("applied", where d2_lumped is d2 itself); the first period's d2_hold
+    is the mean of (f + g u_held) - commanded acceleration over it, here recomputed
+    from the rows' states by the trapezoid rule: agrees to 1e-5 rad/s2 (measured
+    4.8e-6, of d2_hold values about 1e-2: the trapezoid's own error)."""
+    from astftsmc.control import astftsmc_law
+    from astftsmc.dynamics import attitude_acceleration
+    h, period = 2e-5, 5e-4
+    n = round(period / h)
+    r = simulate(CASE2, step=h, output_interval=h, stop_time=4 * period,
+                 sample_time=period)
+    u = r["u_phi"]
+    for k in range(0, 4 * n, n):
+        assert np.all(u[k:k + n] == u[k])
+    assert len(set(u[0:4 * n:n])) == 4
+    assert np.all(r["d2_hold_phi"][:n] == 0.0) and np.all(r["d2_hold_phi"][n:] != 0.0)
+    # the first period's mean, from the recorded states
+    g, J = CASE2.gains, CASE2.J_controller
+    u_held = tuple(r[0][f"u_{ax}"] for ax in AXES)
+    delta = []
+    for row in r[:n + 1]:
+        meas = tuple(row[c] for c in PLANT_STATES)
+        ref = tuple(row[f"{p}{ax}_ref"] for p in ("", "d", "dd") for ax in AXES)
+        state = tuple(row[c] for c in STATE_NAMES)
+        # the commanded acceleration is f + g u of the law's own torque
+        u_law = astftsmc_law(*meas, ref, state, g, *J)[0]
+        a_cmd = attitude_acceleration(*meas[:2], *meas[3:], *u_law, *J)
+        a_held = attitude_acceleration(*meas[:2], *meas[3:], *u_held, *J)
+        delta.append(np.subtract(a_held, a_cmd))
+    mean = np.trapezoid(np.array(delta), dx=h, axis=0) / period
+    got = np.array([r[n][f"d2_hold_{ax}"] for ax in AXES])
+    np.testing.assert_allclose(got, mean, rtol=0, atol=1e-5)
+    applied = simulate(CASE2, step=1e-4, output_interval=1e-4, stop_time=0.002,
+                       sample_time=5e-4, observer_torque="applied")
+    for ax in AXES:
+        assert np.all(applied[f"d2_hold_{ax}"] == 0.0)
+        assert np.all(applied[f"d2_lumped_{ax}"] == applied[f"d2_{ax}"])
+    with pytest.raises(ValueError, match="sample_time"):
+        simulate(CASE2, stop_time=0.01, sample_time=2.5e-4)
+    with pytest.raises(ValueError, match="observer_torque"):
+        simulate(CASE2, stop_time=0.01, sample_time=1e-3, observer_torque="held")
