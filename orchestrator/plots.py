@@ -105,8 +105,11 @@ def closed_loop_figure(result, title=""):
     stay visible). Row 2: the tracking error e, |e| on a log scale (transient and
     steady state on one axis), the adaptive gain K1. Row 3: the torques over the
     whole run and after 2 s (the steady state, scaled by itself). Row 4: the
-    mismatched disturbance d1 and the matched d2 with their estimates. Where the three
-    axes share a panel they differ in colour and line style.
+    mismatched disturbance d1 and the matched d2 with their estimates, and (with the
+    controller's d2_hold_* recorded) what the matched estimate is off by after 2 s:
+    from d2, and from the lumped d2 + d2_hold that observer channel 2 estimates under
+    the held torque (README, "What the observer estimates"). Where the three axes
+    share a panel they differ in colour and line style.
     Columns other than time, the angles and their references are optional.
     """
     missing = can_draw_closed_loop(result)
@@ -122,7 +125,8 @@ def closed_loop_figure(result, title=""):
         ax[a] = fig.add_subplot(grid[0, 2 * k:2 * k + 2])
     for key, cell in (("e", grid[1, 0:2]), ("abs_e", grid[1, 2:4]), ("K1", grid[1, 4:6]),
                       ("u", grid[2, 0:3]), ("u_steady", grid[2, 3:6]),
-                      ("d1", grid[3, 0:3]), ("d2", grid[3, 3:6])):
+                      ("d1", grid[3, 0:2]), ("d2", grid[3, 2:4]),
+                      ("d2_error", grid[3, 4:6])):
         ax[key] = fig.add_subplot(cell)
     abs_e = []
     for a in AXES:
@@ -150,6 +154,7 @@ def closed_loop_figure(result, title=""):
             if f"d{k}_hat_{a}" in names:
                 ax[f"d{k}"].plot(t, result[f"d{k}_hat_{a}"], color=c, ls=ls, lw=0.8,
                                  label=rf"$\hat d_{k}$ {SYMBOL[a]}")
+        _matched_estimate_error(ax["d2_error"], result, a, steady)
     _abs_log(ax["abs_e"], abs_e)
     after = STEADY_AFTER if steady.sum() < len(t) else t[0]
     labels = {
@@ -160,21 +165,39 @@ def closed_loop_figure(result, title=""):
         "u_steady": (f"control torque after {after:g} s", "U (N m)"),
         "d1": ("mismatched disturbance and estimate", "$d_1$ (rad/s)"),
         "d2": ("matched disturbance and estimate", r"$d_2$ (rad/s$^2$)"),
+        "d2_error": (f"matched estimate error after {after:g} s",
+                     r"$\hat d_2$ error (rad/s$^2$)"),
     }
     for key, (name, unit) in labels.items():
         p = ax[key]
-        p.set_title(name, pad=22)
+        p.set_title(name, pad=34 if key == "d2_error" else 22)   # two legend rows
         p.set_ylabel(unit)
         if not p.lines:
             _not_recorded(p, {"u": "torques", "u_steady": "torques", "K1": "K1",
-                              "d1": "d1", "d2": "d2"}.get(key, key))
+                              "d1": "d1", "d2": "d2",
+                              "d2_error": "d2, d2_hat or d2_hold"}.get(key, key))
     for p in fig.axes:
         p.grid(True, alpha=0.3)
         p.set_xlabel("time (s)")
-        _legend_above(p, ncol=6)
+        _legend_above(p, ncol=3 if p is ax["d2_error"] else 6)
     if title:
         fig.suptitle(title)
     return fig
+
+
+def _matched_estimate_error(panel, result, a, steady):
+    """d2_hat - d2 (solid) and d2_hat - (d2 + d2_hold) (thin, lighter) of axis ``a``
+    after STEADY_AFTER: the second is what observer channel 2 is left with once the
+    held torque's acceleration error is counted (the lumped matched disturbance)."""
+    names = result.dtype.names
+    if not all(f"{n}_{a}" in names for n in ("d2", "d2_hat", "d2_hold")):
+        return
+    t = result["time"][steady]
+    off = result[f"d2_hat_{a}"][steady] - result[f"d2_{a}"][steady]
+    panel.plot(t, off, color=COLORS[a], ls=AXIS_STYLES[a], lw=0.9,
+               label=rf"$\hat d_2 - d_2$ {SYMBOL[a]}")
+    panel.plot(t, off - result[f"d2_hold_{a}"][steady], color=COLORS[a], lw=0.5,
+               alpha=0.6, label=rf"$\hat d_2 - (d_2 + d_{{2,hold}})$ {SYMBOL[a]}")
 
 
 def save_closed_loop_figure(result, path, title=""):
