@@ -459,6 +459,7 @@ def test_controller_without_observer_feedback(fmu_paths, kernel):
     np.testing.assert_allclose(got_on[0, 0:6], got_off[0, 0:6], rtol=0, atol=1e-12)
 
 
+@memoized
 def held_torque_reference(P, t, applied, torque_read_with_new_inputs=False):
     """(d2_hat, d2_hold) at t_k of the spec's controller in FMPy's loop, with the
     torque of the communication point held: the torque the FMU last output, which
