@@ -136,3 +136,25 @@ def test_sampled_reference_agrees_with_the_cosimulation(fmu_dir, case2_reference
                                       ref[f"d2_{ax}"] + ref[f"d2_hold_{ax}"])
     # the sampled reference's first d2_hold is the mean over [0, 1 ms], and u is held
     assert np.all(ref["d2_hold_phi"][:1] == 0.0) and np.any(ref["d2_hold_phi"][1:] != 0)
+
+
+def test_case2_figure_draws_d2_hat_against_d2_and_the_lumped_term(fmu_dir):
+    """The closed-loop figure's "matched estimate error" panel: per axis d2_hat - d2
+    and d2_hat - (d2 + d2_hold), after 2 s, the curves being those differences."""
+    from orchestrator import plots
+    rows = cosim(fmu_dir, 3.0, "commanded")
+    plain = rows.astype([(n.split(".", 1)[-1], rows.dtype[n]) for n in rows.dtype.names])
+    fig = plots.closed_loop_figure(plain, "case2")
+    try:
+        panel, = [p for p in fig.axes if p.get_title() == "matched estimate error after 2 s"]
+        assert len(panel.lines) == 6
+        late = plain["time"] >= 2.0
+        for i, ax in enumerate(AXES):
+            off, lumped = panel.lines[2 * i], panel.lines[2 * i + 1]
+            assert off.get_xdata().min() >= 2.0
+            np.testing.assert_array_equal(off.get_ydata(), (plain[f"d2_hat_{ax}"]
+                                                            - plain[f"d2_{ax}"])[late])
+            np.testing.assert_array_equal(lumped.get_ydata(),
+                                          lumped_error(rows, ax)[late])
+    finally:
+        plots.plt.close(fig)
