@@ -94,7 +94,7 @@ def test_describe_an_fmu_lists_parameters_ports_and_documentation(fmu_dir, tmp_p
     p = run_cli("describe", str(fmu))
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
-    for section in ("inputs (15):", "outputs (18):", "parameters ("):
+    for section in ("inputs (15):", "outputs (21):", "parameters ("):
         assert any(line.strip().startswith(section) for line in lines), section
     lam = next(line.split() for line in lines if line.split()[:1] == ["lam"])
     assert lam[1:4] == ["Real", "-", "10.0"] and "surface gain" in " ".join(lam)
