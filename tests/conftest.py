@@ -1,8 +1,10 @@
-"""Shared fixtures: the FMUs are built once per test session into a temporary folder,
-so the tests exercise the build itself and never a stale build/fmus/."""
+"""Shared fixtures: the FMUs are built once per test run into a temporary folder that
+every process of the run shares (pytest-xdist's workers), so the tests exercise the
+build itself and never a stale build/fmus/."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -68,7 +70,6 @@ def pytest_configure(config):
 
 def _run_dir():
     import os
-    from pathlib import Path
     return Path(os.environ[_RUN_DIR])
 
 
@@ -94,7 +95,6 @@ def _result_path(name):
 def _start(name, *args):
     """Start job ``name`` unless another process of the run already has."""
     import os
-    from pathlib import Path
     try:
         os.close(os.open(_run_dir() / f"{name}.started", os.O_CREAT | os.O_EXCL))
     except FileExistsError:
@@ -114,6 +114,21 @@ def pytest_collection_finish(session):
     for name in _wanted:
         if not _JOBS[name][1]:
             _start(name)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``--dist loadgroup``), every test of a module that computes
+    something once for the module (a module-scoped fixture, a memoized reference) runs
+    on one worker, or each worker would compute it again (reproduce: 35 s of CPU);
+    the other tests go wherever a worker is free."""
+    shared = {}
+    for item in items:
+        module = item.module
+        if module not in shared:
+            source = Path(module.__file__).read_text()
+            shared[module] = 'scope="module"' in source or "@memoized" in source
+        if shared[module]:
+            item.add_marker(pytest.mark.xdist_group(Path(module.__file__).stem))
 
 
 def _result(name):
@@ -191,8 +206,6 @@ def fmu_paths(fmu_dir):
 @pytest.fixture(scope="session")
 def probe_fmu():
     """tests/fmus/astftsmc_test_probe.py built like our FMUs."""
-    from pathlib import Path
-
     from fmus.build import build_fmu
     script = Path(__file__).parent / "fmus" / "astftsmc_test_probe.py"
     out = _built_once("probe", lambda out: build_fmu("Probe", out, script=script))
