@@ -19,10 +19,12 @@ ramped) over each step.
 
 import numpy as np
 
+from orchestrator.timegrid import StepGrid
+
 from .control import (AXES, OBSERVER_TORQUES, STATE_NAMES, astftsmc_law,
                       held_torque_rates, initial_state, super_twisting_gain)
 from .dynamics import body_rates, plant_rates
-from .integrate import StepGrid, rk4_step
+from .integrate import rk4_step
 from .paper import ClosedLoopCase
 from .signals import disturbance, harmonic
 

@@ -43,7 +43,7 @@ C  master cost per communication step on a chain source -> gain -> gain -> gain
    run of ours first pays the one-off imports of the chain's FMUs for every tool (they
    share this process); then each tool runs ``repeats`` times interleaved, and the
    fastest repeat counts (the machine is shared; the JSON keeps every repeat).
-D  ``orchestrator.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) and its
+D  ``studies.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) and its
    speed-up over ``workers=1`` (target >= 1.8); ``--skip-d1`` skips the 1-worker run.
 E  peak resident memory (ru_maxrss from os.wait4) of A's cold subprocess against the
    size of what it recorded (rows x columns x 8 bytes of the result CSV, read back):
@@ -484,7 +484,7 @@ def figure_c(s: Settings):
 # -- D: reproduce on 2 workers and on 1 --------------------------------------------------
 
 def figure_d(s: Settings):
-    from orchestrator.study import reproduce
+    from studies.study import reproduce
     rows = []
     walls = {}
     for workers in (2, 1):

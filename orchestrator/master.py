@@ -63,13 +63,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from astftsmc.integrate import StepGrid
-
 from . import stepper
 from .recording import Recorder
 from .scenario import fmi_value
 from .slave import FMUError, claim_logger, slave as load_slave
 from .system import Connection, System
+from .timegrid import StepGrid
 
 
 class AlgebraicLoopError(ValueError):

@@ -134,10 +134,14 @@ class Recorder:
 
 
 def versions():
+    from importlib.metadata import PackageNotFoundError, version
+
     import fmpy
     import pythonfmu
-
-    from astftsmc import __version__
+    try:        # the distribution's version, not the mathematics package's
+        __version__ = version("astftsmc-fmi")
+    except PackageNotFoundError:
+        __version__ = "not installed"
     return {"astftsmc-fmi": __version__, "python": platform.python_version(),
             "numpy": np.__version__, "fmpy": fmpy.__version__,
             "pythonfmu": pythonfmu.__version__}

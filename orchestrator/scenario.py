@@ -50,9 +50,8 @@ from pathlib import Path
 import fmpy
 from fmpy import read_model_description
 
-from astftsmc.integrate import StepGrid
-
 from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
+from .timegrid import StepGrid
 
 log = logging.getLogger("orchestrator")
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"

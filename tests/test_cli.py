@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from orchestrator.metrics import paper_metrics
+from studies.metrics import paper_metrics
 
 
 def run_cli(*args):
@@ -155,7 +155,7 @@ def test_short_runs_are_not_compared_with_the_paper(tmp_path, fmu_dir, stop, com
 
 
 def test_paper_comparison_rule():
-    from orchestrator.metrics import paper_comparison
+    from studies.metrics import paper_comparison
     t = np.round(np.arange(0, 20.0005, 0.001), 9)
     r = np.zeros(len(t), dtype=[(n, float) for n in (
         "time", "phi", "theta", "psi", "phi_ref", "theta_ref", "psi_ref")])

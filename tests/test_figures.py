@@ -15,9 +15,9 @@ from fmpy.util import read_csv
 
 matplotlib.use("Agg")
 
-from orchestrator import plots  # noqa: E402
+from studies import plots  # noqa: E402
 from orchestrator.recording import unqualified  # noqa: E402
-from orchestrator.study import EXPERIMENTS, paper_figures  # noqa: E402
+from studies.study import EXPERIMENTS, paper_figures  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 AXES = ("phi", "theta", "psi")

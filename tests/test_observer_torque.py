@@ -141,7 +141,7 @@ def test_sampled_reference_agrees_with_the_cosimulation(fmu_dir, case2_reference
 def test_case2_figure_draws_d2_hat_against_d2_and_the_lumped_term(fmu_dir):
     """The closed-loop figure's "matched estimate error" panel: per axis d2_hat - d2
     and d2_hat - (d2 + d2_hold), after 2 s, the curves being those differences."""
-    from orchestrator import plots
+    from studies import plots
     rows = cosim(fmu_dir, 3.0, "commanded")
     plain = rows.astype([(n.split(".", 1)[-1], rows.dtype[n]) for n in rows.dtype.names])
     fig = plots.closed_loop_figure(plain, "case2")

@@ -6,7 +6,7 @@ import pytest
 
 from astftsmc.control import STATE_NAMES
 from astftsmc.paper import CASE1, CASE2, PAPER_TABLES
-from astftsmc.integrate import StepGrid
+from orchestrator.timegrid import StepGrid
 from astftsmc.reference_sim import ClosedLoop, PLANT_STATES, simulate
 
 AXES = ("phi", "theta", "psi")

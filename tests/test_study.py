@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from astftsmc.paper import PAPER_TABLES
-from orchestrator.metrics import control_metrics
-from orchestrator.study import SCENARIOS, reproduce
+from studies.metrics import control_metrics
+from studies.study import SCENARIOS, reproduce
 
 AXES = ("phi", "theta", "psi")
 

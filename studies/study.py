@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .api import run
+from orchestrator.api import run
 from .metrics import (AXES, PAPER_SUM_HORIZON, PAPER_TS, control_metrics,
                       paper_comparison, paper_metrics)
-from .recording import unqualified, versions
-from .scenario import DEFAULT_FMU_DIR, load
+from orchestrator.recording import unqualified, versions
+from orchestrator.scenario import DEFAULT_FMU_DIR, load
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

@@ -1,0 +1,306 @@
+"""The quadrotor study's sub-commands of ``python -m orchestrator`` (added by
+:data:`orchestrator.cli.FRONT_ENDS`) and what ``run`` prints and draws of a
+closed-loop result.
+
+- ``reference CASE`` runs the monolithic reference simulation of one of the paper's
+  cases, with the outputs of ``run``.
+- ``compare`` and ``reproduce`` run campaigns (the paper's study) on Dask workers,
+  with progress on stderr.
+"""
+
+import sys
+import time
+from pathlib import Path
+
+from astftsmc.paper import CASES, PAPER_TABLES
+from orchestrator.cli import FMU_DIR_HELP, _check_plot, _fail, _finite
+from orchestrator.recording import numeric, unqualified, write
+
+from . import plots
+from .metrics import AXES, PAPER_SUM_HORIZON, paper_comparison
+
+
+def _span(t0, t1):
+    return f"{t0:g}-{t1:g} s"
+
+
+def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
+    """The paper's four metrics of a closed-loop result, beside the paper's Table 2 or
+    3 only where the run covers the window the paper's value is taken over (see
+    :func:`studies.metrics.paper_comparison`)."""
+    case = CASES.get(case_name)
+    paper = PAPER_TABLES.get((case_name, controller))
+    c = paper_comparison(result, case.stop_time if case else None)
+    table = {("case1", "ASTFTSMC"): "Table 2", ("case1", "ASTNTSMC"): "Table 2",
+             ("case2", "ASTFTSMC"): "Table 3", ("case2", "ASTNTSMC"): "Table 3"}.get(
+                 (case_name, controller), "the paper")
+    mean_window = c["mean_window"]
+    print(f"tracking metrics, mean of {', '.join(AXES)} "
+          f"(MSE, EV over {_span(*mean_window)}, {c['mean']['samples']} rows; ISE, IAE "
+          f"as the paper's sums over {c['sums']['samples']} samples, Ts = 1 ms, "
+          f"{_span(*c['sum_window'])}):", file=out)
+    for name in ("MSE", "EV", "ISE", "IAE"):
+        means = name in ("MSE", "EV")
+        value = (c["mean"] if means else c["sums"])[name][1]
+        line = f"  {name:4s} {value:11.4e}"
+        if paper and c["mean_covered" if means else "sums_covered"]:
+            line += f"   paper {paper[name]:11.4e}   ratio {value / paper[name]:6.3f}"
+        print(line, file=out)
+    if not paper:
+        return
+    if not (c["mean_covered"] and c["sums_covered"]):
+        which = ("MSE and EV" if c["sums_covered"] else
+                 "ISE and IAE" if c["mean_covered"] else "any metric")
+        print(f"not compared with {table} for {which}: the paper's MSE and EV are "
+              f"over {_span(0, case.stop_time)} (the case's horizon), its ISE and IAE "
+              f"over {_span(0, PAPER_SUM_HORIZON)} at 1 ms; this run covers "
+              f"{_span(*c['span'])}"
+              + (f" ({c['why']})" if c["why"] else "") + ".", file=out)
+    if controller == "ASTNTSMC":
+        print("note: our ASTNTSMC is the literature form with gains from a stated rule "
+              "(the paper's own law is not published): its row is a different "
+              "controller's.", file=out)
+    if changed:
+        print(f"note: {', '.join(changed)} changed from the scenario's; the paper's "
+              f"values are for its own settings.", file=out)
+
+
+def report_run(rows, name, plot, title, controller="ASTFTSMC", units=None, changed=()):
+    """Metrics and figure of a result. A closed-loop result with port-named columns
+    (the angles and their references) gets the paper's metrics and the closed-loop
+    figure; any other result with ``plot`` gets every recorded output against time,
+    and a note saying why. Columns may be "component.variable" or port names."""
+    try:
+        ports, why = unqualified(rows), None
+    except ValueError as e:
+        ports, why = None, str(e)
+    needed = ("time",) + AXES + tuple(f"{a}_ref" for a in AXES)
+    missing = [] if ports is None else [c for c in needed if c not in ports.dtype.names]
+    closed_loop = ports is not None and not missing
+    if closed_loop and len(rows) >= 2:
+        _print_metrics(ports, name, sys.stdout, controller, changed)
+    if not plot:
+        return 0
+    if len(rows) < 2:
+        return _fail(f"--plot {plot}: the run has {len(rows)} row; a figure needs two "
+                     "(nothing written)")
+    Path(plot).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        if closed_loop:
+            plots.save_closed_loop_figure(ports, plot, title)
+        else:
+            reason = why or ("the closed-loop figure needs the columns "
+                             + ", ".join(missing))
+            plots.save(plots.outputs_figure(numeric(rows), title, units), plot)
+            print(f"note: {plot} shows every recorded output against time, one panel "
+                  f"per component and unit: {reason}")
+    except (KeyError, ValueError) as e:
+        return _fail(f"{plot}: cannot plot this result: {e}")
+    print(f"wrote {plot}")
+    return 0
+
+
+def cmd_reference(args):
+    from astftsmc.reference_sim import simulate
+    from orchestrator.recording import OutputError, check_output
+
+    case = CASES[args.case]
+    out = args.output_file or f"results/{case.name}_reference.csv"
+    try:
+        check_output(out)
+        _check_plot(args.plot, (), out)
+    except OutputError as e:
+        return _fail(str(e))
+    try:
+        result = simulate(case, step=args.step, output_interval=args.output_interval,
+                          stop_time=args.stop_time)
+    except (ValueError, FloatingPointError) as e:
+        return _fail(f"{args.case}: {e}")
+    try:
+        out, meta = write(out, result, {"case": case.name, "simulator": "monolithic RK4 reference",
+                       "step": args.step, "output_interval": args.output_interval,
+                       "stop_time": float(result["time"][-1]),
+                       "case_settings": repr(case)})
+    except OutputError as e:
+        return _fail(str(e))
+    print(f"wrote {out} ({len(result)} rows) and {meta}")
+    return report_run(result, case.name, args.plot,
+                   f"{case.name}: ASTFTSMC, monolithic reference")
+
+
+class _CampaignProgress:
+    """Progress of a campaign on stderr: a tqdm bar on a terminal; otherwise (piped,
+    a log file) one plain line per finished run, "3/10 runs done, ~12 s left"."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.started = time.perf_counter()
+        self.bar = None
+
+    def announce(self, text):
+        if self.bar is not None:
+            self.bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def __call__(self, done, total, outcome):
+        elapsed = time.perf_counter() - self.started
+        what = f"{outcome.spec.label}" + (
+            f" ({Path(outcome.spec.scenario).stem})" if outcome.spec.scenario else "")
+        failed = " FAILED" if outcome.error else ""
+        if self.stream.isatty():
+            if self.bar is None:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, unit="run", file=self.stream,
+                                desc="runs", dynamic_ncols=True)
+            self.bar.set_postfix_str(f"last: {what}{failed}", refresh=False)
+            self.bar.update(1)
+            if done == total:
+                self.bar.close()
+            return
+        if done < total:
+            left = elapsed / done * (total - done)
+            tail = f"~{left:.0f} s left"
+        else:
+            tail = f"all in {elapsed:.0f} s"
+        print(f"{done}/{total} runs done, {tail} ({what}{failed}: "
+              f"{outcome.wall_time:.1f} s)", file=self.stream, flush=True)
+
+
+def cmd_reproduce(args):
+    from orchestrator.scenario import ScenarioError
+
+    from .study import reproduce
+
+    try:
+        progress = _CampaignProgress()
+        result = reproduce(args.output_dir, args.fmu_dir, args.workers, progress,
+                           progress.announce)
+    except (ScenarioError, KeyError, ValueError) as e:
+        return _fail(str(e).strip("'\""))
+    out = Path(args.output_dir)
+    print(f"wrote {out / 'report.md'} and its figures ({result['wall_time']:.0f} s)")
+    for text, holds in result["claims"]:
+        print(f"  {'holds' if holds else 'DOES NOT HOLD'}: {text}")
+    return 0
+
+
+def cmd_compare(args):
+    from orchestrator.scenario import ScenarioError, load
+
+    from . import plots
+    from .metrics import control_metrics
+    from .study import RunSpec, run_campaign
+
+    try:
+        system = load(args.scenario, args.fmu_dir)
+    except ScenarioError as e:
+        return _fail(str(e))
+    base = {c.name: c for c in system.components.values()}
+    labels = [x.strip() for x in args.controllers.split(",") if x.strip()]
+    specs = []
+    for label in labels:
+        if label in system.variants:
+            specs.append(RunSpec(str(args.scenario), label, label))
+        elif any(c.fmu.stem == label for c in base.values()):
+            specs.append(RunSpec(str(args.scenario), None, label))
+        else:
+            return _fail(f"{args.scenario}: no controller {label!r}: the scenario's own "
+                         f"FMUs are {', '.join(c.fmu.stem for c in base.values())}, its "
+                         f"variants {', '.join(system.variants) or 'none'}")
+    overrides = {k: v for k, v in dict(stop_time=args.stop_time).items() if v}
+    specs = [RunSpec(s.scenario, s.variant, s.label, overrides) for s in specs]
+    try:
+        progress = _CampaignProgress()
+        outcomes = run_campaign(specs, args.fmu_dir, args.workers, progress,
+                                progress.announce)
+    except (ScenarioError, ValueError, KeyError) as e:
+        return _fail(f"{args.scenario}: {e}")
+    out = Path(args.output_dir or f"results/compare-{system.name}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        return _fail(f"{out}: cannot make the output folder: {e.strerror or e}")
+    names = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
+             "effort", "chattering")
+    table = ["| controller | " + " | ".join(names) + " |",
+             "|---|" + "---|" * len(names)]
+    usable = {}
+    for o in outcomes:
+        if o.error:
+            print(f"error: {o.spec.label}: {' '.join(str(o.error).split())}",
+                  file=sys.stderr)
+        if o.rows is None or len(o.rows) < 2:
+            table.append(f"| {o.spec.label} | " + " | ".join("failed" for _ in names)
+                         + " |")
+            continue
+        usable[o.spec.label] = o.rows
+        m = control_metrics(o.rows)
+        table.append(f"| {o.spec.label} | " + " | ".join(
+            f"{m[n][1]:.4g}" if n in m else "n/a" for n in names) + " |")
+    (out / "metrics.md").write_text("\n".join(table) + "\n")
+    print("\n".join(table))
+    if usable:
+        for name, quantity, title, more in (
+                ("angle", "angle", "attitude and reference", {}),
+                ("error", "abs_error", "|tracking error|, log scale", {}),
+                ("torque", "torque", "control torques", {"steady_after": 2.0})):
+            plots.save(plots.overlay_figure(usable, quantity,
+                                            f"{system.name}: {title}", **more),
+                       out / f"{name}.png")
+        print(f"wrote {out}/metrics.md and angle.png, error.png, torque.png")
+    else:
+        print(f"wrote {out}/metrics.md (no run gave rows to plot)")
+    return 1 if any(o.error for o in outcomes) else 0
+
+
+def add_commands(sub):
+    """Add reference, compare and reproduce to the sub-command parsers ``sub``."""
+    ref = sub.add_parser(
+        "reference", help="run the monolithic reference simulation of a paper case",
+        description="Run one of the paper's cases as one ODE (plant, observer, "
+                    "controller, signals) with fixed-step RK4, write the result CSV and "
+                    "metadata, print the paper's metrics, optionally plot.")
+    ref.add_argument("case", choices=sorted(CASES), help="the paper's experiment")
+    ref.add_argument("--stop-time", type=_finite, default=None,
+                     help="end of the simulation in s (default: the case's)")
+    ref.add_argument("--step", type=_finite, default=1e-4,
+                     help="RK4 step in s (default: 1e-4)")
+    ref.add_argument("--output-interval", type=_finite, default=1e-3,
+                     help="interval between recorded rows in s, a whole multiple of "
+                          "the step (default: 1e-3)")
+    ref.add_argument("--output-file", help="result CSV (default: "
+                                           "results/<case>_reference.csv)")
+    ref.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
+    ref.set_defaults(run=cmd_reference)
+
+    compare = sub.add_parser("compare", help="run a scenario with several controllers",
+                             description="Run the same experiment with each controller "
+                                         "(the scenario's own, or its [variants.*]) and "
+                                         "write one metrics table and overlaid figures.")
+    compare.add_argument("scenario", help="scenario file (.toml)")
+    compare.add_argument("--controllers", required=True,
+                         help="comma-separated: the scenario's controller FMU name "
+                              "(e.g. ASTFTSMC) and/or variant labels")
+    compare.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
+    compare.add_argument("--output-dir", help="folder of metrics.md and the figures "
+                                              "(default: results/compare-<scenario>)")
+    compare.add_argument("--workers", type=int, default=2,
+                         help="parallel worker processes (default 2; 1: in process)")
+    compare.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    compare.set_defaults(run=cmd_compare)
+
+    repro = sub.add_parser("reproduce", help="the paper's simulation section: every "
+                                             "experiment, tables, figures, report",
+                           description="Run the robustness test, Case 1 and Case 2 with "
+                                       "ASTFTSMC and the baselines on Dask worker "
+                                       "processes; write report.md with Tables 2 and 3 "
+                                       "side by side with the paper, figures 3 to 7, "
+                                       "the settings and the assumptions.")
+    repro.add_argument("--output-dir", default="results/reproduce",
+                       help="folder of report.md, summary.json and the figures "
+                            "(default: results/reproduce)")
+    repro.add_argument("--workers", type=int, default=2,
+                       help="parallel worker processes (default 2; 1: in process)")
+    repro.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    repro.set_defaults(run=cmd_reproduce)
