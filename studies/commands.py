@@ -8,6 +8,7 @@ closed-loop result.
   with progress on stderr.
 """
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -175,8 +176,8 @@ def cmd_reproduce(args):
     try:
         progress = _CampaignProgress()
         result = reproduce(args.output_dir, args.fmu_dir, args.workers, progress,
-                           progress.announce)
-    except (ScenarioError, KeyError, ValueError) as e:
+                           progress.announce, args.scheduler)
+    except (ScenarioError, KeyError, ValueError) as e:    # CampaignError is one
         return _fail(str(e).strip("'\""))
     out = Path(args.output_dir)
     print(f"wrote {out / 'report.md'} and its figures ({result['wall_time']:.0f} s)")
@@ -213,7 +214,7 @@ def cmd_compare(args):
     try:
         progress = _CampaignProgress()
         outcomes = run_campaign(specs, args.fmu_dir, args.workers, progress,
-                                progress.announce)
+                                progress.announce, args.scheduler)
     except (ScenarioError, ValueError, KeyError) as e:
         return _fail(f"{args.scenario}: {e}")
     out = Path(args.output_dir or f"results/compare-{system.name}")
@@ -254,6 +255,10 @@ def cmd_compare(args):
     return 1 if any(o.error for o in outcomes) else 0
 
 
+SCHEDULER_HELP = ("run on the workers of an existing Dask cluster (e.g. "
+                  "tcp://10.0.0.5:8786) instead of local worker processes")
+
+
 def add_commands(sub):
     """Add reference, compare and reproduce to the sub-command parsers ``sub``."""
     ref = sub.add_parser(
@@ -287,6 +292,7 @@ def add_commands(sub):
                                               "(default: results/compare-<scenario>)")
     compare.add_argument("--workers", type=int, default=2,
                          help="parallel worker processes (default 2; 1: in process)")
+    compare.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     compare.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     compare.set_defaults(run=cmd_compare)
 
@@ -302,5 +308,125 @@ def add_commands(sub):
                             "(default: results/reproduce)")
     repro.add_argument("--workers", type=int, default=2,
                        help="parallel worker processes (default 2; 1: in process)")
+    repro.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     repro.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     repro.set_defaults(run=cmd_reproduce)
+    add_campaign_command(sub)
+
+
+class CampaignProgress:
+    """Progress of a campaign on stderr: runs done, failed, rate, time left; a tqdm
+    bar on a terminal, else one plain line per 5 % of the runs."""
+
+    def __init__(self, total, stream=None):
+        self.total, self.stream = total, stream or sys.stderr
+        self.done = self.failed = self.shown = 0
+        self.started = time.perf_counter()
+        self.bar = None
+
+    def announce(self, text):
+        if self.bar is not None:
+            self.bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def __call__(self, row):
+        self.done += 1
+        self.failed += row["status"] != "ok"
+        if self.stream.isatty():
+            if self.bar is None:
+                from tqdm import tqdm
+                self.bar = tqdm(total=self.total, unit="run", file=self.stream,
+                                desc="runs", dynamic_ncols=True)
+            self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+            self.bar.update(1)
+            if self.done == self.total:
+                self.bar.close()
+            return
+        twentieths = self.done * 20 // max(self.total, 1)
+        if twentieths > self.shown or self.done == self.total:
+            self.shown = twentieths
+            elapsed = time.perf_counter() - self.started
+            rate = self.done / elapsed if elapsed > 0 else math.inf
+            left = (self.total - self.done) / rate if rate > 0 else math.inf
+            print(f"{self.done}/{self.total} runs ({100 * self.done / self.total:.0f} %),"
+                  f" {self.failed} failed, {rate:.2f} runs/s, "
+                  + (f"~{left:.0f} s left" if self.done < self.total
+                     else f"all in {elapsed:.0f} s"), file=self.stream, flush=True)
+
+
+def cmd_campaign(args):
+    from .campaign import CONFIRM_ABOVE, CampaignError, load_campaign, run_campaign
+    from .campaign_report import figures, summary
+
+    if args.workers < 1:
+        return _fail(f"--workers {args.workers}: needs at least 1")
+    if args.limit is not None and args.limit < 1:
+        return _fail(f"--limit {args.limit}: needs at least 1")
+    try:
+        campaign = load_campaign(args.file, args.fmu_dir)
+        n = campaign.n_runs if args.limit is None else min(args.limit, campaign.n_runs)
+        if n > CONFIRM_ABOVE and not args.yes:
+            return _fail(f"{args.file}: {campaign.n_runs} runs"
+                         + (f" (--limit {args.limit})" if args.limit else "")
+                         + f"; more than {CONFIRM_ABOVE} need --yes (or try --limit N)")
+        out = Path(args.output or f"results/campaign-{Path(args.file).stem}")
+        progress = CampaignProgress(n)
+        where = f"--scheduler {args.scheduler}" if args.scheduler else (
+            f"{args.workers} local worker processes" if args.workers > 1
+            else "this process")
+        progress.announce(f"{args.file}: {n} runs ({len(campaign.variants)} variants x "
+                          f"{campaign.n_grid} grid points x {campaign.samples} samples"
+                          + (f", the first {n}" if n < campaign.n_runs else "")
+                          + f") on {where}, results in {out}")
+        table, ran = run_campaign(campaign, out, args.scheduler, args.workers,
+                                  args.resume, args.limit, args.traces, progress,
+                                  progress.announce)
+    except CampaignError as e:
+        return _fail(str(e))
+    except KeyboardInterrupt:
+        out = Path(args.output or f"results/campaign-{Path(args.file).stem}")
+        _fail(f"interrupted (SIGINT): the finished runs are in {out}; run again with "
+              f"--resume to do the rest")
+        return 130
+    lines = summary(table, campaign)
+    text = "\n".join([f"# Campaign {campaign.path.name}", "",
+                      f"{len(table)} runs of {campaign.scenario.name} "
+                      f"(seed {campaign.seed}), metrics the mean over the three angles; "
+                      f"worst = largest.", ""] + lines) + "\n"
+    (out / "summary.md").write_text(text, encoding="utf-8")
+    names = []
+    for name, fig in figures(table, campaign).items():
+        plots.save(fig, out / name)
+        names.append(name)
+    print("\n".join(lines))
+    print(f"wrote {out / 'results.parquet'} ({len(table)} rows, {ran} run now), "
+          f"{out / 'summary.md'}, " + ", ".join(names))
+    return 1 if any(s != "ok" for s in table["status"].to_pylist()) else 0
+
+
+def add_campaign_command(sub):
+    camp = sub.add_parser(
+        "campaign", help="run a campaign file: sweeps and Monte Carlo over a scenario",
+        description="Run every run of a campaign file (docs/campaigns.md): a scenario "
+                    "varied over parameter grids and random draws, crossed with "
+                    "variants, on Dask workers. One row per run in "
+                    "OUTPUT/results.parquet (written in parts as runs finish), a "
+                    "summary table per variant and figures.")
+    camp.add_argument("file", help="campaign file (.toml)")
+    camp.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
+    camp.add_argument("--workers", type=int, default=2,
+                      help="local worker processes, one thread each (default 2; 1: in "
+                           "this process)")
+    camp.add_argument("--output", metavar="DIR",
+                      help="results folder (default results/campaign-<file>)")
+    camp.add_argument("--resume", action="store_true",
+                      help="continue the campaign in --output: run only the missing runs")
+    camp.add_argument("--limit", type=int, metavar="N", help="the first N runs only")
+    camp.add_argument("--traces", action="store_true",
+                      help="also keep every run's recorded outputs, "
+                           "OUTPUT/traces/run-INDEX.parquet")
+    camp.add_argument("--yes", action="store_true",
+                      help="run a campaign of more than 10000 runs")
+    camp.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    camp.set_defaults(run=cmd_campaign)

@@ -55,21 +55,22 @@ def run_spec(spec: RunSpec, fmu_dir=DEFAULT_FMU_DIR) -> Outcome:
                    else str(result.error), result.wall_time)
 
 
-def _dashboard(cluster):
+def _dashboard(client):
     """The address of the cluster's Dask dashboard, or None if none is served."""
-    services = getattr(getattr(cluster, "scheduler", None), "services", {}) or {}
-    if "dashboard" not in services:
-        return None
     import importlib.util
-    link = cluster.dashboard_link
+    link = client.dashboard_link if "dashboard" in (
+        client.scheduler_info().get("services") or {}) else None
+    if not link:
+        return None
     if importlib.util.find_spec("bokeh") is None:
         link += " (its pages need bokeh, which is not installed: pip install bokeh)"
     return link
 
 
 def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
-                 announce=None):
-    """Outcomes of all specs, in their order; ``workers`` processes (1: this one).
+                 announce=None, scheduler=None):
+    """Outcomes of all specs, in their order; ``workers`` processes (1: this one), or
+    the workers of the Dask cluster at ``scheduler``.
 
     ``progress(done, total, outcome)`` is called as each run finishes (in the order
     they finish); ``announce(text)`` once with the Dask dashboard's address, when a
@@ -80,16 +81,18 @@ def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
         if spec.variant:
             system.with_variant(spec.variant)
     progress = progress or (lambda done, total, outcome: None)
-    if workers <= 1:
+    if workers <= 1 and not scheduler:
         outcomes = []
         for spec in specs:
             outcomes.append(run_spec(spec, fmu_dir))
             progress(len(outcomes), len(specs), outcomes[-1])
         return outcomes
-    from dask.distributed import Client, LocalCluster, as_completed
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
-        link = _dashboard(cluster)
+    from dask.distributed import as_completed
+
+    from .campaign import connect
+    client, close = connect(scheduler, workers)
+    try:
+        link = _dashboard(client)
         if link and announce:
             announce(f"Dask dashboard: {link}")
         futures = client.map(run_spec, specs, fmu_dir=str(fmu_dir), pure=False)
@@ -99,6 +102,8 @@ def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
             outcomes[index[future.key]] = future.result()
             progress(done, len(specs), outcomes[index[future.key]])
         return outcomes
+    finally:
+        close()
 
 
 # -- the paper's simulation section --------------------------------------------------
@@ -196,7 +201,7 @@ def paper_figures(rows):
 
 
 def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
-              announce=None):
+              announce=None, scheduler=None):
     """Run every experiment, write ``out_dir``/report.md with figures; returns a dict
     with the outcomes, metrics and the wall time. ``progress`` and ``announce`` as
     for :func:`run_campaign`."""
@@ -208,7 +213,7 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     specs = [RunSpec(str(SCENARIOS / f"{s}.toml"), v, label) for s, v, label in EXPERIMENTS]
-    outcomes = run_campaign(specs, fmu_dir, workers, progress, announce)
+    outcomes = run_campaign(specs, fmu_dir, workers, progress, announce, scheduler)
     wall = time.perf_counter() - started
     failed = [o for o in outcomes if o.error]
     runs = {}

@@ -1,0 +1,278 @@
+"""Campaigns (studies.campaign, `python -m orchestrator campaign`): a grid gives the
+rows of the single runs, a seeded Monte Carlo does not depend on who runs it (this
+process, local workers, a real `dask scheduler` with two `dask worker`s on loopback),
+a worker killed mid-campaign costs no row, SIGINT and --resume give the table of an
+uninterrupted campaign, and bad campaign files are refused in one line before any
+worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
+
+import itertools
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from orchestrator.api import run
+from orchestrator.recording import unqualified
+from studies import campaign as campaign_module
+from studies.campaign import METRICS, load_campaign, run_campaign
+from studies.metrics import control_metrics
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "scenarios" / "robustness.toml"
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+#: columns that say where and how fast a run ran, not what it computed
+WHERE = ["wall_time", "worker"]
+
+MONTE_CARLO = f"""
+scenario = "{SCENARIO}"
+variants = ["ASTFTSMC", "ASTSMC", "CascadedPID"]
+metrics = {list(METRICS)!r}
+samples = 8
+seed = 11
+[experiment]
+stop_time = 0.2
+[random]
+plant.Jxx = {{ uniform = [-0.3, 0.3], relative = true }}
+plant.phi0 = {{ normal = [0.0, 0.4] }}
+"plant.theta0" = {{ truncated_normal = [0.0, 0.3, -0.5, 0.5] }}
+"""
+
+
+def _file(tmp_path, text, name="c.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _what(table):
+    """The rows without WHERE, each float as its bytes: bit for bit, nan equal to nan
+    (pyarrow's equals says nan != nan)."""
+    return [{k: np.float64(v).tobytes() if isinstance(v, float) else v
+             for k, v in row.items()} for row in table.drop_columns(WHERE).to_pylist()]
+
+
+@pytest.fixture(scope="module")
+def mc_file(tmp_path_factory):
+    return _file(tmp_path_factory.mktemp("mc"), MONTE_CARLO)
+
+
+@pytest.fixture(scope="module")
+def mc_reference(mc_file, fmu_dir, tmp_path_factory):
+    """The Monte Carlo campaign run in this process, one run after the other."""
+    table, ran = run_campaign(load_campaign(mc_file, fmu_dir),
+                              tmp_path_factory.mktemp("mc-here"), workers=1,
+                              announce=lambda text: None)
+    assert ran == 24 and table["status"].to_pylist() == ["ok"] * 24
+    return table
+
+
+def _campaign_cli(*args, **popen):
+    return [sys.executable, "-m", "orchestrator", "campaign", *map(str, args)]
+
+
+def test_grid_rows_equal_single_runs_bit_for_bit(tmp_path, fmu_dir):
+    lam, phi0 = [4.0, 8.0, 16.0], np.linspace(0.2, 1.0, 3).tolist()
+    path = _file(tmp_path, f"""
+scenario = "{SCENARIO}"
+metrics = {list(METRICS)!r}
+[experiment]
+stop_time = 0.1
+[grid]
+"controller.lam" = {lam!r}
+plant.phi0 = {{ linear = [0.2, 1.0, 3] }}
+""")
+    table, _ = run_campaign(load_campaign(path, fmu_dir), tmp_path / "out", workers=1,
+                            announce=lambda text: None)
+    rows = table.to_pylist()
+    assert len(rows) == 9
+    assert sorted((r["controller.lam"], r["plant.phi0"]) for r in rows) == \
+        sorted(itertools.product(lam, phi0))
+    for r in rows:
+        single = run(SCENARIO, fmu_dir, stop_time=0.1, values={
+            "controller.lam": r["controller.lam"], "plant.phi0": r["plant.phi0"]})
+        assert single.error is None
+        m = control_metrics(unqualified(single.rows))
+        assert r["status"] == "ok"
+        bits = lambda x: np.float64(x).tobytes()  # noqa: E731 - bit for bit, nan too
+        assert {k: bits(r[k]) for k in METRICS} == {k: bits(m[k][1]) for k in METRICS}
+
+
+def test_monte_carlo_is_reproducible_and_independent_of_the_workers(
+        mc_file, mc_reference, fmu_dir, tmp_path):
+    table, _ = run_campaign(load_campaign(mc_file, fmu_dir), tmp_path / "w2", workers=2,
+                            announce=lambda text: None)
+    assert _what(table) == _what(mc_reference)
+    rows = mc_reference.to_pylist()
+    J = np.array([r["plant.Jxx"] for r in rows])
+    assert np.all(np.abs(J / 0.0552 - 1) <= 0.3)           # the FMU's Jxx, +-30 %
+    assert np.all(np.abs([r["plant.theta0"] for r in rows]) <= 0.5)
+    by_sample = {}
+    for r in rows:      # every variant of a sample meets the same draws
+        by_sample.setdefault(r["index"] // 3, set()).add(
+            (r["plant.Jxx"], r["plant.phi0"], r["plant.theta0"]))
+    assert all(len(d) == 1 for d in by_sample.values())
+    assert len({d.pop() for d in by_sample.values()}) == 8
+
+
+# -- a real cluster: `dask scheduler` and two `dask worker`s on loopback ---------------
+
+@pytest.fixture(scope="module")
+def cluster():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "dask"]
+    started = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port",
+                                        str(port), "--no-dashboard"], env=ENV, cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            started.append(subprocess.Popen(
+                dask + ["worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                        "--nworkers", "1", "--no-dashboard"], env=ENV, cwd=ROOT,
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from dask.distributed import Client
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, started[1:]
+    finally:
+        for p in reversed(started):
+            p.terminate()
+        for p in reversed(started):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_a_real_cluster_through_scheduler(cluster, mc_file, mc_reference, fmu_dir,
+                                          tmp_path):
+    address, _ = cluster
+    done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
+                                        tmp_path / "out", "--fmu-dir", fmu_dir),
+                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert _what(table) == _what(mc_reference)
+    assert (tmp_path / "out" / "summary.md").exists()
+    assert (tmp_path / "out" / "distributions.png").exists()
+
+
+def _worker_process(nanny):
+    """The worker process a `dask worker` (a nanny) started."""
+    import psutil
+    children = [c for c in psutil.Process(nanny.pid).children(recursive=True)
+                if "resource_tracker" not in " ".join(c.cmdline())]
+    assert children, "the nanny has no worker process"
+    return children[0]
+
+
+def _wait_for_progress(process, runs):
+    """Read the campaign's progress lines until ``runs`` runs are done."""
+    lines = []
+    for line in process.stderr:
+        lines.append(line)
+        head = line.split(" runs (")[0]
+        if "/" in head and head.split("/")[0].isdigit() and \
+                int(head.split("/")[0]) >= runs:
+            return lines
+    raise AssertionError("the campaign ended first: " + "".join(lines))
+
+
+def test_a_worker_killed_mid_campaign_costs_no_row(cluster, fmu_dir, tmp_path):
+    address, workers = cluster
+    path = _file(tmp_path, f"""
+scenario = "{SCENARIO}"
+metrics = ["MSE", "peak"]
+samples = 30
+seed = 3
+[experiment]
+stop_time = 0.3
+[random]
+plant.phi0 = {{ uniform = [-0.5, 0.5] }}
+""")
+    process = subprocess.Popen(_campaign_cli(path, "--scheduler", address, "--output",
+                                             tmp_path / "out", "--fmu-dir", fmu_dir),
+                               env=ENV, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_progress(process, 6)
+        _worker_process(workers[0]).kill()       # SIGKILL, mid-run: the nanny restarts it
+        rest = process.stderr.read()
+        assert process.wait(timeout=300) == 0, rest
+    finally:
+        process.kill()
+    table = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert table["index"].to_pylist() == list(range(30))
+    assert set(table["status"].to_pylist()) == {"ok"}
+
+
+def test_interrupted_and_resumed_gives_the_uninterrupted_table(
+        cluster, mc_file, mc_reference, fmu_dir, tmp_path):
+    out = tmp_path / "out"
+    process = subprocess.Popen(_campaign_cli(mc_file, "--workers", 1, "--output", out,
+                                             "--fmu-dir", fmu_dir),
+                               env=ENV, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_progress(process, 5)
+        process.send_signal(signal.SIGINT)
+        rest = process.stderr.read()
+        assert process.wait(timeout=60) == 130, rest
+    finally:
+        process.kill()
+    assert "--resume" in rest.strip().splitlines()[-1]
+    kept = {i for p in (out / "parts").glob("*.parquet")
+            for i in pq.read_table(p)["index"].to_pylist()}
+    assert 5 <= len(kept) < 24
+    address, _ = cluster            # the rest on the real cluster
+    done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output", out,
+                                        "--resume", "--fmu-dir", fmu_dir),
+                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"resuming: {len(kept)} of 24 runs" in done.stderr
+    table = pq.read_table(out / "results.parquet")
+    assert _what(table) == _what(mc_reference)
+
+
+# -- bad campaign files -----------------------------------------------------------------
+
+BAD = {
+    "unknown parameter": ('[random]\nplant.Jxq = { uniform = [0.0, 1.0] }\n',
+                          "[random] plant.Jxq: unknown parameter"),
+    "negative sigma": ('[random]\nplant.phi0 = { normal = [0.0, -0.1] }\n',
+                       "sigma must be positive"),
+    "empty grid": ('[grid]\n"controller.lam" = []\n', "[grid] controller.lam: an empty grid"),
+    "relative on zero": ('[grid]\nplant.dphi0 = { values = [-0.1, 0.1], relative = true }\n',
+                         "a relative range on plant.dphi0 = 0.0"),
+    "ten million runs": ('samples = 10_000_000\n[random]\nplant.phi0 = { uniform = [0.0, 1.0] }\n',
+                         "10000000 runs; more than 10000 need --yes"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_campaign_files_are_refused_in_one_line_before_any_worker(
+        case, tmp_path, fmu_dir, capsys, monkeypatch):
+    from orchestrator.cli import main
+
+    def no_worker(*a, **k):
+        raise AssertionError("a worker was started")
+    monkeypatch.setattr(campaign_module, "connect", no_worker)
+    monkeypatch.setattr(campaign_module, "execute", no_worker)
+    body, expected = BAD[case]
+    top, _, tables = body.partition("[")
+    path = _file(tmp_path, f'scenario = "{SCENARIO}"\n{top}'
+                 + (f"[{tables}" if tables else ""))
+    code = main(["campaign", str(path), "--output", str(tmp_path / "out"),
+                 "--fmu-dir", str(fmu_dir)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.count("\n") == 1 and err.startswith(f"error: {path}: "), err
+    assert expected in err
+    assert not (tmp_path / "out").exists()
