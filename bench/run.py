@@ -45,6 +45,16 @@ C  master cost per communication step on a chain source -> gain -> gain -> gain
    fastest repeat counts (the machine is shared; the JSON keeps every repeat).
 D  ``studies.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) and its
    speed-up over ``workers=1`` (target >= 1.8); ``--skip-d1`` skips the 1-worker run.
+M  a campaign (studies.campaign.run_campaign) of 200 runs of the robustness scenario
+   over 0.1 s simulated each (initial phi0 drawn per run; 40 runs with --quick) on a
+   local Dask cluster of 1 worker process and of 2. Throughput = runs per wall
+   second between the first finished run and the last (cluster start excluded; the
+   whole call's wall time is in the JSON); M.speedup = 2-worker throughput / 1-worker
+   (target >= 1.8). Scheduling overhead per run = workers x (the time between the
+   first finished run and the last) / (runs - 1) - the median of the runs' own wall
+   time (each measured on its worker around load, run and metrics; the median, since
+   a worker's first run also loads the FMUs), over that median (target <= 5 %), for 1
+   worker (M.overhead) and for 2.
 E  peak resident memory (ru_maxrss from os.wait4) of A's cold subprocess against the
    size of what it recorded (rows x columns x 8 bytes of the result CSV, read back):
    peak / (3 x data + 200 MB), target <= 1.
@@ -71,7 +81,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEN"
+FIGURES = "ABCDEMN"
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
                   for c in ("plant", "controller", "disturbance", "reference")}
@@ -530,6 +540,78 @@ def figure_e(s: Settings):
                 peak / (3 * data + 200 * MB), "x", ("<=", 1.0))]
 
 
+# -- M: campaign throughput on 1 and 2 local workers -------------------------------------
+
+CAMPAIGN = """
+scenario = "{scenario}"
+metrics = ["MSE", "IAE", "peak"]
+samples = {samples}
+seed = 1
+[experiment]
+stop_time = 0.1
+[random]
+plant.phi0 = {{ uniform = [-0.5, 0.5] }}
+"""
+
+
+def campaign_throughput(s: Settings, workers, runs):
+    import numpy as np
+
+    from studies.campaign import load_campaign, run_campaign
+    path = s.tmp / "campaign_m.toml"
+    path.write_text(CAMPAIGN.format(scenario=REPO / "scenarios" / "robustness.toml",
+                                    samples=runs))
+    finished = []
+    started = time.perf_counter()
+    table, ran = run_campaign(load_campaign(path), s.tmp / f"campaign_w{workers}",
+                              workers=workers, progress=lambda row: finished.append(
+                                  time.perf_counter()), announce=lambda text: None)
+    wall = time.perf_counter() - started
+    statuses = set(table["status"].to_pylist())
+    if ran != runs or statuses != {"ok"}:
+        raise RuntimeError(f"{ran} of {runs} runs, statuses {sorted(statuses)}")
+    span = finished[-1] - finished[0]
+    # the median: each worker's first run also unpacks and loads the FMUs
+    run_time = float(np.median(table["wall_time"].to_numpy()))
+    slot = workers * span / (runs - 1)
+    return {"workers": workers, "runs": runs, "wall_s": wall, "span_s": span,
+            "throughput": (runs - 1) / span, "median_run_s": run_time,
+            "overhead": (slot - run_time) / run_time}
+
+
+def figure_m(s: Settings):
+    runs = 40 if s.quick else 200
+    m = {}
+    for workers in (1, 2):
+        try:
+            m[workers] = campaign_throughput(s, workers, runs)
+            log(f"campaign of {runs} runs on {workers} worker(s): "
+                f"{m[workers]['throughput']:.2f} runs/s, overhead "
+                f"{100 * m[workers]['overhead']:.1f} %")
+        except Exception as e:  # noqa: BLE001
+            m[workers] = {"error": f"{type(e).__name__}: {e}"}
+    s.details["M"] = m
+    rows = []
+    for w in (1, 2):
+        what = f"campaign throughput, {w} worker{'s' if w > 1 else ''} ({runs} runs)"
+        rows.append(Row(f"M.w{w}", what, m[w]["throughput"], "run/s")
+                    if "throughput" in m[w] else na(f"M.w{w}", what, "run/s",
+                                                    m[w]["error"]))
+    what = "campaign speed-up, 2 workers / 1"
+    rows.append(Row("M.speedup", what, m[2]["throughput"] / m[1]["throughput"], "x",
+                    (">=", 1.8)) if "throughput" in m[1] and "throughput" in m[2]
+                else na("M.speedup", what, "x", "a campaign failed", (">=", 1.8)))
+    if "median_run_s" in m[1] and "median_run_s" in m[2]:
+        rows.append(Row("M.contention", "median run time, 2 workers / 1 (about 1 when "
+                        "each worker has a core)", m[2]["median_run_s"]
+                        / m[1]["median_run_s"], "x"))
+    for w, id_ in ((1, "M.overhead"), (2, "M.overhead2")):
+        what = f"scheduling overhead per run / run time, {w} worker{'s' if w > 1 else ''}"
+        rows.append(Row(id_, what, 100 * m[w]["overhead"], "%", ("<=", 5))
+                    if "overhead" in m[w] else na(id_, what, "%", m[w]["error"], ("<=", 5)))
+    return rows
+
+
 # -- N: native FMUs ------------------------------------------------------------------------
 
 def native_fmus(s: Settings):
@@ -605,7 +687,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,N)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -617,7 +699,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, N)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -630,7 +712,7 @@ def main(argv=None):
         if path not in sys.path:
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
-               "N": figure_n}
+               "M": figure_m, "N": figure_n}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]
