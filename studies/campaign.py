@@ -352,18 +352,22 @@ def load_campaign(path, fmu_dir=None):
                 raise CampaignError(f"{at} a relative range on {comp}.{var} = "
                                     f"{value!r} (the scenario's value): relative to zero "
                                     f"is zero; give absolute values")
-        try:        # every grid value, and one draw of each distribution, as the run
-            for name, (xs, r) in grid.items():
-                for x in xs:
-                    apply_overrides(system_v, values={
-                        name: campaign._value(label, name, x, r)})
-            if random:
-                apply_overrides(system_v, values={
-                    n: campaign._value(label, n, d.draw(draws(seed, 0, n)), d.relative)
-                    for n, d in random.items()})
+        # every grid value, and one draw of each distribution, as the runs set them
+        checks = [("grid", n, campaign._value(label, n, x, r))
+                  for n, (xs, r) in grid.items() for x in xs]
+        checks += [("random", n, campaign._value(label, n, d.draw(draws(seed, 0, n)),
+                                                 d.relative)) for n, d in random.items()]
+        for section, name, value in checks:
+            try:
+                apply_overrides(system_v, values={name: value})
+            except ScenarioError as e:
+                why = str(e).split(f"--set {name}: ", 1)[-1]
+                raise CampaignError(f"{where} [{section}] {name}: {why}"
+                                    + (f" (variant {label})" if variant else "")) from None
+        try:
             apply_overrides(system_v, **experiment)
         except ScenarioError as e:
-            raise CampaignError(f"{where} {e}".replace("--set ", "")) from None
+            raise CampaignError(f"{where} [experiment]: {e}") from None
     return campaign
 
 
@@ -585,9 +589,17 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
                  traces=False, progress=None, announce=print):
     """Run every missing run of ``campaign`` (the first ``limit``), rows into ``out``;
     returns (the merged table, how many ran now). ``workers=1`` without a scheduler
-    runs in this process. KeyboardInterrupt (Ctrl-C) keeps every finished row."""
+    runs in this process. KeyboardInterrupt (Ctrl-C) keeps every finished row.
+    ``progress(row)`` as each run finishes (``progress.begin(n)`` first, if it has
+    one, with the number of runs to do); ``announce(text)`` for what it is doing."""
     results = Results(out, campaign, resume)
     total = campaign.n_runs if limit is None else min(limit, campaign.n_runs)
+    where = f"--scheduler {scheduler}" if scheduler else (
+        f"{workers} local worker processes" if workers > 1 else "this process")
+    announce(f"{campaign.path}: {total} runs ({len(campaign.variants)} variants x "
+             f"{campaign.n_grid} grid points x {campaign.samples} samples"
+             + (f", the first {total}" if total < campaign.n_runs else "")
+             + f") on {where}, results in {out}")
     done = results.done() if resume else set()
     todo = [i for i in range(total) if i not in done]
     results.prepare()
@@ -597,6 +609,8 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
         trace_dir.mkdir(exist_ok=True)
         trace_dir = str(trace_dir)
     progress = progress or (lambda row: None)
+    if hasattr(progress, "begin"):      # a progress bar over the runs to do now
+        progress.begin(len(todo))
     if done:
         announce(f"resuming: {total - len(todo)} of {total} runs already in {out}")
     try:

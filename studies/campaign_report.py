@@ -32,7 +32,11 @@ def summary(table, campaign):
         for m in metrics:
             values = np.array([cols[m][k] for k in ok], float)
             finite = values[np.isfinite(values)]
-            cells.append(f"{np.median(finite):.4g}" if len(finite) else "n/a")
+            if m == "settling" and len(values):     # never settled: the longest time
+                median = float(np.median(np.where(np.isnan(values), np.inf, values)))
+                cells.append("never settled" if median == np.inf else f"{median:.4g}")
+            else:
+                cells.append(f"{np.median(finite):.4g}" if len(finite) else "n/a")
             if m == "settling" and len(finite) < len(values):
                 worst[m] = None            # a run that never settled is the worst
             else:

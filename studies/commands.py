@@ -330,6 +330,9 @@ class CampaignProgress:
         else:
             print(text, file=self.stream, flush=True)
 
+    def begin(self, total):
+        self.total, self.started = total, time.perf_counter()
+
     def __call__(self, row):
         self.done += 1
         self.failed += row["status"] != "ok"
@@ -372,13 +375,6 @@ def cmd_campaign(args):
                          + f"; more than {CONFIRM_ABOVE} need --yes (or try --limit N)")
         out = Path(args.output or f"results/campaign-{Path(args.file).stem}")
         progress = CampaignProgress(n)
-        where = f"--scheduler {args.scheduler}" if args.scheduler else (
-            f"{args.workers} local worker processes" if args.workers > 1
-            else "this process")
-        progress.announce(f"{args.file}: {n} runs ({len(campaign.variants)} variants x "
-                          f"{campaign.n_grid} grid points x {campaign.samples} samples"
-                          + (f", the first {n}" if n < campaign.n_runs else "")
-                          + f") on {where}, results in {out}")
         table, ran = run_campaign(campaign, out, args.scheduler, args.workers,
                                   args.resume, args.limit, args.traces, progress,
                                   progress.announce)

@@ -11,7 +11,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +72,7 @@ def mc_reference(mc_file, fmu_dir, tmp_path_factory):
     return table
 
 
-def _campaign_cli(*args, **popen):
+def _campaign_cli(*args):
     return [sys.executable, "-m", "orchestrator", "campaign", *map(str, args)]
 
 
@@ -119,6 +118,27 @@ def test_monte_carlo_is_reproducible_and_independent_of_the_workers(
             (r["plant.Jxx"], r["plant.phi0"], r["plant.theta0"]))
     assert all(len(d) == 1 for d in by_sample.values())
     assert len({d.pop() for d in by_sample.values()}) == 8
+
+
+def test_failures_and_the_wall_clock_limit_are_rows(tmp_path, fmu_dir):
+    """theta0 = 1.56 rad starts the plant in its gimbal-lock guard (|cos| < 0.05); a
+    30 s run cannot finish within the 1 s limit (it takes several seconds)."""
+    path = _file(tmp_path, f"""
+scenario = "{SCENARIO}"
+metrics = ["MSE"]
+time_limit = 1.0
+[experiment]
+stop_time = 30.0
+[grid]
+plant.theta0 = [0.1, 1.56]
+""")
+    table, _ = run_campaign(load_campaign(path, fmu_dir), tmp_path / "out", workers=1,
+                            announce=lambda text: None)
+    slow, locked = table.to_pylist()
+    assert slow["status"] == "timeout" and "wall-clock limit of 1 s" in slow["error"]
+    assert 1.0 <= slow["wall_time"] < 1.5        # checked every 100 steps (0.1 s)
+    assert locked["status"] == "failed" and "gimbal lock" in locked["error"]
+    assert np.isnan(slow["MSE"]) and np.isnan(locked["MSE"])
 
 
 # -- a real cluster: `dask scheduler` and two `dask worker`s on loopback ---------------
