@@ -647,8 +647,13 @@ def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, a
         if link:
             announce(f"Dask dashboard: {link}")
         variants = sorted({v or "" for v in campaign.variants.values()})
-        client.run(warm, str(campaign.scenario), str(campaign.fmu_dir),
-                   [v or None for v in variants])
+        try:        # imports and the scenario loaded on every worker, before any run
+            client.run(warm, str(campaign.scenario), str(campaign.fmu_dir),
+                       [v or None for v in variants])
+        except Exception as e:  # noqa: BLE001 - a worker without our code or files
+            raise CampaignError(f"the workers cannot run this campaign: "
+                                f"{type(e).__name__}: {' '.join(str(e).split())}") \
+                from None
         batch = list(tasks(campaign, todo, trace_dir))
         futures = client.map(execute, batch, pure=False,
                              key=[f"run-{t[0]}-{os.getpid()}-{time.time_ns()}"
@@ -657,13 +662,16 @@ def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, a
         for future in as_completed(futures):
             try:
                 row = future.result()
-            except KilledWorker as e:
+            except Exception as e:  # noqa: BLE001 - the run's row says what happened
                 t = by_key[future.key]
                 label, _, values = campaign.run(t[0])
-                row = {"index": t[0], "variant": label,
-                       **{k: v for k, v in values.items()},
-                       **{m: math.nan for m in campaign.metrics}, "status": "lost",
-                       "error": f"its worker died twice: {' '.join(str(e).split())}",
+                why, lost = " ".join(str(e).split()), isinstance(e, KilledWorker)
+                row = {"index": t[0], "variant": label, **values,
+                       **{m: math.nan for m in campaign.metrics},
+                       "status": "lost" if lost else "failed",
+                       "error": (f"its worker died more often than the scheduler "
+                                 f"retries: {why}" if lost
+                                 else f"{type(e).__name__}: {why}"),
                        "wall_time": math.nan, "worker": None}
             results.add(row)
             progress(row)

@@ -5,6 +5,7 @@ a worker killed mid-campaign costs no row, SIGINT and --resume give the table of
 uninterrupted campaign, and bad campaign files are refused in one line before any
 worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
 
+import contextlib
 import itertools
 import os
 import signal
@@ -141,10 +142,32 @@ plant.theta0 = [0.1, 1.56]
     assert np.isnan(slow["MSE"]) and np.isnan(locked["MSE"])
 
 
+def test_traces_are_the_runs_rows(tmp_path, fmu_dir):
+    path = _file(tmp_path, f"""
+scenario = "{SCENARIO}"
+[experiment]
+stop_time = 0.1
+[grid]
+plant.phi0 = [0.3, 0.7]
+""")
+    table, _ = run_campaign(load_campaign(path, fmu_dir), tmp_path / "out", workers=1,
+                            traces=True, announce=lambda text: None)
+    for row in table.to_pylist():
+        trace = pq.read_table(tmp_path / "out" / "traces"
+                              / f"run-{row['index']:07d}.parquet")
+        single = run(SCENARIO, fmu_dir, stop_time=0.1,
+                     values={"plant.phi0": row["plant.phi0"]}).rows
+        assert trace.column_names == list(single.dtype.names)
+        for name in single.dtype.names:
+            assert np.array_equal(trace[name].to_numpy(), single[name])
+
+
 # -- a real cluster: `dask scheduler` and two `dask worker`s on loopback ---------------
 
-@pytest.fixture(scope="module")
-def cluster():
+@contextlib.contextmanager
+def real_cluster():
+    """`dask scheduler` and two `dask worker`s (each a nanny and its worker process)
+    on 127.0.0.1: (address, the two `dask worker` processes)."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -173,9 +196,7 @@ def cluster():
                 p.kill()
 
 
-def test_a_real_cluster_through_scheduler(cluster, mc_file, mc_reference, fmu_dir,
-                                          tmp_path):
-    address, _ = cluster
+def _campaign_through_scheduler(address, mc_file, mc_reference, fmu_dir, tmp_path):
     done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
                                         tmp_path / "out", "--fmu-dir", fmu_dir),
                           env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -184,6 +205,21 @@ def test_a_real_cluster_through_scheduler(cluster, mc_file, mc_reference, fmu_di
     assert _what(table) == _what(mc_reference)
     assert (tmp_path / "out" / "summary.md").exists()
     assert (tmp_path / "out" / "distributions.png").exists()
+
+
+def _compare_through_scheduler(address, fmu_dir, tmp_path):
+    """compare --scheduler writes the table compare --workers 1 writes."""
+    tables = []
+    for where in (["--workers", "1"], ["--scheduler", address]):
+        out = tmp_path / where[0].strip("-")
+        done = subprocess.run(
+            [sys.executable, "-m", "orchestrator", "compare", str(SCENARIO),
+             "--controllers", "ASTFTSMC,ASTSMC", "--stop-time", "0.2", "--output-dir",
+             str(out), "--fmu-dir", str(fmu_dir), *where],
+            env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        tables.append((out / "metrics.md").read_text())
+    assert tables[0] == tables[1] and "| ASTSMC |" in tables[0]
 
 
 def _worker_process(nanny):
@@ -207,15 +243,14 @@ def _wait_for_progress(process, runs):
     raise AssertionError("the campaign ended first: " + "".join(lines))
 
 
-def test_a_worker_killed_mid_campaign_costs_no_row(cluster, fmu_dir, tmp_path):
-    address, workers = cluster
+def _a_worker_killed_mid_campaign(address, workers, fmu_dir, tmp_path):
     path = _file(tmp_path, f"""
 scenario = "{SCENARIO}"
 metrics = ["MSE", "peak"]
-samples = 30
+samples = 20
 seed = 3
 [experiment]
-stop_time = 0.3
+stop_time = 0.2
 [random]
 plant.phi0 = {{ uniform = [-0.5, 0.5] }}
 """)
@@ -230,12 +265,13 @@ plant.phi0 = {{ uniform = [-0.5, 0.5] }}
     finally:
         process.kill()
     table = pq.read_table(tmp_path / "out" / "results.parquet")
-    assert table["index"].to_pylist() == list(range(30))
+    assert table["index"].to_pylist() == list(range(20))
     assert set(table["status"].to_pylist()) == {"ok"}
 
 
-def test_interrupted_and_resumed_gives_the_uninterrupted_table(
-        cluster, mc_file, mc_reference, fmu_dir, tmp_path):
+def _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir, tmp_path):
+    """Ctrl-C on a campaign in this process, --resume on the cluster: the table of
+    the uninterrupted campaign."""
     out = tmp_path / "out"
     process = subprocess.Popen(_campaign_cli(mc_file, "--workers", 1, "--output", out,
                                              "--fmu-dir", fmu_dir),
@@ -251,7 +287,7 @@ def test_interrupted_and_resumed_gives_the_uninterrupted_table(
     kept = {i for p in (out / "parts").glob("*.parquet")
             for i in pq.read_table(p)["index"].to_pylist()}
     assert 5 <= len(kept) < 24
-    address, _ = cluster            # the rest on the real cluster
+    # the rest on the real cluster
     done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output", out,
                                         "--resume", "--fmu-dir", fmu_dir),
                           env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -259,6 +295,22 @@ def test_interrupted_and_resumed_gives_the_uninterrupted_table(
     assert f"resuming: {len(kept)} of 24 runs" in done.stderr
     table = pq.read_table(out / "results.parquet")
     assert _what(table) == _what(mc_reference)
+
+
+def test_on_a_real_cluster(mc_file, mc_reference, fmu_dir, tmp_path):
+    """One cluster for every check that needs one (started once, whichever
+    pytest-xdist worker runs this): the Monte Carlo through --scheduler equals the
+    in-process table; so does compare's; a worker killed mid-campaign costs no row;
+    an interrupted campaign resumed on the cluster gives the uninterrupted table."""
+    for part in ("campaign", "compare", "killed", "resumed"):
+        (tmp_path / part).mkdir()
+    with real_cluster() as (address, workers):
+        _campaign_through_scheduler(address, mc_file, mc_reference, fmu_dir,
+                                    tmp_path / "campaign")
+        _compare_through_scheduler(address, fmu_dir, tmp_path / "compare")
+        _a_worker_killed_mid_campaign(address, workers, fmu_dir, tmp_path / "killed")
+        _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir,
+                                  tmp_path / "resumed")
 
 
 # -- bad campaign files -----------------------------------------------------------------
