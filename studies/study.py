@@ -200,6 +200,22 @@ def paper_figures(rows):
     return figures
 
 
+def _matched_estimate_errors(rows, after=2.0):
+    """Per axis after ``after`` s: max |d2_hat - d2| and max |d2_hat - (d2 + d2_hold)|
+    (the lumped matched disturbance the co-simulated observer estimates), and their
+    RMS."""
+    late = rows["time"] >= after
+    out = {"d2": {}, "lumped": {}, "d2_rms": {}, "lumped_rms": {}}
+    for ax in AXES:
+        to_d2 = (rows[f"d2_hat_{ax}"] - rows[f"d2_{ax}"])[late]
+        to_lumped = to_d2 - rows[f"d2_hold_{ax}"][late]
+        out["d2"][ax], out["lumped"][ax] = float(np.max(np.abs(to_d2))), \
+            float(np.max(np.abs(to_lumped)))
+        out["d2_rms"][ax] = float(np.sqrt(np.mean(to_d2 ** 2)))
+        out["lumped_rms"][ax] = float(np.sqrt(np.mean(to_lumped ** 2)))
+    return out
+
+
 def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
               announce=None, scheduler=None):
     """Run every experiment, write ``out_dir``/report.md with figures; returns a dict
@@ -236,6 +252,8 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
         k1[label] = {ax: (float(np.mean(r[f"K1_{ax}"][(t >= 10) & (t < 20)])),
                           float(np.mean(r[f"K1_{ax}"][t >= 20])),
                           float(np.max(r[f"K1_{ax}"][t >= 20]))) for ax in AXES}
+
+    estimates = _matched_estimate_errors(runs["case2"]["ASTFTSMC"].rows)
 
     lines = [
         "# The paper's simulation section, reproduced",
@@ -339,6 +357,22 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
               "rejected by the super-twisting terms alone, so K1 rises, as in the "
               "paper's Fig. 4; with it fed back the observer cancels the disturbance and "
               "K1 stays at its floor.", "",
+              "## What the co-simulated observer estimates", "",
+              "In Case 2 after 2 s, max |d2_hat - d2| is "
+              + ", ".join(f"{ax} {_fmt(v)}" for ax, v in estimates["d2"].items())
+              + " rad/s2 against a disturbance amplitude of 0.05, and |d2_hat - (d2 + "
+              "d2_hold)| is " + ", ".join(f"{ax} {_fmt(v)}" for ax, v in
+                                          estimates["lumped"].items())
+              + " (RMS " + ", ".join(f"{_fmt(v)}" for v in estimates["lumped_rms"].values())
+              + " against " + ", ".join(f"{_fmt(v)}" for v in estimates["d2_rms"].values())
+              + " to d2). Inside a communication step the controller runs on while the "
+              "plant holds the torque of the communication point, so channel 2 of the "
+              "observer (told the commanded acceleration) sees d2 plus the held "
+              "torque's acceleration error d2_hold (a controller output) and estimates "
+              "their sum; the law subtracts it, which compensates the hold as well. "
+              "`observer_torque = \"applied\"` makes d2_hat follow d2 (3e-4) at the "
+              "price of a tracking error about 100 times larger (README, \"What the "
+              "observer estimates\").", "",
               "## Where we differ from the paper", "",
               "- The ASTNTSMC numbers are ours for the literature-form law with "
               "rule-based gains; the paper's own ASTNTSMC law and gains are not "
@@ -371,4 +405,5 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
                "failed": [f"{o.spec.label}: {o.error}" for o in failed]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return {"outcomes": runs, "metrics": metrics, "paper_style": paper_style,
+            "matched_estimates": estimates,
             "wall_time": wall, "claims": claims, "K1": k1}

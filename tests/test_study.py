@@ -141,3 +141,20 @@ def test_compare_on_dask_workers_prints_progress_and_the_dashboard(tmp_path, fmu
     assert p.returncode == 0, p.stderr
     assert "Dask dashboard: http://" in p.stderr
     assert "1/2 runs done, ~" in p.stderr and "2/2 runs done" in p.stderr
+
+
+def test_report_says_what_the_co_simulated_observer_estimates(study):
+    """The report's Case 2 figures of d2_hat, from the reproduce run: what
+    tests/test_observer_torque.py measures on its own run of the same scenario
+    (d2_hat 5 to 10 times closer to d2 + d2_hold than to d2 in RMS; max distance to
+    the lumped term 4.53e-2, to d2 0.062)."""
+    from test_observer_torque import LUMPED_MAX
+    out, result = study
+    e = result["matched_estimates"]
+    for ax in AXES:
+        assert e["lumped_rms"][ax] < e["d2_rms"][ax] / 4, ax
+        assert e["lumped"][ax] < 1.1 * LUMPED_MAX, ax
+        assert 0.05 < e["d2"][ax] < 0.07, ax        # measured 0.059 / 0.059 / 0.062
+    text = (out / "report.md").read_text()
+    assert "## What the co-simulated observer estimates" in text
+    assert f"phi {e['lumped']['phi']:.4g}" in text
