@@ -155,15 +155,17 @@ def _quoted(text):
 def _literals(column):
     """The CSV text of each value of a result column, by its type: a float as the
     shortest text that reads back as the same double (repr), an integer as an
-    integer, a Boolean as 1 or 0, a String quoted."""
+    integer, a Boolean as 1 or 0, a String quoted. An iterator: the rows are joined
+    as they are written, so the text of the whole table (about 60 bytes a value) is
+    never held at once."""
     kind = column.dtype.kind
     if kind == "f":
-        return list(map(repr, column.tolist()))
+        return map(repr, column.tolist())
     if kind in "iu":
-        return list(map(str, column.tolist()))
+        return map(str, column.tolist())
     if kind == "b":
-        return ["1" if v else "0" for v in column.tolist()]
-    return [_quoted(v) for v in column.tolist()]
+        return ("1" if v else "0" for v in column.tolist())
+    return map(_quoted, column.tolist())
 
 
 def write_csv(path, result):
