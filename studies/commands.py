@@ -17,7 +17,6 @@ from astftsmc.paper import CASES, PAPER_TABLES
 from orchestrator.cli import FMU_DIR_HELP, _check_plot, _fail, _finite
 from orchestrator.recording import numeric, unqualified, write
 
-from . import plots
 from .metrics import AXES, PAPER_SUM_HORIZON, paper_comparison
 
 
@@ -85,6 +84,7 @@ def report_run(rows, name, plot, title, controller="ASTFTSMC", units=None, chang
     if len(rows) < 2:
         return _fail(f"--plot {plot}: the run has {len(rows)} row; a figure needs two "
                      "(nothing written)")
+    from . import plots  # matplotlib only for what draws: run starts faster
     Path(plot).parent.mkdir(parents=True, exist_ok=True)
     try:
         if closed_loop:
@@ -359,6 +359,7 @@ class CampaignProgress:
 
 
 def cmd_campaign(args):
+    from . import plots  # matplotlib only for what draws: run starts faster
     from .campaign import CONFIRM_ABOVE, CampaignError, load_campaign, run_campaign
     from .campaign_report import figures, summary
 
