@@ -161,18 +161,7 @@ class Slave:
     CASTS = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
     def __init__(self, path, instance_name=None, unzip_dir=None):
-        self.path = str(path)
-        self.model_description = md = read_model_description(self.path)
-        if md.coSimulation is None:
-            raise ValueError(f"{self.path}: not a co-simulation FMU")
-        self.name = instance_name or md.modelName
-        self.variables = {v.name: v for v in md.modelVariables}
-        self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
-                          else extracted(self.path))
-        self.messages = []          # (status, text) logged since the last check
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._open(FMU2Slave, path, instance_name, unzip_dir)
         self._environment = next(_environments)
         _by_environment[self._environment] = self
         _by_name[self.name] = self
@@ -191,6 +180,22 @@ class Slave:
         #: the FMU's C functions by FMI name (argument types bound), and its instance
         self.raw = self._fmu._functions
         self.component = self._fmu.component
+
+    def _open(self, fmu_class, path, instance_name, unzip_dir):
+        """Read the model description, unpack the FMU and make FMPy's ``fmu_class``
+        (FMU2Slave or FMU3Slave) of it; nothing instantiated yet."""
+        self.path = str(path)
+        self.model_description = md = read_model_description(self.path)
+        if md.coSimulation is None:
+            raise ValueError(f"{self.path}: not a co-simulation FMU")
+        self.name = instance_name or md.modelName
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
+                          else extracted(self.path))
+        self.messages = []          # (status, text) logged since the last check
+        self._fmu = fmu_class(guid=md.guid, unzipDirectory=self.unzip_dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=self.name)
 
     def check(self, status, call):
         """Act on the status of ``call``: return it if ok or warning (a warning, and
@@ -369,18 +374,7 @@ class Slave3(Slave):
 
     def __init__(self, path, instance_name=None, unzip_dir=None):
         from fmpy.fmi3 import FMU3Slave
-        self.path = str(path)
-        self.model_description = md = read_model_description(self.path)
-        if md.coSimulation is None:
-            raise ValueError(f"{self.path}: not a co-simulation FMU")
-        self.name = instance_name or md.modelName
-        self.variables = {v.name: v for v in md.modelVariables}
-        self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
-                          else extracted(self.path))
-        self.messages = []
-        self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._open(FMU3Slave, path, instance_name, unzip_dir)
         me = weakref.ref(self)
 
         def log_message(environment, status, category, message):
