@@ -129,9 +129,9 @@ def cmd_reference(args):
                    f"{case.name}: ASTFTSMC, monolithic reference")
 
 
-class _CampaignProgress:
-    """Progress of a campaign on stderr: a tqdm bar on a terminal; otherwise (piped,
-    a log file) one plain line per finished run, "3/10 runs done, ~12 s left"."""
+class _Progress:
+    """Progress on stderr: a tqdm bar once a run finishes on a terminal, else plain
+    lines; ``announce`` prints a line either way, above the bar if there is one."""
 
     def __init__(self, stream=None):
         self.stream = stream or sys.stderr
@@ -143,6 +143,11 @@ class _CampaignProgress:
             self.bar.write(text, file=self.stream)
         else:
             print(text, file=self.stream, flush=True)
+
+
+class _StudyProgress(_Progress):
+    """Progress of compare and reproduce: a tqdm bar on a terminal; otherwise (piped,
+    a log file) one plain line per finished run, "3/10 runs done, ~12 s left"."""
 
     def __call__(self, done, total, outcome):
         elapsed = time.perf_counter() - self.started
@@ -174,7 +179,7 @@ def cmd_reproduce(args):
     from .study import reproduce
 
     try:
-        progress = _CampaignProgress()
+        progress = _StudyProgress()
         result = reproduce(args.output_dir, args.fmu_dir, args.workers, progress,
                            progress.announce, args.scheduler)
     except (ScenarioError, KeyError, ValueError) as e:    # CampaignError is one
@@ -212,7 +217,7 @@ def cmd_compare(args):
     overrides = {k: v for k, v in dict(stop_time=args.stop_time).items() if v}
     specs = [RunSpec(s.scenario, s.variant, s.label, overrides) for s in specs]
     try:
-        progress = _CampaignProgress()
+        progress = _StudyProgress()
         outcomes = run_campaign(specs, args.fmu_dir, args.workers, progress,
                                 progress.announce, args.scheduler)
     except (ScenarioError, ValueError, KeyError) as e:
@@ -314,21 +319,14 @@ def add_commands(sub):
     add_campaign_command(sub)
 
 
-class CampaignProgress:
+class CampaignProgress(_Progress):
     """Progress of a campaign on stderr: runs done, failed, rate, time left; a tqdm
     bar on a terminal, else one plain line per 5 % of the runs."""
 
     def __init__(self, total, stream=None):
-        self.total, self.stream = total, stream or sys.stderr
+        super().__init__(stream)
+        self.total = total
         self.done = self.failed = self.shown = 0
-        self.started = time.perf_counter()
-        self.bar = None
-
-    def announce(self, text):
-        if self.bar is not None:
-            self.bar.write(text, file=self.stream)
-        else:
-            print(text, file=self.stream, flush=True)
 
     def begin(self, total):
         self.total, self.started = total, time.perf_counter()
