@@ -9,7 +9,6 @@ import subprocess
 import sys
 import zipfile
 
-import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from lxml import etree
@@ -55,17 +54,6 @@ def expected(n, algorithm, feedthrough=True, c_values=C):
     return typed_fmus.simulate_chain(models, CHAIN, n, algorithm, feedthrough)
 
 
-def assert_rows(result, t, rows):
-    assert len(result) == len(rows) and np.array_equal(result["time"], t)
-    for name in rows[0]:
-        want = [r[name] for r in rows]
-        got = result[name].tolist()
-        if isinstance(want[0], float):
-            assert got == pytest.approx(want, rel=1e-15, abs=1e-300), name
-        else:
-            assert got == want, name
-
-
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("feedthrough", [True, False])
 def test_an_fmi3_fmu_chained_with_fmi2_ones(fmus, algorithm, feedthrough):
@@ -78,7 +66,7 @@ def test_an_fmi3_fmu_chained_with_fmi2_ones(fmus, algorithm, feedthrough):
     kinds = {n: r.rows.dtype[n].kind for n in ("c.y", "c.n", "c.b", "c.text")}
     assert kinds == {"c.y": "f", "c.n": "i", "c.b": "b", "c.text": "O"}
     t, rows = expected(20, algorithm, feedthrough)
-    assert_rows(r.rows, t, rows)
+    typed_fmus.assert_rows(r.rows, t, rows)
     assert r.rows["b.text"][-1] == "Set me!|C3"
 
 
@@ -101,7 +89,7 @@ def test_an_fmi3_terminate_request_keeps_the_row(fmus):
         assert r.error is None
         assert r.terminated.startswith("c asked to terminate at t=0.007 s: stop_at reached")
         t, rows = expected(7, algorithm, c_values={**C, "stop_at": 0.007})
-        assert_rows(r.rows, t, rows)
+        typed_fmus.assert_rows(r.rows, t, rows)
 
 
 def test_fmi3_values_are_checked(fmus, tmp_path):

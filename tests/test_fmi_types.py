@@ -10,7 +10,6 @@ import subprocess
 import sys
 import zipfile
 
-import numpy as np
 import pytest
 from lxml import etree
 
@@ -73,18 +72,6 @@ def reference(values, chain, n, algorithm, feedthrough, order="abc"):
     return typed_fmus.simulate_chain(models, chain, n, algorithm, feedthrough)
 
 
-def assert_rows(result, t, rows):
-    assert len(result) == len(rows)
-    assert np.array_equal(result["time"], t)
-    for name in rows[0]:
-        expected = [r[name] for r in rows]
-        got = result[name].tolist()
-        if isinstance(expected[0], float):
-            assert got == pytest.approx(expected, rel=1e-15, abs=1e-300), name
-        else:
-            assert got == expected, name
-
-
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("feedthrough", [True, False])
 def test_every_type_end_to_end_against_an_independent_computation(
@@ -100,7 +87,7 @@ def test_every_type_end_to_end_against_an_independent_computation(
     assert kinds["a.flag"] == "b" and kinds["a.text"] == "O"
     t, rows = reference((A_VALUES, B_VALUES, C_VALUES), CHAIN, 20, algorithm,
                         feedthrough)
-    assert_rows(r.rows, t, rows)
+    typed_fmus.assert_rows(r.rows, t, rows)
     # the values reached the FMUs: the String parameter with its quotes and comma,
     # the Enumeration's start value by item name, the limit on b's count
     assert r.rows["a.text"][0] == 'A|in "q", x' and r.rows["b.text"][-1] == 'B|A|in "q", x'
@@ -235,7 +222,7 @@ def test_a_terminate_request_keeps_the_completed_row(types_fmu, algorithm, feedt
         assert r.terminated.startswith("a asked to terminate at t=0.009 s: stop_at=0.009 "
                                        "reached")
         t, rows = reference(values, CHAIN, 9, algorithm, feedthrough)
-        assert_rows(r.rows, t, rows)
+        typed_fmus.assert_rows(r.rows, t, rows)
 
 
 def test_a_terminate_request_without_the_step_keeps_the_rows_before(types_fmu):
@@ -249,7 +236,7 @@ def test_a_terminate_request_without_the_step_keeps_the_rows_before(types_fmu):
         assert r.error is None and r.terminated.startswith("a asked to terminate at "
                                                            "t=0.008 s")
         t, rows = reference(values, CHAIN[:5], 8, algorithm, True, order="ab")
-        assert_rows(r.rows, t, rows)
+        typed_fmus.assert_rows(r.rows, t, rows)
 
 
 def test_the_terminated_run_agrees_with_fmpy(types_fmu):

@@ -274,3 +274,20 @@ def simulate_chain(models, chain, n, algorithm, feedthrough, step=1e-3):
             for name in models:
                 set_inputs(name)
     return t, rows
+
+
+def assert_rows(result, t, rows):
+    """``result`` (a recorded run) has the times ``t`` and, column by column, the
+    values of ``rows`` (dicts of the independent computation): floats to 1e-15
+    relative, every other type exactly."""
+    import numpy as np
+    import pytest
+    assert len(result) == len(rows)
+    assert np.array_equal(result["time"], t)
+    for name in rows[0]:
+        expected = [r[name] for r in rows]
+        got = result[name].tolist()
+        if isinstance(expected[0], float):
+            assert got == pytest.approx(expected, rel=1e-15, abs=1e-300), name
+        else:
+            assert got == expected, name
