@@ -350,10 +350,9 @@ def _pythonfmu_floor(s: Settings):
     """What a pythonfmu FMU step costs with no work in it (bench/fmus/chain_gain.py,
     one input, one output): the part of B's per-step times no kernel can remove, so
     python / floor bounds the ratio a zero-cost kernel would reach."""
-    from chains import build_in_subprocess
     what = "pythonfmu FMU per step, empty step (the floor of B's ratios)"
     try:
-        gain = build_in_subprocess("pythonfmu", s.tmp / "B_floor")["gain"]
+        gain = chain_fmus(s, "pythonfmu")["gain"]
         floor = min(fmu_step_time(gain, None, s.fmu_steps, s.tmp / f"B_floor_{r}")
                     for r in range(s.repeats))
     except Exception as e:  # noqa: BLE001
@@ -475,13 +474,22 @@ def chain_rows(kind, label, m):
     return rows
 
 
-def figure_c(s: Settings):
+def chain_fmus(s: Settings, builder):
+    """bench/chains.py's FMUs of ``builder`` ("native" or "pythonfmu"), built once per
+    benchmark run (B's floor and C both use the pythonfmu ones)."""
     from chains import build_in_subprocess
+    key = f"chain_{builder}"
+    if key not in s.cache:
+        s.cache[key] = build_in_subprocess(builder, s.tmp / f"{builder}_chain_fmus")
+    return s.cache[key]
+
+
+def figure_c(s: Settings):
     rows = []
     for kind, label, builder in (("c", "native chain", "native"),
                                  ("py", "pythonfmu chain", "pythonfmu")):
         try:
-            fmus = build_in_subprocess(builder, s.tmp / f"{kind}_fmus")
+            fmus = chain_fmus(s, builder)
             m = measure_chain(s, kind, fmus)
             s.details[f"C_{kind}"] = m
             rows += chain_rows(kind, label, m)
