@@ -48,7 +48,6 @@ from datetime import date, datetime, time
 from pathlib import Path
 
 import fmpy
-from fmpy import read_model_description
 
 from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
 from .timegrid import StepGrid
@@ -166,6 +165,7 @@ def _xml_root(data):
 def _checked_description(path, mtime_ns, size):
     """(model description, None) or (None, why not usable) for the FMU file."""
     from .archive import ArchiveError, check_archive
+    from .slave import model_description
     try:
         names = check_archive(path)
     except ArchiveError as e:
@@ -189,7 +189,7 @@ def _checked_description(path, mtime_ns, size):
                       if root.find("ModelExchange") is not None
                       else "declares neither co-simulation nor model exchange")
     try:
-        md = read_model_description(path)
+        md = model_description(path)
     except Exception as e:  # noqa: BLE001 - any unreadable FMU is the user's to fix
         return None, f"invalid modelDescription.xml: {' '.join(str(e).split())}"
     if md.coSimulation is None:

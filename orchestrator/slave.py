@@ -72,6 +72,27 @@ _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
 
 _extractions = {}           # (path, inode, size, mtime) -> folder
 _extraction_root = []       # the process's private folder, made on first use
+_descriptions = {}          # (path, inode, size, mtime) -> FMPy's ModelDescription
+
+
+def _file_key(path):
+    """What identifies one version of one FMU file: a changed file is read again."""
+    st = os.stat(path)
+    return os.path.realpath(path), st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def model_description(path):
+    """FMPy's ModelDescription of the FMU at ``path``, parsed once per file version
+    and process (a campaign's worker loads the same FMUs run after run: parsing them
+    cost about 5 ms each time). Shared between callers: read it, never change it."""
+    key = _file_key(path)
+    md = _descriptions.get(key)
+    if md is None:
+        md = read_model_description(str(path))
+        if len(_descriptions) > 256:        # FMUs rebuilt over and over: stay bounded
+            _descriptions.clear()
+        _descriptions[key] = md
+    return md
 
 
 def extracted(path):
@@ -82,8 +103,7 @@ def extracted(path):
     the file is unchanged: every run in a process (a study's worker, a test session)
     then loads the same shared libraries once, instead of mapping a fresh copy per
     run, and nothing is left in $TMPDIR."""
-    st = os.stat(path)
-    key = (os.path.realpath(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    key = _file_key(path)
     folder = _extractions.get(key)
     if folder is None:
         if not _extraction_root:
@@ -93,6 +113,32 @@ def extracted(path):
         safe_extract(path, folder)        # members checked: no links, no '..', caps
         _extractions[key] = folder
     return folder
+
+
+# -- FMPy's function table: once per library file and process ------------------------
+
+_function_tables = {}       # (FMPy class, library path, inode, size, mtime) -> table
+_bound_classes = {}         # FMPy class -> its subclass below
+
+
+def _bound_once(fmu_class):
+    """``fmu_class`` (FMPy's FMU2Slave or FMU3Slave) binding the C functions of each
+    library file once per process. FMPy reads the Python signature of every FMI
+    function with ``inspect`` each time an FMU is opened (5 ms for FMI 2.0's 34,
+    a quarter of a short campaign run); the table it makes depends only on the class
+    and the library, and the library stays loaded (no Slave unloads one)."""
+    if fmu_class not in _bound_classes:
+        def _loadFunctions(self):
+            key = (fmu_class,) + _file_key(self.dll._name)
+            table = _function_tables.get(key)
+            if table is None:
+                fmu_class._loadFunctions(self)
+                table = _function_tables[key] = dict(self._functions)
+            else:
+                self._functions.update(table)
+        _bound_classes[fmu_class] = type(fmu_class.__name__, (fmu_class,),
+                                         {"_loadFunctions": _loadFunctions})
+    return _bound_classes[fmu_class]
 
 
 def remove_extractions():
@@ -185,7 +231,7 @@ class Slave:
         """Read the model description, unpack the FMU and make FMPy's ``fmu_class``
         (FMU2Slave or FMU3Slave) of it; nothing instantiated yet."""
         self.path = str(path)
-        self.model_description = md = read_model_description(self.path)
+        self.model_description = md = model_description(self.path)
         if md.coSimulation is None:
             raise ValueError(f"{self.path}: not a co-simulation FMU")
         self.name = instance_name or md.modelName
@@ -193,7 +239,7 @@ class Slave:
         self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
                           else extracted(self.path))
         self.messages = []          # (status, text) logged since the last check
-        self._fmu = fmu_class(guid=md.guid, unzipDirectory=self.unzip_dir,
+        self._fmu = _bound_once(fmu_class)(guid=md.guid, unzipDirectory=self.unzip_dir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=self.name)
 
@@ -500,6 +546,6 @@ class Slave3(Slave):
 
 def slave(path, instance_name=None, unzip_dir=None):
     """A :class:`Slave` or :class:`Slave3`, by the FMU's FMI version."""
-    md = read_model_description(str(path))
+    md = model_description(path)
     cls = Slave3 if (md.fmiVersion or "").startswith("3.") else Slave
     return cls(path, instance_name, unzip_dir)
