@@ -574,7 +574,10 @@ def connect(scheduler=None, workers=2):
         except (OSError, TimeoutError) as e:
             raise CampaignError(f"--scheduler {scheduler}: cannot connect: {e}") from None
         return client, client.close
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+    # Dask's worker profiler samples the running task's stack every 10 ms, holding the
+    # GIL the run needs: a run of figure M's campaign took about 3 % longer with it.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                          "distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=":0")
     client = Client(cluster)
@@ -637,6 +640,22 @@ def _in_process(campaign, todo, trace_dir, results, progress):
             progress(row)
 
 
+#: A Dask task carries a batch of runs: a task costs a few ms of scheduling and
+#: transfer, as much as a run of 0.1 s simulated takes with native-speed kernels. About
+#: BATCHES_PER_WORKER tasks per worker keep the last batch's wait short.
+BATCHES_PER_WORKER, MAX_BATCH = 20, 32
+
+
+def batch_size(runs, workers):
+    """Runs per Dask task for ``runs`` runs on ``workers`` worker threads."""
+    return max(1, min(MAX_BATCH, math.ceil(runs / (max(1, workers) * BATCHES_PER_WORKER))))
+
+
+def execute_batch(batch):
+    """The rows of several runs (one Dask task), each run as :func:`execute`."""
+    return [execute(task) for task in batch]
+
+
 def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, announce):
     from dask.distributed import as_completed
     from distributed.scheduler import KilledWorker
@@ -654,27 +673,50 @@ def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, a
             raise CampaignError(f"the workers cannot run this campaign: "
                                 f"{type(e).__name__}: {' '.join(str(e).split())}") \
                 from None
-        batch = list(tasks(campaign, todo, trace_dir))
-        futures = client.map(execute, batch, pure=False,
-                             key=[f"run-{t[0]}-{os.getpid()}-{time.time_ns()}"
-                                  for t in batch])
-        by_key = {f.key: t for f, t in zip(futures, batch)}
-        for future in as_completed(futures):
+        every = list(tasks(campaign, todo, trace_dir))
+        size = batch_size(len(every), sum(client.nthreads().values()))
+        batches = {}                    # future key -> (its runs, run alone?)
+        # A worker's death is blamed on every task it held, the innocent queued one
+        # too; so the runs of a batch whose worker died (twice: allowed-failures) are
+        # suspects, run alone one after another: one that dies again is lost.
+        suspects = []
+
+        def submit(batch, alone=False):
+            key = f"runs-{batch[0][0]}-{len(batch)}-{os.getpid()}-{time.time_ns()}"
+            future = client.submit(execute_batch, batch, pure=False, key=key)
+            batches[future.key] = batch, alone
+            return future
+        running = as_completed([submit(every[i:i + size])
+                                for i in range(0, len(every), size)])
+        for future in running:
+            batch, alone = batches.pop(future.key)
             try:
-                row = future.result()
+                rows = future.result()
+            except KilledWorker:
+                rows = [_lost(campaign, batch[0], future.exception())] if alone else []
+                if not alone:
+                    suspects += batch
             except Exception as e:  # noqa: BLE001 - the run's row says what happened
-                t = by_key[future.key]
-                label, _, values = campaign.run(t[0])
-                why, lost = " ".join(str(e).split()), isinstance(e, KilledWorker)
-                row = {"index": t[0], "variant": label, **values,
-                       **{m: math.nan for m in campaign.metrics},
-                       "status": "lost" if lost else "failed",
-                       "error": (f"its worker died more often than the scheduler "
-                                 f"retries: {why}" if lost
-                                 else f"{type(e).__name__}: {why}"),
-                       "wall_time": math.nan, "worker": None}
-            results.add(row)
-            progress(row)
+                rows = [_failed(campaign, task, f"{type(e).__name__}: "
+                                + " ".join(str(e).split())) for task in batch]
+            if suspects and (alone or not any(a for _, a in batches.values())):
+                running.add(submit([suspects.pop(0)], alone=True))
+            for row in rows:
+                results.add(row)
+                progress(row)
             future.release()
     finally:
         close()
+
+
+def _failed(campaign, task, error, status="failed"):
+    """The row of a run that returned no row of its own."""
+    label, _, values = campaign.run(task[0])
+    return {"index": task[0], "variant": label, **values,
+            **{m: math.nan for m in campaign.metrics}, "status": status,
+            "error": error, "wall_time": math.nan, "worker": None}
+
+
+def _lost(campaign, task, exception):
+    return _failed(campaign, task, "its worker died more often than the scheduler "
+                   "retries: " + " ".join(str(exception).split()), status="lost")

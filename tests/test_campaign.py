@@ -313,6 +313,34 @@ def test_on_a_real_cluster(mc_file, mc_reference, fmu_dir, tmp_path):
                                   tmp_path / "resumed")
 
 
+def test_a_run_that_kills_its_worker_is_lost_and_costs_no_other_row(probe_fmu, fmu_dir,
+                                                                    tmp_path,
+                                                                    monkeypatch):
+    """Run 0 ends its worker process in its 5th step, every time. Its batch (runs
+    0-2) dies twice (allowed-failures = 1); then each of its runs runs alone: run 0
+    dies twice more and is recorded as lost; its batch mates, and the runs of any
+    batch queued on the dying worker (blamed by Dask too), are rows of their own."""
+    scenario = _file(tmp_path, SCENARIO.read_text()
+                     + f'\n[components.probe]\nfmu = "{probe_fmu}"\n', "with_probe.toml")
+    runs = 6
+    monkeypatch.setattr(campaign_module, "BATCHES_PER_WORKER", 1)
+    assert campaign_module.batch_size(runs, 2) == 3
+    path = _file(tmp_path, f"""
+scenario = "{scenario}"
+metrics = ["peak"]
+[experiment]
+stop_time = 0.02
+[grid]
+probe.exit_at_step = {[5] + [0] * (runs - 1)}
+""")
+    table, ran = run_campaign(load_campaign(path, fmu_dir), tmp_path / "out", workers=2,
+                              announce=lambda text: None)
+    assert ran == runs and table["index"].to_pylist() == list(range(runs))
+    status = table["status"].to_pylist()
+    assert status == ["lost"] + ["ok"] * (runs - 1), table.to_pylist()[:3]
+    assert "its worker died" in table["error"].to_pylist()[0]
+
+
 # -- bad campaign files -----------------------------------------------------------------
 
 BAD = {

@@ -5,10 +5,13 @@ the other outputs are states: ``seen`` is x at the last doStep, ``steps`` the nu
 doSteps, ``t_end`` and ``h_last`` the end and size of the last step,
 ``input_changes`` how often x changed value between the last two doSteps. With
 ``fail_at_step`` = n > 0 the n-th doStep is refused (fmi2Discard) with a logged
-message naming the time; with ``nan_at`` = t > 0 the output y is NaN from the step
+message naming the time; with ``exit_at_step`` = n > 0 the host process exits
+(status 70) in the n-th doStep, as a crash inside an FMU would end it; with ``nan_at`` = t > 0 the output y is NaN from the step
 that reaches t on. ``phase`` is 0 until exitInitializationMode, 1 after it: an output
 that changes there, as a host must notice.
 """
+
+import os
 
 from astftsmc.fmu_support import DeclaredSlave
 from pythonfmu.enums import Fmi2Status
@@ -24,6 +27,8 @@ class Probe(DeclaredSlave):
         self.parameter("gain", 1.0, "y = gain x + bias")
         self.parameter("bias", 0.0, "y = gain x + bias")
         self.parameter("fail_at_step", 0, "refuse this doStep (0: never)", kind=Integer)
+        self.parameter("exit_at_step", 0, "end the host process in this doStep (0: "
+                       "never)", kind=Integer)
         self.parameter("nan_at", 0.0, "y is NaN once a step reaches this time (0: never)",
                        "s")
         self.declare("x", "input", "probed input", start=0.0, setter=self._set_x)
@@ -62,6 +67,8 @@ class Probe(DeclaredSlave):
 
     def do_step(self, current_time, step_size):
         self._steps += 1
+        if self.exit_at_step and self._steps >= self.exit_at_step:
+            os._exit(70)
         if self.fail_at_step and self._steps >= self.fail_at_step:
             self.log(f"{self.instance_name}: refusing doStep {int(self._steps)} at "
                      f"t={current_time:.9g} s as asked", Fmi2Status.error)
