@@ -46,15 +46,16 @@ C  master cost per communication step on a chain source -> gain -> gain -> gain
 D  ``studies.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) and its
    speed-up over ``workers=1`` (target >= 1.8); ``--skip-d1`` skips the 1-worker run.
 M  a campaign (studies.campaign.run_campaign) of 200 runs of the robustness scenario
-   over 0.1 s simulated each (initial phi0 drawn per run; 40 runs with --quick) on a
-   local Dask cluster of 1 worker process and of 2. Throughput = runs per wall
-   second between the first finished run and the last (cluster start excluded; the
-   whole call's wall time is in the JSON); M.speedup = 2-worker throughput / 1-worker
-   (target >= 1.8). Scheduling overhead per run = workers x (the time between the
-   first finished run and the last) / (runs - 1) - the median of the runs' own wall
-   time (each measured on its worker around load, run and metrics; the median, since
-   a worker's first run also loads the FMUs), over that median (target <= 5 %), for 1
-   worker (M.overhead) and for 2.
+   over 0.1 s simulated each (initial phi0 drawn per run; 40 runs with --quick) with
+   ``workers=1`` (what ``--workers 1`` does: the runs in this process) and on a local
+   Dask cluster of 2 worker processes (a task carries a batch of runs). Throughput =
+   runs per wall second from the arrival of the first rows (the first batch) to the
+   last row, over the runs after the first batch (cluster start excluded; the whole
+   call's wall time is in the JSON); M.speedup = 2-worker throughput / 1-worker
+   (target >= 1.8). Scheduling overhead per run = workers x that span / those runs -
+   the mean of the runs' own wall time (each measured on its worker around load, run
+   and metrics; without each worker's first run, which also loads the FMUs), over that
+   mean (target <= 5 %), for 1 worker (M.overhead) and for 2.
 E  peak resident memory (ru_maxrss from os.wait4) of A's cold subprocess against the
    size of what it recorded (rows x columns x 8 bytes of the result CSV, read back):
    peak / (3 x data + 200 MB), target <= 1.
@@ -578,12 +579,22 @@ def campaign_throughput(s: Settings, workers, runs):
     statuses = set(table["status"].to_pylist())
     if ran != runs or statuses != {"ok"}:
         raise RuntimeError(f"{ran} of {runs} runs, statuses {sorted(statuses)}")
+    # Rows come back a batch of runs at a time (studies.campaign.batch_size): the rate
+    # is taken from the first batch's arrival to the last row, over the runs after it.
+    first = sum(1 for t in finished if t - finished[0] < 1e-3)
     span = finished[-1] - finished[0]
-    # the median: each worker's first run also unpacks and loads the FMUs
-    run_time = float(np.median(table["wall_time"].to_numpy()))
-    slot = workers * span / (runs - 1)
+    # the runs' own time: the mean, without each worker's first run (it also unpacks
+    # and loads the FMUs); what a worker spends between runs is the overhead
+    wall_times = table["wall_time"].to_numpy()
+    first_of_worker = {}
+    for i, worker in enumerate(table["worker"].to_pylist()):
+        first_of_worker.setdefault(worker, i)
+    later = np.delete(wall_times, list(first_of_worker.values()))
+    run_time = float(np.mean(later))
+    slot = workers * span / (runs - first)
     return {"workers": workers, "runs": runs, "wall_s": wall, "span_s": span,
-            "throughput": (runs - 1) / span, "median_run_s": run_time,
+            "first_arrival_rows": first, "throughput": (runs - first) / span,
+            "mean_run_s": run_time, "median_run_s": float(np.median(later)),
             "overhead": (slot - run_time) / run_time}
 
 
@@ -609,10 +620,10 @@ def figure_m(s: Settings):
     rows.append(Row("M.speedup", what, m[2]["throughput"] / m[1]["throughput"], "x",
                     (">=", 1.8)) if "throughput" in m[1] and "throughput" in m[2]
                 else na("M.speedup", what, "x", "a campaign failed", (">=", 1.8)))
-    if "median_run_s" in m[1] and "median_run_s" in m[2]:
-        rows.append(Row("M.contention", "median run time, 2 workers / 1 (about 1 when "
-                        "each worker has a core)", m[2]["median_run_s"]
-                        / m[1]["median_run_s"], "x"))
+    if "mean_run_s" in m[1] and "mean_run_s" in m[2]:
+        rows.append(Row("M.contention", "mean run time, 2 workers / 1 (about 1 when "
+                        "each worker has a core)", m[2]["mean_run_s"]
+                        / m[1]["mean_run_s"], "x"))
     for w, id_ in ((1, "M.overhead"), (2, "M.overhead2")):
         what = f"scheduling overhead per run / run time, {w} worker{'s' if w > 1 else ''}"
         rows.append(Row(id_, what, 100 * m[w]["overhead"], "%", ("<=", 5))
