@@ -92,6 +92,9 @@ void astf_prepare_astftsmc_gains(astf_astftsmc_gains *g);
 double astf_gain_adaptation_rate_f(double s, double K1, double adaptation, double mu,
                                    double Km, double eta);
 
+/* the parts of eq. 7 and its slope that depend on e alone: lam sig(e)^(1/a), q e and
+ * lam/a |e|^(1/a - 1) + q; s = (xt2 + terms[0]) + terms[1] */
+void astf_surface_terms(double e, double lam, double a, double q, double terms[3]);
 void astf_surface_and_slope(double e, double xt2, double lam, double a, double q,
                             double *s, double *slope);
 double astf_commanded_acceleration(double xt2, double slope, double sig_s, double w,
@@ -101,19 +104,31 @@ double astf_super_twisting_gain(double K1, double rho1, double eps);
 double astf_super_twisting_rate(double sig_s_rho2, double K1, double rho1, double eps);
 double astf_gain_adaptation_rate(double s, double K1, double om1, double l1, double mu,
                                  double Km, double eta);
-/* applied_acceleration: NULL for the commanded acceleration (Python's None) */
+/* applied_acceleration: NULL for the commanded acceleration (Python's None);
+ * surface: astf_surface_terms of e = x1 - ref, or NULL to compute them here */
 void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
                    const double st[7], double q, const astf_astftsmc_gains *g,
                    int observer_feedback, const double *applied_acceleration,
-                   double *acc, double *s, double rates[7]);
+                   const double *surface, double *acc, double *s, double rates[7]);
 void astf_astftsmc_law(const double meas[6], const double ref[9], const double *state,
                        const astf_astftsmc_gains *g, double Jxx, double Jyy, double Jzz,
                        int observer_feedback, double u[3], double s[3], double *dstate);
-/* control.held_torque_rates: 21 state derivatives, then d2_hold[3] */
+/* What held_torque_rates computes from its inputs alone, and the inputs it was
+ * computed from (bit for bit). Within one communication step the gains, J and the held
+ * torque are fixed, and RK4's two middle stages see the same inputs (and its last
+ * stage often the next substep's first): a step kernel keeps one of these per step. */
+typedef struct {
+    int valid;
+    double meas[6], ref[9];
+    double a_held[3], surface[3][3];
+} astf_input_terms;
+/* control.held_torque_rates: 21 state derivatives, then d2_hold[3]; memo: NULL, or
+ * the terms of the previous call of this step (reused if the inputs are the same) */
 void astf_held_torque_rates(const double meas[6], const double ref[9],
                             const double *state, const astf_astftsmc_gains *g,
                             double Jxx, double Jyy, double Jzz, int observer_feedback,
-                            int applied, const double u_held[3], double *dstate);
+                            int applied, const double u_held[3], astf_input_terms *memo,
+                            double *dstate);
 
 /* baselines.c: spec section 4 */
 typedef struct {

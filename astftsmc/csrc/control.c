@@ -2,17 +2,27 @@
  * paper eqs. 7-11 (spec section 3), with the observer of eq. 6. */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "astftsmc_kernels.h"
+
+void astf_surface_terms(double e, double lam, double a, double q, double terms[3])
+{
+    double power, slope_power;
+    astf_sig_and_slope(e, 1.0 / a, &power, &slope_power);
+    terms[0] = lam * power;
+    terms[1] = q * e;
+    /* |e|^(2/9), not sig(e)^(2/9): the derivative of an odd power is even */
+    terms[2] = lam / a * slope_power + q;
+}
 
 void astf_surface_and_slope(double e, double xt2, double lam, double a, double q,
                             double *s, double *slope)
 {
-    double power, slope_power;
-    astf_sig_and_slope(e, 1.0 / a, &power, &slope_power);
-    *s = xt2 + lam * power + q * e;                                        /* (7) */
-    /* |e|^(2/9), not sig(e)^(2/9): the derivative of an odd power is even */
-    *slope = lam / a * slope_power + q;
+    double terms[3];
+    astf_surface_terms(e, lam, a, q, terms);
+    *s = xt2 + terms[0] + terms[1];              /* (7): xt2 + lam sig(e)^(1/a) + q e */
+    *slope = terms[2];
 }
 
 double astf_commanded_acceleration(double xt2, double slope, double sig_s, double w,
@@ -57,7 +67,7 @@ void astf_prepare_astftsmc_gains(astf_astftsmc_gains *g)
 void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
                    const double st[7], double q, const astf_astftsmc_gains *g,
                    int observer_feedback, const double *applied_acceleration,
-                   double *acc, double *s, double rates[7])
+                   const double *surface, double *acc, double *s, double rates[7])
 {
     double z10 = st[0], z11 = st[1], z12 = st[2], z20 = st[3], z21 = st[4];
     double w = st[5], K1 = st[6];
@@ -72,7 +82,12 @@ void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
     }
     e = x1 - ref;
     xt2 = x2 + d1_hat - dref;
-    astf_surface_and_slope(e, xt2, g->lam, g->a, q, s, &slope);
+    if (surface) {
+        *s = xt2 + surface[0] + surface[1];                                /* (7) */
+        slope = surface[2];
+    } else {
+        astf_surface_and_slope(e, xt2, g->lam, g->a, q, s, &slope);
+    }
     astf_sig_pair(*s, g->rho1, &sig_s, &sig_s_rho2);          /* super_twisting_powers */
     *acc = astf_commanded_acceleration(xt2, slope, sig_s, w, K1, d2_hat, dd1_hat, ddref);
     /* f + g U equals acc by construction of U, so channel 2 gets it directly */
@@ -94,8 +109,8 @@ void astf_astftsmc_law(const double meas[6], const double ref[9], const double *
     int i;
     for (i = 0; i < 3; i++)
         astf_axis_law(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
-                      state + 7 * i, q[i], g, observer_feedback, NULL, &acc[i], &s[i],
-                      dstate + 7 * i);
+                      state + 7 * i, q[i], g, observer_feedback, NULL, NULL, &acc[i],
+                      &s[i], dstate + 7 * i);
     astf_torque_for_acceleration(meas[0], meas[1], meas[3], meas[4], meas[5],
                                  acc[0], acc[1], acc[2], Jxx, Jyy, Jzz, u);
 }
@@ -103,17 +118,30 @@ void astf_astftsmc_law(const double meas[6], const double ref[9], const double *
 void astf_held_torque_rates(const double meas[6], const double ref[9],
                             const double *state, const astf_astftsmc_gains *g,
                             double Jxx, double Jyy, double Jzz, int observer_feedback,
-                            int applied, const double u_held[3], double *dstate)
+                            int applied, const double u_held[3], astf_input_terms *memo,
+                            double *dstate)
 {
-    double a_held[3], acc, s;
+    astf_input_terms here;
+    astf_input_terms *m = memo ? memo : &here;
+    double acc, s;
     const double q[3] = {g->q_phi, g->q_theta, g->q_psi};
     int i;
-    astf_attitude_acceleration(meas[0], meas[1], meas[3], meas[4], meas[5], u_held[0],
-                               u_held[1], u_held[2], Jxx, Jyy, Jzz, a_held);
+    if (!memo || !m->valid || memcmp(m->meas, meas, sizeof m->meas) != 0
+        || memcmp(m->ref, ref, sizeof m->ref) != 0) {
+        astf_attitude_acceleration(meas[0], meas[1], meas[3], meas[4], meas[5],
+                                   u_held[0], u_held[1], u_held[2], Jxx, Jyy, Jzz,
+                                   m->a_held);
+        for (i = 0; i < 3; i++)
+            astf_surface_terms(meas[i] - ref[i], g->lam, g->a, q[i], m->surface[i]);
+        memcpy(m->meas, meas, sizeof m->meas);
+        memcpy(m->ref, ref, sizeof m->ref);
+        m->valid = 1;
+    }
     for (i = 0; i < 3; i++) {
         astf_axis_law(meas[i], meas[3 + i], ref[i], ref[3 + i], ref[6 + i],
                       state + 7 * i, q[i], g, observer_feedback,
-                      applied ? &a_held[i] : NULL, &acc, &s, dstate + 7 * i);
-        dstate[21 + i] = a_held[i] - (applied ? a_held[i] : acc);
+                      applied ? &m->a_held[i] : NULL, m->surface[i], &acc, &s,
+                      dstate + 7 * i);
+        dstate[21 + i] = m->a_held[i] - (applied ? m->a_held[i] : acc);
     }
 }

@@ -133,6 +133,7 @@ typedef struct {
     double start[N_INPUTS], slope[N_INPUTS];
     int held;
     double u_held[3];                          /* ASTFTSMC: the torque held */
+    astf_input_terms *memo;                    /* ASTFTSMC: this step's input terms */
 } controller_ctx;
 
 /* the law's state derivative at tau (time since the step's start) */
@@ -164,7 +165,7 @@ static void held_torque_rates_fn(const void *ctx, double tau, const double *x,
     }
     astf_held_torque_rates(vp, vp + 6, x, &c->law.astftsmc, c->law.Jxx, c->law.Jyy,
                            c->law.Jzz, c->law.observer_feedback, c->law.observer_applied,
-                           c->u_held, dx);
+                           c->u_held, c->memo, dx);
 }
 
 /* step_kernels.input_ramp */
@@ -204,6 +205,7 @@ int astftsmc_controller_step(int law, const double *params, double *x,
     n = astf_substeps(step, internal_step);
     h = step / (double)n;
     input_ramp(mode, t, step, t_last, last, current, c.start, c.slope);
+    c.memo = NULL;
     c.held = 1;                                /* not any(slope): nan counts as set */
     for (i = 0; i < N_INPUTS; i++)
         if (c.slope[i] != 0.0) c.held = 0;
@@ -211,6 +213,9 @@ int astftsmc_controller_step(int law, const double *params, double *x,
         /* the torque output at the communication point, held; d2_hold integrated
          * from 0 alongside the state, then its mean over the step */
         double s[3], dx[ASTF_MAX_STATE];
+        astf_input_terms memo;
+        memo.valid = 0;
+        c.memo = &memo;
         if (u_held)
             memcpy(c.u_held, u_held, sizeof c.u_held);
         else
