@@ -116,18 +116,22 @@ def pytest_collection_finish(session):
             _start(name)
 
 
+@pytest.hookimpl(tryfirst=True)     # before xdist's own, which reads the groups
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``--dist loadgroup``), every test of a module that computes
-    something once for the module (a module-scoped fixture, a memoized reference) runs
-    on one worker, or each worker would compute it again (reproduce: 35 s of CPU);
-    the other tests go wherever a worker is free."""
-    shared = {}
+    """Under pytest-xdist (``--dist loadgroup``), the tests of a module that use one of
+    its module-scoped fixtures run on one worker, and so does every test of a module
+    with a memoized reference, or each worker would compute them again (reproduce:
+    35 s of CPU); the other tests go wherever a worker is free."""
+    memoizing = {}
     for item in items:
         module = item.module
-        if module not in shared:
-            source = Path(module.__file__).read_text()
-            shared[module] = 'scope="module"' in source or "@memoized" in source
-        if shared[module]:
+        if module not in memoizing:
+            memoizing[module] = "@memoized" in Path(module.__file__).read_text()
+        info = getattr(item, "_fixtureinfo", None)
+        module_scoped = info is not None and any(
+            defs and defs[-1].scope == "module"
+            for defs in info.name2fixturedefs.values())
+        if memoizing[module] or module_scoped:
             item.add_marker(pytest.mark.xdist_group(Path(module.__file__).stem))
 
 
