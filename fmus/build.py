@@ -28,6 +28,7 @@ import argparse
 import atexit
 import hashlib
 import importlib.util
+import os
 import re
 import shutil
 import sys
@@ -239,10 +240,48 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
     return fmu
 
 
+def _build_or_error(model, output_dir, library, native_dir):
+    try:
+        return build_fmu(model, output_dir, library=library, native_dir=native_dir)
+    except (BuildError, native.NativeBuildError, compiled.CompilerError) as e:
+        return e
+
+
+def build_each(models, output_dir: Path = DEFAULT_OUTPUT, library=AUTO, native_dir=None,
+               jobs=None):
+    """(model, its FMU's path or the BuildError, NativeBuildError or CompilerError
+    that stopped it) for each model, in order. Each FMU takes about 2 s (the
+    pythonfmu build, the native compile and two validations), so ``jobs`` processes
+    (default: one per core) build them side by side, after the kernels are compiled
+    here once for all."""
+    models = list(models)
+    if library == AUTO:
+        try:
+            library = kernel_library()
+        except compiled.CompilerError:
+            library = None
+    jobs = min(jobs or os.cpu_count() or 1, len(models))
+    if jobs <= 1:
+        return [(m, _build_or_error(m, output_dir, library, native_dir)) for m in models]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    # spawn: a fresh interpreter per builder (pythonfmu imports each FMU's script;
+    # a fork would copy the threads of a host such as a pytest-xdist worker)
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        built = list(pool.map(_build_or_error, models, [output_dir] * len(models),
+                              [library] * len(models), [native_dir] * len(models)))
+    return list(zip(models, built))
+
+
 def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS),
               library=AUTO, native_dir=None) -> list:
-    return [build_fmu(m, output_dir, library=library, native_dir=native_dir)
-            for m in models]
+    """The paths of the built FMUs; raises the first model's error."""
+    paths = []
+    for _, built in build_each(models, output_dir, library, native_dir):
+        if isinstance(built, Exception):
+            raise built
+        paths.append(built)
+    return paths
 
 
 def make_parser():
@@ -275,12 +314,10 @@ def build_from_args(args):
               "Python kernels")
         library = native_dir = None
     args.native_built = native_dir is not None
-    for model in args.models or FMUS:
-        try:
-            fmu = build_fmu(model, args.output_dir, library=library,
-                            native_dir=native_dir)
-        except (BuildError, native.NativeBuildError, compiled.CompilerError) as e:
-            print(f"error: {model}: {e}", file=sys.stderr)
+    for model, fmu in build_each(args.models or FMUS, args.output_dir, library,
+                                 native_dir):
+        if isinstance(fmu, Exception):
+            print(f"error: {model}: {fmu}", file=sys.stderr)
             failed += 1
         else:
             print(f"built and validated {fmu}")
