@@ -14,6 +14,7 @@ import os
 import platform
 import subprocess
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -175,29 +176,42 @@ def _fmt(x):
 def paper_figures(rows):
     """The paper's Figs. 3 to 7 from {scenario: {label: port-named rows}} (the labels
     of :data:`EXPERIMENTS`): {file name: matplotlib figure}."""
+    figures = {}
+    for scenario, group in rows.items():
+        figures.update(scenario_figures(scenario, group))
+    return figures
+
+
+def scenario_figures(scenario, rows):
+    """The paper's figures of one scenario ("robustness": Figs. 3 and 4, "case1": 5
+    and 6, "case2": 7) from {label: port-named rows}: {file name: figure}."""
     from astftsmc.paper import ROBUSTNESS
 
     from . import plots
-    rows = {s: dict(group) for s, group in rows.items()}.__getitem__
-    steps = [(t_k, f"$d_2$ amplitude {a_k:g}") for t_k, a_k in ROBUSTNESS.d2[0].schedule]
-    figures = {
-        "fig3_robustness_tracking.png": plots.tracking_figure(
-            rows("robustness"), "Fig. 3: robustness test, attitude and |tracking error| "
-            "(dotted: the disturbance amplitude steps)", events=steps),
-        "fig4_robustness_K1.png": plots.overlay_figure(
-            {k: v for k, v in rows("robustness").items() if k.startswith("ASTFTSMC")},
-            "gain", "Fig. 4: robustness test, adaptive gain K1 of ASTFTSMC",
-            events=steps),
-        "fig5_case1_tracking.png": plots.tracking_figure(
-            rows("case1"), "Fig. 5: Case 1, attitude and |tracking error|"),
-        "fig6_case1_torques.png": plots.overlay_figure(
-            {k: v for k, v in rows("case1").items() if k != "cascaded PID"}, "torque",
-            "Fig. 6: Case 1, control signals", steady_after=2.0),
-        "fig7_case2_tracking.png": plots.tracking_figure(
-            rows("case2"), "Fig. 7: Case 2 (mismatched disturbance), attitude and "
-            "|tracking error|"),
-    }
-    return figures
+    if scenario == "robustness":
+        steps = [(t_k, f"$d_2$ amplitude {a_k:g}")
+                 for t_k, a_k in ROBUSTNESS.d2[0].schedule]
+        return {
+            "fig3_robustness_tracking.png": plots.tracking_figure(
+                rows, "Fig. 3: robustness test, attitude and |tracking error| "
+                "(dotted: the disturbance amplitude steps)", events=steps),
+            "fig4_robustness_K1.png": plots.overlay_figure(
+                {k: v for k, v in rows.items() if k.startswith("ASTFTSMC")},
+                "gain", "Fig. 4: robustness test, adaptive gain K1 of ASTFTSMC",
+                events=steps)}
+    if scenario == "case1":
+        return {
+            "fig5_case1_tracking.png": plots.tracking_figure(
+                rows, "Fig. 5: Case 1, attitude and |tracking error|"),
+            "fig6_case1_torques.png": plots.overlay_figure(
+                {k: v for k, v in rows.items() if k != "cascaded PID"}, "torque",
+                "Fig. 6: Case 1, control signals", steady_after=2.0)}
+    if scenario == "case2":
+        return {
+            "fig7_case2_tracking.png": plots.tracking_figure(
+                rows, "Fig. 7: Case 2 (mismatched disturbance), attitude and "
+                "|tracking error|")}
+    return {}
 
 
 def _matched_estimate_errors(rows, after=2.0):
@@ -229,7 +243,25 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     specs = [RunSpec(str(SCENARIOS / f"{s}.toml"), v, label) for s, v, label in EXPERIMENTS]
-    outcomes = run_campaign(specs, fmu_dir, workers, progress, announce, scheduler)
+    scenario_of = {(spec.scenario, spec.label): s
+                   for spec, (s, _, _) in zip(specs, EXPERIMENTS)}
+    waiting = Counter(scenario_of.values())
+    finished, drawn = {}, []
+
+    def run_finished(done, total, outcome):
+        # A scenario's figures are drawn as soon as its last run is in, here, while
+        # the workers run the rest: drawing is about a fifth of the CPU reproduce needs
+        scenario = scenario_of[outcome.spec.scenario, outcome.spec.label]
+        finished.setdefault(scenario, {})[outcome.spec.label] = outcome.rows
+        waiting[scenario] -= 1
+        if not waiting[scenario]:
+            labels = [label for s, _, label in EXPERIMENTS if s == scenario]
+            for name, fig in scenario_figures(scenario, {label: finished[scenario][label]
+                                                         for label in labels}).items():
+                drawn.append(plots.save(fig, out / name).name)
+        if progress:
+            progress(done, total, outcome)
+    outcomes = run_campaign(specs, fmu_dir, workers, run_finished, announce, scheduler)
     wall = time.perf_counter() - started
     failed = [o for o in outcomes if o.error]
     runs = {}
@@ -239,11 +271,6 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
                for s, group in runs.items()}
     paper_style = {s: {label: paper_metrics(o.rows, PAPER_HORIZON, PAPER_TS)
                        for label, o in group.items()} for s, group in runs.items()}
-
-    figures = paper_figures({s: {label: o.rows for label, o in group.items()}
-                             for s, group in runs.items()})
-    for name, fig in figures.items():
-        plots.save(fig, out / name)
 
     k1 = {}
     for label in ("ASTFTSMC", "ASTFTSMC, observer not fed back"):
@@ -259,7 +286,8 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
         "# The paper's simulation section, reproduced",
         "",
         f"`python -m orchestrator reproduce` ran {len(outcomes)} co-simulations on "
-        f"{workers} worker processes (Dask) in **{wall:.0f} s** of wall time on a "
+        f"{workers} worker processes (Dask) and drew the figures in **{wall:.0f} s** "
+        f"of wall time on a "
         f"{os.cpu_count()}-core machine ({platform.platform()}).",
         "",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items())
@@ -324,7 +352,7 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
             lines.append(f"| {case} | {label} | " + " | ".join(_fmt(c) for c in cells)
                          + " |")
     lines += ["", "## Figures", ""]
-    for name in figures:
+    for name in sorted(drawn):                  # Fig. 3 to Fig. 7
         lines += [f"![{name}]({name})", ""]
     lines += ["## The paper's claims, checked", ""]
 
