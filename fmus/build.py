@@ -129,17 +129,43 @@ def _instantiate(staged: Path, model: str):
     return getattr(module, model)(instance_name="build", resources=str(staged.parent))
 
 
-def _rewrite_zip(fmu: Path, replace=None, add=None):
-    """Rewrite the archive with some entries' content replaced and others added."""
+def _rewrite_zip(fmu: Path, replace=None, add=None, bytecode=False):
+    """Rewrite the archive with some entries' content replaced and others added;
+    ``bytecode``: with :func:`_bytecode` of its Python modules."""
     replace, add = dict(replace or {}), dict(add or {})
     with zipfile.ZipFile(fmu) as src:
         entries = [(info.filename, src.read(info)) for info in src.infolist()]
+    if bytecode:
+        add.update(_bytecode([(n, add.get(n, replace.get(n, d))) for n, d in entries]
+                             + [(n, d) for n, d in add.items()
+                                if n not in dict(entries)]))
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for name, data in entries:
             if name not in add:
                 dst.writestr(name, replace.get(name, data), zipfile.ZIP_DEFLATED)
         for name, data in add.items():
             dst.writestr(name, data, zipfile.ZIP_DEFLATED)
+
+
+def _bytecode(entries):
+    """{archive name: CPython bytecode} of the archive's modules under resources/, in
+    their __pycache__ folders as this Python names them. Checked-hash pycs (PEP 552):
+    valid whatever times the unpacked files get, checked against the source they sit
+    beside, ignored by another Python version. A host unpacks an FMU into a fresh
+    folder in each process, where compiling the modules again cost about 0.2 s for
+    Case 2's four FMUs (a CLI command, a campaign worker)."""
+    import py_compile
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        source, cfile = Path(tmp) / "module.py", Path(tmp) / "module.pyc"
+        for name, data in entries:
+            if not (name.startswith("resources/") and name.endswith(".py")):
+                continue
+            source.write_bytes(data)
+            py_compile.compile(str(source), cfile=str(cfile), dfile=name, doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            out[importlib.util.cache_from_source(name)] = cfile.read_bytes()
+    return out
 
 
 _KERNEL_LIBRARIES = {}     # source hash -> compiled library (or the CompilerError)
@@ -229,7 +255,8 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             add[f"binaries/{compiled.platform_folder()}/{library.name}"] = \
                 library.read_bytes()
         completed = complete(xml, slave.declared, UNITS, astftsmc.__version__, starts)
-        _rewrite_zip(fmu, replace={"modelDescription.xml": completed}, add=add)
+        _rewrite_zip(fmu, replace={"modelDescription.xml": completed}, add=add,
+                     bytecode=True)
         if native_dir is not None and model in native.NATIVE_MODELS and script is None:
             native.build_native_fmu(model, slave, completed, index_html(
                 model, type(slave).description, list(slave.vars.values()),
