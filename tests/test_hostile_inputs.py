@@ -547,18 +547,19 @@ def test_write_is_atomic_and_finishes_through_a_second_signal(tmp_path, monkeypa
     assert (out.read_bytes(), out.with_suffix(".json").read_bytes()) == before
     assert sorted(os.listdir(tmp_path)) == ["r.csv", "r.json"]
 
-    # What the rest needs of the process (seen once failing with DID NOT RAISE in a
-    # one-process run of the whole suite, not reproduced: this says which, if again)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
-
     def interrupted(path, result):
         os.kill(os.getpid(), signal.SIGINT)     # held back until the pair is in place
         original(path, result)
     monkeypatch.setattr(recording, "write_csv", interrupted)
     r["x"] = 7
-    with pytest.raises(KeyboardInterrupt):
-        recording.write(out, r, {"n": 3})
+    # Python's own SIGINT handler, whatever this process inherited: a shell starts a
+    # background job (`pytest &`) with SIGINT ignored, and Python then keeps SIG_IGN
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            recording.write(out, r, {"n": 3})
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     assert read_csv(str(out))["x"][0] == 7
     assert json.loads(out.with_suffix(".json").read_text())["n"] == 3
     assert sorted(os.listdir(tmp_path)) == ["r.csv", "r.json"]
