@@ -136,9 +136,9 @@ def _rewrite_zip(fmu: Path, replace=None, add=None, bytecode=False):
     with zipfile.ZipFile(fmu) as src:
         entries = [(info.filename, src.read(info)) for info in src.infolist()]
     if bytecode:
-        add.update(_bytecode([(n, add.get(n, replace.get(n, d))) for n, d in entries]
-                             + [(n, d) for n, d in add.items()
-                                if n not in dict(entries)]))
+        final = {name: replace.get(name, data) for name, data in entries}
+        final.update(add)
+        add.update(_bytecode(final.items()))
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as dst:
         for name, data in entries:
             if name not in add:

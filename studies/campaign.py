@@ -641,8 +641,8 @@ def _in_process(campaign, todo, trace_dir, results, progress):
 
 
 #: A Dask task carries a batch of runs: a task costs a few ms of scheduling and
-#: transfer, as much as a run of 0.1 s simulated takes with native-speed kernels. About
-#: BATCHES_PER_WORKER tasks per worker keep the last batch's wait short.
+#: transfer, a tenth of a short run (0.1 s simulated: about 30 ms). About
+#: BATCHES_PER_WORKER tasks per worker thread keep the wait for the last batch short.
 BATCHES_PER_WORKER, MAX_BATCH = 20, 32
 
 
@@ -693,9 +693,10 @@ def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, a
             try:
                 rows = future.result()
             except KilledWorker:
-                rows = [_lost(campaign, batch[0], future.exception())] if alone else []
-                if not alone:
-                    suspects += batch
+                if alone:
+                    rows = [_lost(campaign, batch[0], future.exception())]
+                else:
+                    rows, suspects = [], suspects + batch
             except Exception as e:  # noqa: BLE001 - the run's row says what happened
                 rows = [_failed(campaign, task, f"{type(e).__name__}: "
                                 + " ".join(str(e).split())) for task in batch]
