@@ -187,7 +187,17 @@ def real_cluster():
             client.wait_for_workers(2, timeout=60)
         yield address, started[1:]
     finally:
+        import psutil
         for p in reversed(started):
+            # each worker process with its nanny: a nanny whose worker was restarted
+            # took 8 s to stop the new one on its own
+            try:
+                children = psutil.Process(p.pid).children(recursive=True)
+            except psutil.NoSuchProcess:
+                children = []
+            for child in children:
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    child.terminate()
             p.terminate()
         for p in reversed(started):
             try:
