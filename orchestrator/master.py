@@ -18,7 +18,11 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
   input then reflects the previous point's input. Initialization always resolves.
 - Jacobi steps every due component from the values of t_k; Gauss-Seidel steps them
   one after another in the order of the walk's first reads (or the user's), each
-  seeing the outputs that components before it already produced for t_k+1.
+  seeing the outputs that components before it already produced for t_k+1. As it
+  sets all of a component's inputs (but those of input tables) before its step, an
+  input that no output reads within the instant is set there, with the others in
+  one call, rather than at the exchange (``Master.defer_sets``): the values at each
+  doStep are the same.
 - A component with step multiple m steps every m base steps over m H, from t_k with
   k a multiple of m; its inputs are set only at its own communication points (held in
   between) and its outputs change only when it steps.
@@ -680,6 +684,10 @@ class Master:
 
     progress_every = 100
 
+    #: Gauss-Seidel: an input no output reads within the instant is set in its
+    #: component's set before its next step, not at the exchange (False: at once)
+    defer_sets = True
+
     def __init__(self, system: System, progress=None, compiled_loop=True):
         self.system = system
         self.compiled_loop = compiled_loop   # False: the Python loop, the reference
@@ -860,6 +868,8 @@ class Master:
         # never before a Gauss-Seidel step: it holds the value of its point)
         self.all_input_ops = {n: set_ops(n, [c for c in into[n] if c.source != TABLES])
                               for n in names}
+        self.set_before_step = {port for blocks in self.all_input_ops.values()
+                                for ports, _ in blocks for port in ports}
         self.step_ops = {n: (_Step3 if self.slaves[n].fmi_version == 3 else _Step)(
             self.slaves[n], c.step_multiple, self.grid)
             for n, c in sys_.components.items()}
@@ -903,9 +913,10 @@ class Master:
                     for port in ports:
                         unsynced.update(self.feeds.get(port, ()))
 
-        def set_(blocks):
+        def set_(blocks, now=True):
             for ports, op in blocks:
-                if ports & unsynced:
+                if ports & unsynced and (now or not ports <= self.set_before_step
+                                         or any(self.affects[p] for p in ports)):
                     ops.append(op)
                     unsynced.difference_update(ports)
                     for port in ports:
@@ -929,11 +940,15 @@ class Master:
             ops.extend(self.table_ops)
             unsynced.update(self.table_feeds)
         if exp.feedthrough:
+            # Gauss-Seidel sets a component's inputs (but those of tables) before it
+            # steps: an input that no output reads within the instant (the plant's
+            # torque) can wait for that set, and moves there in one call with the rest
+            lazy = self.defer_sets and exp.algorithm == "gauss-seidel"
             for kind, name, blocks in self.exchange_ops:
                 if kind == "get":
                     get(blocks)
                 elif name in due:
-                    set_(blocks)
+                    set_(blocks, now=not lazy)
             for _, _, blocks in self.unplanned_ops:
                 get(blocks)
         else:

@@ -43,6 +43,36 @@ def test_time_grid_is_exact(case2_gs):
     assert np.all(rows["time"] == np.arange(20001) / 1000)
 
 
+def test_gauss_seidel_sets_the_plants_torque_with_its_disturbance(fmu_dir):
+    """The plant's outputs are states (no input reaches them within the instant), so
+    the controller's torque waits for the plant's set before its next step, in one
+    fmi2SetReal with the disturbance: 10 FMI calls per Case 2 step, not 11. The rows
+    are those of the schedule that sets it at the exchange, bit for bit."""
+    from orchestrator.master import Master, _Set
+    system = load(SCENARIOS / "case2.toml", fmu_dir).with_experiment(
+        stop_time=0.5)
+    lazy, eager = Master(system), Master(system)
+    eager.defer_sets = False
+    plans = {}
+    for name, master in (("lazy", lazy), ("eager", eager)):
+        schedule = master._schedule
+
+        def recorded(*args, _schedule=schedule, _name=name):
+            ops, *state = _schedule(*args)
+            plans.setdefault(_name, []).append(ops)
+            return (ops, *state)
+        master._schedule = recorded
+    rows = {name: master.run().rows for name, master in (("lazy", lazy),
+                                                          ("eager", eager))}
+    steady = {name: [(type(op).__name__, op.slave.name) for op in ops[-1]]
+              for name, ops in plans.items()}
+    assert len(steady["lazy"]) == 10 and len(steady["eager"]) == 11, steady
+    assert steady["lazy"].count(("_Set", "plant")) == 1
+    assert steady["eager"].count(("_Set", "plant")) == 2
+    for name in rows["eager"].dtype.names:
+        assert rows["lazy"][name].tobytes() == rows["eager"][name].tobytes(), name
+
+
 def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, fmu_dir):
     """Over 20 s: 5.75e-4 rad at 1 ms and 3.15e-4 at 0.5 ms (measured), first order
     (0.87). Bounds: the measured figures + 4 %, order at least 0.8; the stepping order
