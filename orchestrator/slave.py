@@ -386,7 +386,7 @@ class Slave:
         # fmi2FreeInstance without FMPy's freeLibrary: unloading a pythonfmu binary
         # while the shared interpreter still holds objects it made (an exception's
         # traceback, say) crashes the process at the next garbage collection.
-        self._fmu.fmi2FreeInstance(self._fmu.component)
+        getattr(self._fmu, f"{self.PREFIX}FreeInstance")(self._fmu.component)
         self._fmu = None
         self.raw = self.component = None
 
@@ -528,21 +528,6 @@ class Slave3(Slave):
             e.completed = _reached_end(e.reached, start, end)
             raise e
         return self.check(status, "fmi3DoStep")
-
-    def free(self):
-        if self._fmu is None:
-            return
-        if self._fatal:
-            self._fmu = None
-            return
-        try:
-            self._fmu.terminate()
-        except FMICallException:
-            pass
-        self._fmu.fmi3FreeInstance(self._fmu.component)
-        self._fmu = None
-        self.raw = self.component = None
-
 
 def slave(path, instance_name=None, unzip_dir=None):
     """A :class:`Slave` or :class:`Slave3`, by the FMU's FMI version."""
