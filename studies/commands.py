@@ -264,6 +264,15 @@ SCHEDULER_HELP = ("run on the workers of an existing Dask cluster (e.g. "
                   "tcp://10.0.0.5:8786) instead of local worker processes")
 
 
+def _add_where_to_run(parser):
+    """--workers, --scheduler and --fmu-dir: where a study's runs run, and on what."""
+    parser.add_argument("--workers", type=int, default=2,
+                        help="local worker processes, one thread each (default 2; 1: "
+                             "in this process)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
+    parser.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+
+
 def add_commands(sub):
     """Add reference, compare and reproduce to the sub-command parsers ``sub``."""
     ref = sub.add_parser(
@@ -295,10 +304,7 @@ def add_commands(sub):
     compare.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
     compare.add_argument("--output-dir", help="folder of metrics.md and the figures "
                                               "(default: results/compare-<scenario>)")
-    compare.add_argument("--workers", type=int, default=2,
-                         help="parallel worker processes (default 2; 1: in process)")
-    compare.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
-    compare.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    _add_where_to_run(compare)
     compare.set_defaults(run=cmd_compare)
 
     repro = sub.add_parser("reproduce", help="the paper's simulation section: every "
@@ -311,10 +317,7 @@ def add_commands(sub):
     repro.add_argument("--output-dir", default="results/reproduce",
                        help="folder of report.md, summary.json and the figures "
                             "(default: results/reproduce)")
-    repro.add_argument("--workers", type=int, default=2,
-                       help="parallel worker processes (default 2; 1: in process)")
-    repro.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
-    repro.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    _add_where_to_run(repro)
     repro.set_defaults(run=cmd_reproduce)
     add_campaign_command(sub)
 
@@ -409,10 +412,7 @@ def add_campaign_command(sub):
                     "OUTPUT/results.parquet (written in parts as runs finish), a "
                     "summary table per variant and figures.")
     camp.add_argument("file", help="campaign file (.toml)")
-    camp.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
-    camp.add_argument("--workers", type=int, default=2,
-                      help="local worker processes, one thread each (default 2; 1: in "
-                           "this process)")
+    _add_where_to_run(camp)
     camp.add_argument("--output", metavar="DIR",
                       help="results folder (default results/campaign-<file>)")
     camp.add_argument("--resume", action="store_true",
@@ -423,5 +423,4 @@ def add_campaign_command(sub):
                            "OUTPUT/traces/run-INDEX.parquet")
     camp.add_argument("--yes", action="store_true",
                       help="run a campaign of more than 10000 runs")
-    camp.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     camp.set_defaults(run=cmd_campaign)
