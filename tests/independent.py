@@ -1,11 +1,21 @@
 """Helpers shared by the tests that check FMUs against independent implementations:
 FMPy's communication grid and input tables, a plain RK4 with held inputs, and the
-Euler-angle kinematics written with numpy from the spec (not from astftsmc)."""
+Euler-angle kinematics written with numpy from the spec (not from astftsmc); and the
+command line run as a user runs it."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 from fmpy import simulate_fmu
+
+
+def orchestrator_cli(*args, **kwargs):
+    """``python -m orchestrator ARGS`` in a process of its own, its output captured as
+    text; ``kwargs`` go to subprocess.run (cwd, env, preexec_fn, timeout)."""
+    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)],
+                          capture_output=True, text=True, **kwargs)
 
 
 def comm_grid(stop_time, h):

@@ -18,6 +18,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from independent import orchestrator_cli
 from orchestrator.api import run
 from orchestrator.recording import unqualified
 from studies import campaign as campaign_module
@@ -222,11 +223,9 @@ def _compare_through_scheduler(address, fmu_dir, tmp_path):
     tables = []
     for where in (["--workers", "1"], ["--scheduler", address]):
         out = tmp_path / where[0].strip("-")
-        done = subprocess.run(
-            [sys.executable, "-m", "orchestrator", "compare", str(SCENARIO),
-             "--controllers", "ASTFTSMC,ASTSMC", "--stop-time", "0.2", "--output-dir",
-             str(out), "--fmu-dir", str(fmu_dir), *where],
-            env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
+        done = orchestrator_cli("compare", SCENARIO, "--controllers", "ASTFTSMC,ASTSMC",
+                                "--stop-time", "0.2", "--output-dir", out, "--fmu-dir",
+                                fmu_dir, *where, env=ENV, cwd=ROOT, timeout=300)
         assert done.returncode == 0, done.stderr
         tables.append((out / "metrics.md").read_text())
     assert tables[0] == tables[1] and "| ASTSMC |" in tables[0]

@@ -2,24 +2,19 @@
 
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 from fmpy.util import read_csv
 
+from independent import orchestrator_cli
 from studies.metrics import paper_metrics
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *args],
-                          capture_output=True, text=True)
 
 
 def test_reference_writes_csv_metadata_metrics_and_plot(tmp_path):
     out = tmp_path / "r" / "case1.csv"
     png = tmp_path / "fig" / "case1.png"
-    p = run_cli("reference", "case1", "--stop-time", "0.5", "--output-file", str(out),
+    p = orchestrator_cli("reference", "case1", "--stop-time", "0.5", "--output-file", str(out),
                 "--plot", str(png))
     assert p.returncode == 0, p.stderr
     result = read_csv(str(out))
@@ -36,7 +31,7 @@ def test_reference_writes_csv_metadata_metrics_and_plot(tmp_path):
     (["reference", "case7"], ["case7"]),
 ])
 def test_bad_input_is_one_line_and_no_traceback(args, words):
-    p = run_cli(*args)
+    p = orchestrator_cli(*args)
     assert p.returncode != 0
     assert "Traceback" not in p.stderr
     last = p.stderr.strip().splitlines()[-1]
@@ -91,7 +86,7 @@ def test_console_script_names_itself_astftsmc():
 
 def test_describe_an_fmu_lists_parameters_ports_and_documentation(fmu_dir, tmp_path):
     fmu = fmu_dir / "ASTFTSMC.fmu"
-    p = run_cli("describe", str(fmu))
+    p = orchestrator_cli("describe", str(fmu))
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
     for section in ("inputs (15):", "outputs (21):", "parameters ("):
@@ -106,15 +101,15 @@ def test_describe_an_fmu_lists_parameters_ports_and_documentation(fmu_dir, tmp_p
     assert "none (a state)" in k1
     assert "documentation/index.html" in p.stdout
     page = tmp_path / "doc.html"
-    d = run_cli("doc", str(fmu), "-o", str(page), "--no-open")
+    d = orchestrator_cli("doc", str(fmu), "-o", str(page), "--no-open")
     assert d.returncode == 0, d.stderr
     assert "<td>lam</td>" in page.read_text() and "docs/ports.md" in page.read_text()
-    bad = run_cli("describe", str(tmp_path / "none.fmu"))
+    bad = orchestrator_cli("describe", str(tmp_path / "none.fmu"))
     assert bad.returncode == 1 and "no such file" in bad.stderr
 
 
 def test_describe_a_scenario_lists_its_variants(fmu_dir):
-    p = run_cli("describe", "scenarios/case2.toml", "--fmu-dir", str(fmu_dir))
+    p = orchestrator_cli("describe", "scenarios/case2.toml", "--fmu-dir", str(fmu_dir))
     assert p.returncode == 0, p.stderr
     assert "variants (run one with `run SCENARIO --variant NAME`):" in p.stdout
     assert "  QuaternionPlant: component plant -> QuaternionAttitude.fmu" in p.stdout
@@ -122,7 +117,7 @@ def test_describe_a_scenario_lists_its_variants(fmu_dir):
 
 def test_run_variant(tmp_path, fmu_dir):
     out = tmp_path / "v.csv"
-    p = run_cli("run", "scenarios/case2.toml", "--variant", "QuaternionPlant",
+    p = orchestrator_cli("run", "scenarios/case2.toml", "--variant", "QuaternionPlant",
                 "--stop-time", "0.05", "--fmu-dir", str(fmu_dir), "--output-file",
                 str(out))
     assert p.returncode == 0, p.stderr
@@ -130,7 +125,7 @@ def test_run_variant(tmp_path, fmu_dir):
     assert "plant.phi" in names
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["variant"] == "QuaternionPlant"
-    bad = run_cli("run", "scenarios/case2.toml", "--variant", "LQR", "--fmu-dir",
+    bad = orchestrator_cli("run", "scenarios/case2.toml", "--variant", "LQR", "--fmu-dir",
                   str(fmu_dir), "--output-file", str(out))
     assert bad.returncode == 1 and "no variant 'LQR'" in bad.stderr
     assert "ASTNTSMC, CascadedPID, QuaternionPlant" in bad.stderr
@@ -139,7 +134,7 @@ def test_run_variant(tmp_path, fmu_dir):
 @pytest.mark.parametrize("stop, compared", [("0.05", ()), ("8", ()),
                                             ("12.5", ("ISE", "IAE"))])
 def test_short_runs_are_not_compared_with_the_paper(tmp_path, fmu_dir, stop, compared):
-    p = run_cli("run", "scenarios/case2.toml", "--stop-time", stop, "--fmu-dir",
+    p = orchestrator_cli("run", "scenarios/case2.toml", "--stop-time", stop, "--fmu-dir",
                 str(fmu_dir), "--output-file", str(tmp_path / "c.csv"))
     assert p.returncode == 0, p.stderr
     lines = {line.split()[0]: line for line in p.stdout.splitlines()

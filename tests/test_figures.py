@@ -4,8 +4,6 @@ reproduce figures 3 to 7, the compare figures and the fallback figure of a resul
 the closed-loop figure does not know. Short runs and synthetic results only: no
 20-s co-simulation here."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -19,14 +17,15 @@ from studies import plots  # noqa: E402
 from orchestrator.recording import unqualified  # noqa: E402
 from studies.study import EXPERIMENTS, paper_figures  # noqa: E402
 
+from independent import orchestrator_cli  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 AXES = ("phi", "theta", "psi")
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *args],
-                          capture_output=True, text=True, cwd=ROOT)
+    return orchestrator_cli(*args, cwd=ROOT)
 
 
 def synthetic(duration=3.0, dt=0.01, d1=True, label_seed=0):

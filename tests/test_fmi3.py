@@ -5,8 +5,6 @@ Float64, Int32, Boolean and String variables, chained between two FMI 2.0 FMUs
 against FMPy's own run; its terminate request; its parameters checked; the SSP
 round trip; and what we do not support (clocks, arrays, other types) refused by name."""
 
-import subprocess
-import sys
 import zipfile
 
 import pytest
@@ -20,6 +18,8 @@ from orchestrator.api import apply_overrides, run
 from orchestrator.master import Master
 from orchestrator.scenario import ScenarioError, check, load
 from orchestrator.system import Component, Connection, Experiment, System
+
+from independent import orchestrator_cli
 
 
 @pytest.fixture(scope="module")
@@ -117,8 +117,8 @@ parameters = {{ k = -1.0, label = "from TOML" }}
 fmu = "{fmus["fmi2"]}"
 ''')
     out = tmp_path / "mixed.csv"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(out)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     assert '"from TOML"' in out.read_text().splitlines()[1]
 

@@ -6,8 +6,6 @@ written to; start values checked against min/max and an Enumeration's items; a
 terminate request keeping the row of the step it completed; libcosim agreeing with
 our feedthrough = false record in every column."""
 
-import subprocess
-import sys
 import zipfile
 
 import pytest
@@ -21,6 +19,8 @@ from orchestrator.master import Master
 from orchestrator.recording import read_csv
 from orchestrator.scenario import ScenarioError, check, load
 from orchestrator.system import Component, Connection, Experiment, System
+
+from independent import orchestrator_cli
 
 OUTPUTS = ("y", "integral", "count", "mode", "flag", "text")
 
@@ -141,14 +141,13 @@ parameters = {{ gain = 11.0 }}
     with pytest.raises(ScenarioError, match=r"\[components.a.parameters\] gain = 11.0 is "
                                             "above its maximum 10.0"):
         load(scenario)
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(tmp_path / "o.csv")],
-                       capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(tmp_path / "o.csv"))
     assert p.returncode == 1 and "above its maximum 10.0" in p.stderr
     scenario.write_text(scenario.read_text().replace("gain = 11.0", "gain = 1.0"))
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--set", "a.initial_mode=Medium", "--output-file",
-                        str(tmp_path / "o.csv")], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--set", "a.initial_mode=Medium", "--output-file",
+                         str(tmp_path / "o.csv"))
     assert p.returncode == 1 and "'Medium' is not an item" in p.stderr
 
 
@@ -171,8 +170,8 @@ parameters = {{ label = 'say "hi", all', initial_mode = "Slow", x = 0.1 }}
 fmu = "{types_fmu}"
 ''')
     out = tmp_path / "types.csv"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(out)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     lines = out.read_text().splitlines()
     header = [h.strip('"') for h in lines[0].split(",")]
@@ -194,8 +193,8 @@ fmu = "{types_fmu}"
     numbers.write_text(scenario.read_text() + '[recording]\nvariables = ["a.y", "a.count", '
                        '"a.mode", "a.flag", "b.count"]\n')
     out2 = tmp_path / "numbers.csv"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(numbers),
-                        "--output-file", str(out2)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(numbers),
+                         "--output-file", str(out2))
     assert p.returncode == 0, p.stderr
     theirs = fmpy_read_csv(str(out2))
     for name in ("a.y", "a.count", "a.mode", "a.flag", "b.count"):
@@ -266,8 +265,8 @@ fmu = "{types_fmu}"
 parameters = {{ stop_at = 0.009 }}
 ''')
     out = tmp_path / "stop.csv"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(out)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     assert "note: t asked to terminate at t=0.009 s" in p.stdout
     rows = read_csv(out)
@@ -384,8 +383,8 @@ fmu = "{types_fmu}"
 [components.b]
 fmu = "{types_fmu}"
 ''')
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(tmp_path / "o.csv"), "--plot",
-                        str(tmp_path / "o.png")], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(tmp_path / "o.csv"), "--plot",
+                         str(tmp_path / "o.png"))
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "o.png").stat().st_size > 10_000

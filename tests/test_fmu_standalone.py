@@ -24,7 +24,6 @@ inputs the FMUs see are the table values.
 """
 
 import math
-import subprocess
 import sys
 
 import numpy as np

@@ -27,6 +27,8 @@ from orchestrator.api import apply_overrides, run
 from orchestrator.archive import ArchiveError, Limits, private_folder, safe_extract
 from orchestrator.scenario import ScenarioError, load
 
+from independent import orchestrator_cli
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 
@@ -67,9 +69,7 @@ def cli(*args, cwd=None, tmpdir=None, preexec=None):
     env = dict(os.environ)
     if tmpdir is not None:
         env["TMPDIR"] = str(tmpdir)
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, env=env,
-                          preexec_fn=preexec)
+    return orchestrator_cli(*args, cwd=cwd, env=env, preexec_fn=preexec)
 
 
 def one_line(p, *words, code=1):

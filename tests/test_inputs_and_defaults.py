@@ -3,8 +3,6 @@
 against FMPy's own run of the same FMU and table (``fmpy.simulate_fmu`` with
 ``input=``) or a plain computation."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,6 +15,8 @@ from orchestrator import ssp
 from orchestrator.api import run
 from orchestrator.master import Master
 from orchestrator.scenario import ScenarioError, load
+
+from independent import orchestrator_cli
 
 
 @pytest.fixture(scope="module")
@@ -75,11 +75,10 @@ def test_several_fmus_must_agree_and_are_named_when_they_do_not(fmus, tmp_path):
         load(scenario(tmp_path, f'[components.a]\nfmu = "{fmus["stop"]}"\n'))
     with pytest.raises(ScenarioError, match=r"needs 'stop_time' \(no FMU declares"):
         load(scenario(tmp_path, f'[components.a]\nfmu = "{fmus["plain"]}"\n'))
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run",
-                        str(scenario(tmp_path, f'[components.a]\nfmu = "{fmus["d20"]}"\n'
-                                               f'[components.b]\nfmu = "{fmus["d30"]}"\n')),
-                        "--output-file", str(tmp_path / "o.csv")],
-                       capture_output=True, text=True)
+    p = orchestrator_cli("run",
+                         str(scenario(tmp_path, f'[components.a]\nfmu = "{fmus["d20"]}"\n'
+                         f'[components.b]\nfmu = "{fmus["d30"]}"\n')),
+                         "--output-file", str(tmp_path / "o.csv"))
     assert p.returncode == 1 and "disagree on stopTime" in p.stderr
 
 

@@ -13,7 +13,6 @@ this machine; bounds are those figures with the stated margin."""
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from astftsmc.paper import CASE2
 from astftsmc.reference_sim import simulate

@@ -1,8 +1,6 @@
 """The co-simulation master against the monolithic reference, and its contract: time
 grid, initialization, multi-rate, order, loops, failures, and the scenario files."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +13,8 @@ from orchestrator.api import run
 from orchestrator.master import AlgebraicLoopError, MasterError, exchange_order
 from orchestrator.scenario import ScenarioError, load
 from orchestrator.system import Component, Connection, Experiment, System
+
+from independent import orchestrator_cli
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 AXES = ("phi", "theta", "psi")
@@ -48,7 +48,7 @@ def test_gauss_seidel_sets_the_plants_torque_with_its_disturbance(fmu_dir):
     the controller's torque waits for the plant's set before its next step, in one
     fmi2SetReal with the disturbance: 10 FMI calls per Case 2 step, not 11. The rows
     are those of the schedule that sets it at the exchange, bit for bit."""
-    from orchestrator.master import Master, _Set
+    from orchestrator.master import Master
     system = load(SCENARIOS / "case2.toml", fmu_dir).with_experiment(
         stop_time=0.5)
     lazy, eager = Master(system), Master(system)
@@ -188,8 +188,8 @@ fmu = "{probe_fmu}"
 parameters = {{ fail_at_step = 21 }}
 ''')
     out = tmp_path / "out.csv"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(out)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(out))
     assert p.returncode == 1
     assert "Traceback" not in p.stderr
     message = p.stderr.strip().splitlines()[-1]
@@ -375,8 +375,8 @@ def test_scenario_mistakes_are_one_line_naming_file_and_key(text, words, tmp_pat
                                                             fmu_dir):
     scenario = tmp_path / "bad.toml"
     scenario.write_text(text)
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--fmu-dir", str(fmu_dir))
     assert p.returncode == 1 and "Traceback" not in p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and str(scenario) in lines[0]
@@ -394,10 +394,10 @@ def test_set_overrides_reach_the_fmu_and_are_checked(fmu_dir):
 
 def test_cli_run_writes_csv_metadata_and_plot(tmp_path, fmu_dir):
     out, png = tmp_path / "c2.csv", tmp_path / "c2.png"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run",
-                        str(SCENARIOS / "case2.toml"), "--stop-time", "0.5", "--set",
-                        "controller.lam=9.5", "--fmu-dir", str(fmu_dir), "--output-file",
-                        str(out), "--plot", str(png)], capture_output=True, text=True)
+    p = orchestrator_cli("run",
+                         str(SCENARIOS / "case2.toml"), "--stop-time", "0.5", "--set",
+                         "controller.lam=9.5", "--fmu-dir", str(fmu_dir), "--output-file",
+                         str(out), "--plot", str(png))
     assert p.returncode == 0, p.stderr
     rows = read_csv(str(out))
     assert len(rows) == 501 and "plant.phi" in rows.dtype.names
@@ -406,9 +406,8 @@ def test_cli_run_writes_csv_metadata_and_plot(tmp_path, fmu_dir):
     assert meta["overrides"]["set"] == {"controller.lam": 9.5}
     assert meta["order"][-1] == "controller" and "pythonfmu" in meta["versions"]
     assert png.stat().st_size > 20_000
-    d = subprocess.run([sys.executable, "-m", "orchestrator", "describe",
-                        str(SCENARIOS / "case2.toml"), "--fmu-dir", str(fmu_dir)],
-                       capture_output=True, text=True)
+    d = orchestrator_cli("describe",
+                         str(SCENARIOS / "case2.toml"), "--fmu-dir", str(fmu_dir))
     assert d.returncode == 0 and "plant.phi -> controller.phi" in d.stdout
     assert "u_phi [N.m]" in d.stdout
 

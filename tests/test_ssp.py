@@ -12,7 +12,7 @@ import pytest
 from lxml import etree
 
 import needs
-from independent import case2_difference_from_libcosim, libcosim_record
+from independent import orchestrator_cli, case2_difference_from_libcosim, libcosim_record
 from orchestrator import ssp
 from orchestrator.api import run
 from orchestrator.scenario import ScenarioError, load
@@ -195,17 +195,17 @@ def test_a_file_without_our_annotation_needs_a_step(case2_ssp, tmp_path):
         ssp.load(ssd)
     system = ssp.load(ssd, step=2e-3)
     assert system.experiment.step == 2e-3 and system.experiment.algorithm == "gauss-seidel"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(ssd), "--step",
-                        "0.002", "--stop-time", "0.01", "--output-file",
-                        str(tmp_path / "o.csv")], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(ssd), "--step",
+                         "0.002", "--stop-time", "0.01", "--output-file",
+                         str(tmp_path / "o.csv"))
     assert p.returncode == 0, p.stderr
 
 
 def test_export_ssp_command(tmp_path, fmu_dir):
     out = tmp_path / "c1.ssp"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "export-ssp",
-                        str(SCENARIOS / "case1.toml"), "-o", str(out), "--fmu-dir",
-                        str(fmu_dir)], capture_output=True, text=True)
+    p = orchestrator_cli("export-ssp",
+                         str(SCENARIOS / "case1.toml"), "-o", str(out), "--fmu-dir",
+                         str(fmu_dir))
     assert p.returncode == 0 and "validated" in p.stdout, p.stderr
     ssp.validate(ssd_root(out))
 

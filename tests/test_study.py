@@ -3,8 +3,6 @@ the claims of Figs. 4 and 6 and Tables 2 and 3, the report, and the compare comm
 One reproduce campaign (10 co-simulations on 2 Dask worker processes, about 100 s)
 feeds every test here."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,6 +10,8 @@ import pytest
 from astftsmc.paper import PAPER_TABLES
 from studies.metrics import control_metrics
 from studies.study import SCENARIOS, reproduce
+
+from independent import orchestrator_cli
 
 AXES = ("phi", "theta", "psi")
 
@@ -112,20 +112,20 @@ def test_control_metrics_by_hand():
 
 
 def test_compare_command_writes_table_and_figures(tmp_path, fmu_dir):
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "compare",
-                        str(SCENARIOS / "case1.toml"), "--controllers",
-                        "ASTFTSMC,ASTNTSMC,CascadedPID", "--stop-time", "0.3",
-                        "--workers", "1", "--fmu-dir", str(fmu_dir), "--output-dir",
-                        str(tmp_path)], capture_output=True, text=True)
+    p = orchestrator_cli("compare",
+                         str(SCENARIOS / "case1.toml"), "--controllers",
+                         "ASTFTSMC,ASTNTSMC,CascadedPID", "--stop-time", "0.3",
+                         "--workers", "1", "--fmu-dir", str(fmu_dir), "--output-dir",
+                         str(tmp_path))
     assert p.returncode == 0, p.stderr
     table = (tmp_path / "metrics.md").read_text()
     for label in ("ASTFTSMC", "ASTNTSMC", "CascadedPID"):
         assert f"| {label} |" in table
     for name in ("angle", "error", "torque"):
         assert (tmp_path / f"{name}.png").stat().st_size > 20_000
-    bad = subprocess.run([sys.executable, "-m", "orchestrator", "compare",
-                          str(SCENARIOS / "case1.toml"), "--controllers", "LQR",
-                          "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
+    bad = orchestrator_cli("compare",
+                           str(SCENARIOS / "case1.toml"), "--controllers", "LQR",
+                           "--fmu-dir", str(fmu_dir))
     assert bad.returncode == 1 and "no controller 'LQR'" in bad.stderr
     assert "Traceback" not in bad.stderr
     # progress when piped: one plain line per finished run
@@ -133,11 +133,10 @@ def test_compare_command_writes_table_and_figures(tmp_path, fmu_dir):
 
 
 def test_compare_on_dask_workers_prints_progress_and_the_dashboard(tmp_path, fmu_dir):
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "compare",
-                        str(SCENARIOS / "case1.toml"), "--controllers",
-                        "ASTFTSMC,CascadedPID", "--stop-time", "0.1", "--workers", "2",
-                        "--fmu-dir", str(fmu_dir), "--output-dir", str(tmp_path)],
-                       capture_output=True, text=True)
+    p = orchestrator_cli("compare",
+                         str(SCENARIOS / "case1.toml"), "--controllers",
+                         "ASTFTSMC,CascadedPID", "--stop-time", "0.1", "--workers", "2",
+                         "--fmu-dir", str(fmu_dir), "--output-dir", str(tmp_path))
     assert p.returncode == 0, p.stderr
     assert "Dask dashboard: http://" in p.stderr
     assert "1/2 runs done, ~" in p.stderr and "2/2 runs done" in p.stderr
