@@ -2,23 +2,19 @@
 FMPy's FMI 2.0 headers, with Integer and Boolean ports, direct feedthrough and a
 request to terminate; each result against an independent computation."""
 
-import subprocess
-import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-import fmpy
-import needs
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
 from orchestrator.api import run
 from orchestrator.system import Component, Connection, Experiment, System
 
-SOURCE = Path(__file__).resolve().parent / "fmus" / "c" / "foreign.c"
-HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
+from independent import orchestrator_cli
+from typed_fmus import C_SOURCES, compile_library, pack
+
+SOURCE = C_SOURCES / "foreign.c"
 
 VARIABLES = {
     "Gain": [("u", "Real", "input", 0, "0"), ("y", "Real", "output", 1, None),
@@ -56,22 +52,21 @@ def model_description(model):
             f'</fmiModelDescription>')
 
 
-@pytest.fixture(scope="module")
-def c_fmus(tmp_path_factory):
-    cc = needs.program("cc", "gcc")
-    out = tmp_path_factory.mktemp("c_fmus")
+def build_c_fmus(out):
+    """{model: FMU} of every model of foreign.c (one -DMODEL_ each), built in ``out``
+    and validated."""
     paths = {}
     for model in VARIABLES:
-        lib = out / f"{model}.so"
-        subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-DMODEL_{model.upper()}",
-                        f"-I{HEADERS}", "-o", str(lib), str(SOURCE)], check=True)
-        fmu = out / f"{model}.fmu"
-        with zipfile.ZipFile(fmu, "w") as z:
-            z.writestr("modelDescription.xml", model_description(model))
-            z.write(lib, f"binaries/linux64/{model}.so")
+        lib = compile_library(SOURCE, out, model, defines=[f"MODEL_{model.upper()}"])
+        fmu = pack(Path(out) / f"{model}.fmu", model_description(model), lib, model)
         assert validate_fmu(str(fmu)) == [], model
         paths[model] = fmu
     return paths
+
+
+@pytest.fixture(scope="module")
+def c_fmus(tmp_path_factory):
+    return build_c_fmus(tmp_path_factory.mktemp("c_fmus"))
 
 
 def test_direct_feedthrough_in_a_gauss_seidel_chain_is_read_in_the_same_step(
@@ -132,8 +127,8 @@ parameters = {{ stop_at = 0.0105 }}
     assert len(r.rows) == 11 and r.rows["time"][-1] == 0.01
     assert np.all(r.rows["stopper.t"] == r.rows["time"])     # its own clock agrees
     out = tmp_path / "stop.csv"
-    p = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(scenario),
-                        "--output-file", str(out)], capture_output=True, text=True)
+    p = orchestrator_cli("run", str(scenario),
+                         "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     assert "note: stopper asked to terminate at t=0.01 s" in p.stdout
     assert len(read_csv(str(out))) == 11

@@ -5,8 +5,6 @@ multi-rate, transformations, Integer and Enumeration ports, a failing FMU, a ter
 request with and without the step it completed, outputs nobody reads, input tables,
 a non-finite output, a stop request); String ports run in the Python loop."""
 
-import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -30,20 +28,8 @@ def compiled():
 
 @pytest.fixture(scope="module")
 def c_fmus(tmp_path_factory):
-    import test_foreign_fmus as foreign
-    cc = needs.program("cc", "gcc")
-    out = tmp_path_factory.mktemp("stepper_c_fmus")
-    paths = {}
-    for model in ("Gain", "Counter", "Stopper"):
-        lib = out / f"{model}.so"
-        subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-DMODEL_{model.upper()}",
-                        f"-I{foreign.HEADERS}", "-o", str(lib), str(foreign.SOURCE)],
-                       check=True)
-        paths[model] = out / f"{model}.fmu"
-        with zipfile.ZipFile(paths[model], "w") as z:
-            z.writestr("modelDescription.xml", foreign.model_description(model))
-            z.write(lib, f"binaries/linux64/{model}.so")
-    return paths
+    from test_foreign_fmus import build_c_fmus
+    return build_c_fmus(tmp_path_factory.mktemp("stepper_c_fmus"))
 
 
 def both(system, stop_at=None):
