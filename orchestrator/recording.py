@@ -155,9 +155,7 @@ def _quoted(text):
 def _literals(column):
     """The CSV text of each value of a result column, by its type: a float as the
     shortest text that reads back as the same double (repr), an integer as an
-    integer, a Boolean as 1 or 0, a String quoted. An iterator: the rows are joined
-    as they are written, so the text of the whole table (about 60 bytes a value) is
-    never held at once."""
+    integer, a Boolean as 1 or 0, a String quoted. An iterator over str."""
     kind = column.dtype.kind
     if kind == "f":
         return map(repr, column.tolist())
@@ -166,6 +164,57 @@ def _literals(column):
     if kind == "b":
         return ("1" if v else "0" for v in column.tolist())
     return map(_quoted, column.tolist())
+
+
+#: Below this many values a table is written by _literals alone: importing pyarrow
+#: (0.1 s) would cost more than its formatter saves (about 0.7 us a float).
+_ARROW_FROM = 50_000
+#: Rows formatted at once by the Arrow path: its text is never held whole.
+_ARROW_ROWS = 4096
+
+
+def _float_texts(column):
+    """``repr`` of each float of ``column`` as an Arrow string array, from Arrow's
+    shortest round-trip formatter (double-conversion, C++), five times faster than
+    repr. Both write the same shortest digits; they lay them out differently where
+    the decimal exponent is -9 to -5 (Arrow: ``1e-7``, ``0.00001``; repr:
+    ``1e-07``, ``1e-05``) or 10 to 15 (Arrow: ``1e+10``; repr: ``10000000000.0``),
+    and Arrow writes a whole number without ``.0``. Those values, taken with a
+    margin around each boundary, get their text from repr itself.
+    tests/test_recording.py holds the two equal."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    text = pc.cast(pa.array(column), pa.string())
+    size = np.abs(column)
+    with np.errstate(invalid="ignore"):
+        whole = (column == np.trunc(column)) & (size < 9e9)
+        laid_out_apart = ((size >= 9e-10) & (size < 1.1e-4)) | \
+            ((size >= 9e9) & (size < 1.1e16))
+    if whole.any():
+        dotted = pc.binary_join_element_wise(text.filter(pa.array(whole)), ".0", "")
+        text = pc.replace_with_mask(text, pa.array(whole), dotted)
+    if laid_out_apart.any():
+        texts = pa.array(list(map(repr, column[laid_out_apart].tolist())), pa.string())
+        text = pc.replace_with_mask(text, pa.array(laid_out_apart), texts)
+    return text
+
+
+def _lines(result):
+    """The CSV body of ``result``, a block of rows at a time."""
+    names = result.dtype.names
+    if len(result) * len(names) < _ARROW_FROM:
+        columns = [_literals(result[n]) for n in names]
+        yield "".join(",".join(row) + "\n" for row in zip(*columns))
+        return
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    for start in range(0, len(result), _ARROW_ROWS):
+        block = result[start:start + _ARROW_ROWS]
+        columns = [_float_texts(block[n]) if block.dtype[n].kind == "f"
+                   else pa.array(list(_literals(block[n])), pa.string())
+                   for n in names]
+        rows = pc.binary_join_element_wise(*columns, ",").to_pylist()
+        yield "\n".join(rows) + "\n"
 
 
 def write_csv(path, result):
@@ -177,8 +226,7 @@ def write_csv(path, result):
     names = result.dtype.names
     with open(path, "w") as f:
         f.write(",".join(f'"{n}"' for n in names) + "\n")
-        columns = [_literals(result[n]) for n in names]
-        f.writelines(",".join(row) + "\n" for row in zip(*columns))
+        f.writelines(_lines(result))
 
 
 _WHOLE = re.compile(r"[+-]?[0-9]+")
