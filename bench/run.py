@@ -18,9 +18,11 @@ A  Case 2 through the orchestrator, real-time factor = simulated s / wall s.
 B  the FMUs' String parameter ``kernel`` ("compiled", the default, or "python").
    (i) the warm Case 2 run with every component's kernel = "python", wall time over
    the compiled run's; (ii) per FMU step: the plant and the controller FMU alone,
-   each driven by fmpy.fmi2.FMU2Slave in a tight loop of setReal(inputs), doStep,
-   getReal(outputs), time per step with each kernel and python / compiled (target:
-   at least 30). FMUs without a ``kernel`` variable give n/a with the reason.
+   each driven in a tight loop of fmi2SetReal(inputs), fmi2DoStep, fmi2GetReal
+   (outputs) through the C functions the master binds, time per step with each
+   kernel and python / compiled (target: at least 30); B.floor is the same loop on
+   an FMU with an empty step. FMUs without a ``kernel`` variable give n/a with the
+   reason.
 C  master cost per communication step on a chain source -> gain -> gain -> gain
    (y = sin t, then y = k u, direct feedthrough) of four native C FMUs
    (bench/fmus/chain.c) and of four trivial pythonfmu FMUs (bench/fmus/*.py), 1 ms x
@@ -265,50 +267,46 @@ def _inputs(n_inputs, steps, h):
 
 def fmu_step_time(fmu_path, kernel, steps, unzip_dir, h=1e-3):
     """Seconds per fmi2SetReal(inputs) / fmi2DoStep / fmi2GetReal(outputs) of one FMU
-    alone, called as the master calls them: value-reference and value arrays bound
-    once (FMPy's list-taking setReal/getReal would add its own per-call conversion,
-    about 10 us, to both kernels alike). ``kernel`` None: an FMU without one."""
+    alone, called as the master calls them: the C functions the master binds
+    (orchestrator.master._unchecked: through ``PyDLL`` for a pythonfmu FMU, no
+    argument conversion) with value-reference and value arrays made once. Through
+    FMPy's checked wrappers a step costs about 6 us more, to both kernels alike.
+    ``kernel`` None: an FMU without one."""
     import ctypes
 
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    md = read_model_description(str(fmu_path))
-    variables = {v.name: v for v in md.modelVariables}
-    if kernel is not None and "kernel" not in variables:
-        raise NoKernel(f"{Path(fmu_path).name} has no variable 'kernel'")
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path), unzipdir=unzip_dir),
-                    modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName=f"bench_{kernel}")
-    ins = [v.valueReference for v in md.modelVariables
-           if v.causality == "input" and v.type == "Real"]
-    outs = [v.valueReference for v in md.modelVariables
-            if v.causality == "output" and v.type == "Real"]
-    n_in, n_out = len(ins), len(outs)
-    in_refs = (ctypes.c_uint * n_in)(*ins)
-    out_refs = (ctypes.c_uint * n_out)(*outs)
-    values = [(ctypes.c_double * n_in)(*row) for row in _inputs(n_in, steps, h)]
-    out_values = (ctypes.c_double * n_out)()
-    fmu.instantiate()
+    from orchestrator.master import _unchecked
+    from orchestrator.slave import Slave
+    slave = Slave(fmu_path, instance_name=f"bench_{kernel}", unzip_dir=unzip_dir)
     try:
-        fmu.setupExperiment(startTime=0.0)
-        if kernel is not None:
-            fmu.setString([variables["kernel"].valueReference], [kernel])
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        c = fmu.component
-        set_real, do_step, get_real = fmu.fmi2SetReal, fmu.fmi2DoStep, fmu.fmi2GetReal
+        variables = slave.model_description.modelVariables
+        if kernel is not None and "kernel" not in slave.variables:
+            raise NoKernel(f"{Path(fmu_path).name} has no variable 'kernel'")
+        ins = [v.valueReference for v in variables
+               if v.causality == "input" and v.type == "Real"]
+        outs = [v.valueReference for v in variables
+                if v.causality == "output" and v.type == "Real"]
+        n_in, n_out = len(ins), len(outs)
+        in_refs, out_refs = (ctypes.c_uint * n_in)(*ins), (ctypes.c_uint * n_out)(*outs)
+        values = [(ctypes.c_double * n_in)(*row) for row in _inputs(n_in, steps, h)]
+        out_values = (ctypes.c_double * n_out)()
+        times = [ctypes.c_double(k * h) for k in range(steps)]
+        slave.initialize(0.0, values=None if kernel is None else {"kernel": kernel})
+        c, h_, n_in_, n_out_ = (ctypes.c_void_p(slave.component), ctypes.c_double(h),
+                                ctypes.c_size_t(n_in), ctypes.c_size_t(n_out))
+        set_real, do_step, get_real = (_unchecked(slave, f"fmi2{name}")
+                                       for name in ("SetReal", "DoStep", "GetReal"))
+        status = 0
         start = time.perf_counter()
         for k in range(steps):
             if n_in:
-                set_real(c, in_refs, n_in, values[k])
-            do_step(c, k * h, h, 1)
-            get_real(c, out_refs, n_out, out_values)
+                status |= set_real(c, in_refs, n_in_, values[k])
+            status |= do_step(c, times[k], h_, 1)
+            status |= get_real(c, out_refs, n_out_, out_values)
         wall = time.perf_counter() - start
-        fmu.terminate()
+        if status:
+            raise RuntimeError(f"{Path(fmu_path).name}: a call returned status {status}")
     finally:
-        # no freeLibrary: unloading a pythonfmu binary can crash the process later
-        # (see orchestrator/slave.py, Slave.free)
-        fmu.fmi2FreeInstance(fmu.component)
+        slave.free()
     return wall / steps
 
 
