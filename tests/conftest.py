@@ -66,6 +66,19 @@ def pytest_configure(config):
     if _RUN_DIR not in os.environ:
         os.environ[_RUN_DIR] = tempfile.mkdtemp(prefix="astftsmc-tests-")
         _owns_run_dir = True
+        _compile_project()
+
+
+def _compile_project():
+    """The project's bytecode, written once per run. Where PYTHONDONTWRITEBYTECODE
+    is set (this machine sets it) every Python process of the suite, about 150
+    command-line runs and jobs, would compile the project's 30 modules again (70 ms
+    each run); Python still reads bytecode it may not write, and checks it against
+    the source. Elsewhere the first process writes it anyway."""
+    import compileall
+    root = Path(__file__).resolve().parent.parent
+    for package in ("astftsmc", "fmus", "orchestrator", "studies"):
+        compileall.compile_dir(root / package, quiet=1)
 
 
 def _run_dir():

@@ -70,16 +70,21 @@ def emulate_fmpy(t, inputs, initial_state, advance, outputs, hold_end=False,
 
     ``inputs[k]`` is the input vector at t_k; ``advance(x, u, step)`` integrates one
     communication step with u held; ``outputs(x, u)`` is what getReal returns.
-    The two flags give the timings FMPy does NOT use (hold u(t_{k+1}) over the step;
-    record with u(t_{k+1})); the tests use them to show the comparison can tell.
+    The two flags give the timings FMPy does NOT use, so that the tests can show the
+    comparison tells them apart: ``hold_end`` holds u(t_{k+1}) over the step;
+    ``record_new_inputs`` also records what the same states give with u(t_{k+1}),
+    and returns (FMPy's rows, those rows).
     """
     x = initial_state(inputs[0])
     rows = [outputs(x, inputs[0])]
+    new_rows = [rows[0]]
     for k in range(len(t) - 1):
         x = advance(x, inputs[k + 1] if hold_end else inputs[k], t[k + 1] - t[k])
         # Recorded at t_{k+1}; FMPy has not set u(t_{k+1}) yet: inputs are still u(t_k).
-        rows.append(outputs(x, inputs[k + 1] if record_new_inputs else inputs[k]))
-    return np.array(rows)
+        rows.append(outputs(x, inputs[k]))
+        if record_new_inputs:
+            new_rows.append(outputs(x, inputs[k + 1]))
+    return (np.array(rows), np.array(new_rows)) if record_new_inputs else np.array(rows)
 
 
 # ----------------------------------------------------------------------------------
@@ -403,14 +408,17 @@ CONTROLLER_TOL = 1e-7
 def test_controller_defaults_are_case2_and_match_reference(fmu_paths, kernel):
     """Controller with its default parameters (only inputs given) against the spec
     reference with the paper's Case 2 gains: proves both the defaults and the law."""
-    got, ref = controller_run_and_reference(fmu_paths["ASTFTSMC"], CASE2_CONTROLLER,
-                                            0.5, 1e-3, with_kernel({}, kernel))
+    t = comm_grid(0.5, 1e-3)
+    result = run(fmu_paths["ASTFTSMC"], 0.5, 1e-3, input_table(t, controller_inputs(t)),
+                 with_kernel({}, kernel))
+    np.testing.assert_array_equal(result["time"], t)
+    got = columns(result, CONTROLLER_OUTPUTS)
+    # one integration of the reference, recorded both ways
+    ref, naive = controller_reference(t, CASE2_CONTROLLER, record_new_inputs=True)
     d = _report("controller Case 2 defaults", got, ref)
     assert np.max(d) < CONTROLLER_TOL
     # FMPy's timing matters for the feedthrough outputs: recording u(t_{k+1}) with the
     # inputs of t_{k+1} (the "obvious" reading) would differ by far more.
-    naive = controller_reference(comm_grid(0.5, 1e-3), CASE2_CONTROLLER,
-                                 record_new_inputs=True)
     naive_diff = np.max(np.abs(got[:, 0:6] - naive[:, 0:6]))
     print(f"u, s recorded with the inputs of t_(k+1): off by {naive_diff:.2e}")
     assert naive_diff > 1e-4
