@@ -9,7 +9,7 @@ step_kernels.controller_step / controller_outputs, compiled or Python (parameter
 ``kernel``). Bundled into each FMU with the equations (see fmus/build.py).
 """
 
-from operator import attrgetter
+from operator import attrgetter, itemgetter
 
 from .control import AXES
 from .fmu_support import DeclaredSlave
@@ -56,6 +56,7 @@ class ControllerSlave(DeclaredSlave):
         self._torque_out = None   # u of the last output evaluation since the last step
         self._start_time = 0.0
         self._state_outputs = []  # (state index, transform or None), output order
+        self._read_states = None  # x -> the state outputs, once initialization ends
         for name, value in zip(("Jxx", "Jyy", "Jzz"), J):
             self.parameter(name, value, f"the controller's model of {name} (may differ "
                            "from the plant's)", "kg.m2")
@@ -87,7 +88,8 @@ class ControllerSlave(DeclaredSlave):
     # -- for subclasses ------------------------------------------------------------
 
     def state_output(self, name, index, description, unit=None, transform=None):
-        """An output that is component ``index`` of the state (optionally mapped)."""
+        """An output that is component ``index`` of the state, or
+        ``transform(value, gains)`` of it (gains: the law's, ``freeze()[0]``)."""
         position = (6 if self.sliding_variable else 3) + len(self._state_outputs)
         self._state_outputs.append((index, transform))
         self.declare(name, "output", description, unit, vector_index=position)
@@ -107,6 +109,24 @@ class ControllerSlave(DeclaredSlave):
         return self._frozen if self._frozen is not None else self.freeze()
 
     # -- machinery -------------------------------------------------------------------
+
+    def _states_reader(self, gains):
+        """x -> the state outputs in declaration order, ``gains`` bound into their
+        transforms: one itemgetter, then the few entries transformed (a generator
+        over every output cost 2 us of the controller's 48 us step)."""
+        indices = [i for i, _ in self._state_outputs]
+        if len(indices) < 2:        # itemgetter of one index gives the value alone
+            return lambda x: tuple(x[i] for i in indices)
+        pick = itemgetter(*indices)
+        transformed = [(k, t) for k, (_, t) in enumerate(self._state_outputs)
+                       if t is not None]
+
+        def read(x):
+            values = list(pick(x))
+            for k, transform in transformed:
+                values[k] = transform(values[k], gains)
+            return tuple(values)
+        return read
 
     def inputs_changed(self):
         self._cache = None
@@ -132,8 +152,8 @@ class ControllerSlave(DeclaredSlave):
             kernels, params = self.kernels, self._params
         x = self._x()
         u, s = kernels.controller_outputs(self.law_id, params, x, self._inputs())
-        states = tuple(x[i] if transform is None else transform(x[i])
-                       for i, transform in self._state_outputs)
+        read = self._read_states or self._states_reader(self.freeze()[0])
+        states = read(x)
         self._cache = u + s + states if self.sliding_variable else u + states
         if self._state is not None:
             self._torque_out = u
@@ -158,6 +178,7 @@ class ControllerSlave(DeclaredSlave):
             self.refuse(problems)
         self._frozen = self.freeze()
         self._params = law_parameters(self.law_id, *self._frozen)
+        self._read_states = self._states_reader(self._frozen[0])
         self._state = self._x()
         self._cache = None
         self._last_inputs = (self._start_time, self._inputs())

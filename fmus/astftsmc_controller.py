@@ -76,9 +76,8 @@ class ASTFTSMC(ControllerSlave):
             self.state_output(f"K1_{ax}", 7 * i + 6, f"adaptive gain K1 for {ax} (eq. 10)")
         for i, ax in enumerate(AXES):
             self.state_output(f"K2_{ax}", 7 * i + 6, f"super-twisting gain K2 = 2 rho1 "
-                              f"eps K1 for {ax} (eq. 11)", transform=lambda K1:
-                              super_twisting_gain(K1, self.frozen[0].rho1,
-                                                  self.frozen[0].eps))
+                              f"eps K1 for {ax} (eq. 11)", transform=lambda K1, gains:
+                              super_twisting_gain(K1, gains.rho1, gains.eps))
         for i, ax in enumerate(AXES):
             self.state_output(f"d1_hat_{ax}", 7 * i + 1, f"estimate of the mismatched "
                               f"disturbance d1 on {ax} (z11, eq. 6)", "rad/s")

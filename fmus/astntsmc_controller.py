@@ -48,8 +48,8 @@ class ASTNTSMC(ControllerSlave):
             self.state_output(f"K1_{ax}", 2 * i + 1, f"adaptive gain alpha for {ax}")
         for i, ax in enumerate(AXES):
             self.state_output(f"K2_{ax}", 2 * i + 1, f"super-twisting gain 2 eps alpha "
-                              f"for {ax}", transform=lambda alpha:
-                              2.0 * self.frozen[0].eps * alpha)
+                              f"for {ax}", transform=lambda alpha, gains:
+                              2.0 * gains.eps * alpha)
 
     def freeze(self):
         return (ASTNTSMCGains(**{n: getattr(self, n) for n in ASTNTSMCGains._fields}),

@@ -40,9 +40,8 @@ class ASTSMC(ControllerSlave):
             self.state_output(f"K1_{ax}", 2 * i + 1, f"adaptive gain K1 for {ax}")
         for i, ax in enumerate(AXES):
             self.state_output(f"K2_{ax}", 2 * i + 1, f"super-twisting gain K2 = 2 rho1 "
-                              f"eps K1 for {ax}", transform=lambda K1:
-                              super_twisting_gain(K1, self.frozen[0].rho1,
-                                                  self.frozen[0].eps))
+                              f"eps K1 for {ax}", transform=lambda K1, gains:
+                              super_twisting_gain(K1, gains.rho1, gains.eps))
 
     def freeze(self):
         return (ASTSMCGains(**{n: getattr(self, n) for n in ASTSMCGains._fields}),

@@ -107,7 +107,7 @@ def _transform_code(slave, law, transform):
         code, expected = "NM_TWICE_EPS", 2.0 * gains.eps * 0.75
     else:
         code, expected = "NM_SUPER_TWISTING_GAIN", 2.0 * gains.rho1 * gains.eps * 0.75
-    if transform(0.75) != expected:
+    if transform(0.75, gains) != expected:
         raise NativeBuildError(f"{type(slave).__name__}: a state output's transform is "
                                f"not {code}; fmus/native/fmi2_model.c needs to know it")
     return code
