@@ -217,14 +217,20 @@ class CompiledKernels:
         self._plant_in, self._x6 = _S("22d"), _S("6d")
         self._quat_in, self._quat_out, self._quat_outputs_in = \
             _S("24d"), _S("10d"), _S("10d")
-        self._controller_step = lib.astftsmc_controller_step_io
-        self._controller_outputs = lib.astftsmc_controller_outputs_io
-        self._plant_step = lib.astftsmc_plant_step_io
-        self._plant_outputs = lib.astftsmc_plant_outputs_io
-        self._quaternion_step = lib.astftsmc_quaternion_step_io
-        self._quaternion_outputs = lib.astftsmc_quaternion_outputs_io
-        self._disturbance_outputs = lib.astftsmc_disturbance_outputs_io
-        self._reference_outputs = lib.astftsmc_reference_outputs_io
+        # The per-step calls go through handles of their own without argument types:
+        # this class passes only its own _IO / _PARAMS / ... arrays and int laws, so
+        # ctypes' checks would repeat what is already sure (0.4 us of a 1.7 us call),
+        # and through PyDLL, which keeps the GIL over a call of microseconds instead
+        # of releasing and taking it back. Their int results are the kernels' status.
+        fast = ctypes.PyDLL(lib._name, handle=lib._handle)
+        self._controller_step = fast.astftsmc_controller_step_io
+        self._controller_outputs = fast.astftsmc_controller_outputs_io
+        self._plant_step = fast.astftsmc_plant_step_io
+        self._plant_outputs = fast.astftsmc_plant_outputs_io
+        self._quaternion_step = fast.astftsmc_quaternion_step_io
+        self._quaternion_outputs = fast.astftsmc_quaternion_outputs_io
+        self._disturbance_outputs = fast.astftsmc_disturbance_outputs_io
+        self._reference_outputs = fast.astftsmc_reference_outputs_io
 
     def _params(self, law, params):
         if params is not self._params_of:
