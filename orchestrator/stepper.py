@@ -94,9 +94,9 @@ def library():
         return _loaded[0]
     lib = None
     if os.environ.get("ASTFTSMC_STEPPER", "").lower() != "python":
-        digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
-        target = _cache_folder() / f"stepper_{digest}.so"
         try:
+            digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
+            target = _cache_folder() / f"stepper_{digest}.so"
             if not target.is_file():
                 _compile(target)
             lib = ctypes.CDLL(str(target))

@@ -218,3 +218,51 @@ def test_fmi3_components_run_compiled_alike(compiled, types_fmu, tmp_path_factor
         else:
             assert a.error is None and len(a.rows) == 21
         assert_same(a, b)
+
+
+def test_without_its_source_the_master_runs_the_python_loop(monkeypatch, tmp_path,
+                                                             caplog, fmu_dir):
+    """An install that lacks csrc/stepper.c (a wheel built without its package data)
+    runs Case 2 in the Python loop, saying why once, instead of failing."""
+    monkeypatch.setattr(stepper, "SOURCE", tmp_path / "missing" / "stepper.c")
+    monkeypatch.setattr(stepper, "_loaded", [])
+    with caplog.at_level("INFO", logger="orchestrator"):
+        assert stepper.library() is None
+    assert "stepper.c" in caplog.text and "Python loop" in caplog.text
+    system = apply_overrides(load_system(SCENARIOS / "case2.toml", fmu_dir),
+                             stop_time=0.01)
+    master = Master(system)
+    result = master.run()
+    assert result.error is None and len(result.rows) == 11
+    assert master.loop_used == "python"
+
+
+def test_a_wheel_carries_the_c_sources_compiled_at_run_time(tmp_path):
+    """pyproject.toml ships every C source the code compiles after installation:
+    the step kernels, the native FMUs' wrapper and the master's step loop."""
+    import subprocess
+    import sys
+    import zipfile
+    import shutil
+    root = Path(__file__).resolve().parent.parent
+    # from a copy: setuptools would reuse what an earlier build left in build/lib
+    source = tmp_path / "source"
+    for name in ("astftsmc", "fmus", "orchestrator", "studies"):
+        shutil.copytree(root / name, source / name,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.so"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(root / name, source / name)
+    # with build isolation, as pip installs it (pyproject.toml's build-system)
+    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
+                           "-w", str(tmp_path / "wheel"), str(source)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    wheel, = (tmp_path / "wheel").glob("*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    needed = {f"orchestrator/csrc/{p.name}"
+              for p in (root / "orchestrator" / "csrc").glob("*.c")}
+    needed |= {f"fmus/native/{p.name}" for p in (root / "fmus" / "native").iterdir()
+               if p.suffix in (".c", ".h")}
+    needed |= {f"astftsmc/csrc/{p.name}" for p in (root / "astftsmc" / "csrc").iterdir()
+               if p.suffix in (".c", ".h")}
+    assert len(needed) > 10 and not needed - names, sorted(needed - names)
