@@ -115,9 +115,11 @@ class ControllerSlave(DeclaredSlave):
         transforms: one itemgetter, then the few entries transformed (a generator
         over every output cost 2 us of the controller's 48 us step)."""
         indices = [i for i, _ in self._state_outputs]
-        if len(indices) < 2:        # itemgetter of one index gives the value alone
-            return lambda x: tuple(x[i] for i in indices)
-        pick = itemgetter(*indices)
+        if len(indices) > 1:
+            pick = itemgetter(*indices)
+        else:                       # itemgetter of one index gives the value alone
+            def pick(x):
+                return tuple(x[i] for i in indices)
         transformed = [(k, t) for k, (_, t) in enumerate(self._state_outputs)
                        if t is not None]
 
