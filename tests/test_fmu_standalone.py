@@ -371,12 +371,13 @@ def controller_reference(t, P, **timing):
                         **timing)
 
 
-def controller_run_and_reference(path, P, T, h, start_values):
+def controller_run_and_reference(path, P, T, h, start_values, **timing):
+    """The FMU's outputs and the reference's (``timing``: see emulate_fmpy)."""
     t = comm_grid(T, h)
     table = input_table(t, controller_inputs(t))
     result = run(path, T, h, table, start_values)
     np.testing.assert_array_equal(result["time"], t)
-    return columns(result, CONTROLLER_OUTPUTS), controller_reference(t, P)
+    return columns(result, CONTROLLER_OUTPUTS), controller_reference(t, P, **timing)
 
 
 def _report(label, got, ref):
@@ -408,13 +409,10 @@ CONTROLLER_TOL = 1e-7
 def test_controller_defaults_are_case2_and_match_reference(fmu_paths, kernel):
     """Controller with its default parameters (only inputs given) against the spec
     reference with the paper's Case 2 gains: proves both the defaults and the law."""
-    t = comm_grid(0.5, 1e-3)
-    result = run(fmu_paths["ASTFTSMC"], 0.5, 1e-3, input_table(t, controller_inputs(t)),
-                 with_kernel({}, kernel))
-    np.testing.assert_array_equal(result["time"], t)
-    got = columns(result, CONTROLLER_OUTPUTS)
     # one integration of the reference, recorded both ways
-    ref, naive = controller_reference(t, CASE2_CONTROLLER, record_new_inputs=True)
+    got, (ref, naive) = controller_run_and_reference(
+        fmu_paths["ASTFTSMC"], CASE2_CONTROLLER, 0.5, 1e-3, with_kernel({}, kernel),
+        record_new_inputs=True)
     d = _report("controller Case 2 defaults", got, ref)
     assert np.max(d) < CONTROLLER_TOL
     # FMPy's timing matters for the feedthrough outputs: recording u(t_{k+1}) with the
