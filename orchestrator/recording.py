@@ -184,6 +184,7 @@ def _float_texts(column):
     tests/test_recording.py holds the two equal."""
     import pyarrow as pa
     import pyarrow.compute as pc
+    column = np.asarray(column, dtype=np.float64)   # repr is of the double
     text = pc.cast(pa.array(column), pa.string())
     size = np.abs(column)
     with np.errstate(invalid="ignore"):
