@@ -239,9 +239,9 @@ class Slave:
         self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
                           else extracted(self.path))
         self.messages = []          # (status, text) logged since the last check
-        self._fmu = _bound_once(fmu_class)(guid=md.guid, unzipDirectory=self.unzip_dir,
-                              modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=self.name)
+        self._fmu = _bound_once(fmu_class)(
+            guid=md.guid, unzipDirectory=self.unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
 
     def check(self, status, call):
         """Act on the status of ``call``: return it if ok or warning (a warning, and
@@ -528,6 +528,7 @@ class Slave3(Slave):
             e.completed = _reached_end(e.reached, start, end)
             raise e
         return self.check(status, "fmi3DoStep")
+
 
 def slave(path, instance_name=None, unzip_dir=None):
     """A :class:`Slave` or :class:`Slave3`, by the FMU's FMI version."""

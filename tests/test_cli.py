@@ -14,8 +14,8 @@ from studies.metrics import paper_metrics
 def test_reference_writes_csv_metadata_metrics_and_plot(tmp_path):
     out = tmp_path / "r" / "case1.csv"
     png = tmp_path / "fig" / "case1.png"
-    p = orchestrator_cli("reference", "case1", "--stop-time", "0.5", "--output-file", str(out),
-                "--plot", str(png))
+    p = orchestrator_cli("reference", "case1", "--stop-time", "0.5", "--output-file", out,
+                         "--plot", png)
     assert p.returncode == 0, p.stderr
     result = read_csv(str(out))
     assert len(result) == 501 and result["time"][-1] == 0.5
@@ -118,15 +118,14 @@ def test_describe_a_scenario_lists_its_variants(fmu_dir):
 def test_run_variant(tmp_path, fmu_dir):
     out = tmp_path / "v.csv"
     p = orchestrator_cli("run", "scenarios/case2.toml", "--variant", "QuaternionPlant",
-                "--stop-time", "0.05", "--fmu-dir", str(fmu_dir), "--output-file",
-                str(out))
+                         "--stop-time", "0.05", "--fmu-dir", fmu_dir, "--output-file", out)
     assert p.returncode == 0, p.stderr
     names = read_csv(str(out)).dtype.names
     assert "plant.phi" in names
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["variant"] == "QuaternionPlant"
     bad = orchestrator_cli("run", "scenarios/case2.toml", "--variant", "LQR", "--fmu-dir",
-                  str(fmu_dir), "--output-file", str(out))
+                           fmu_dir, "--output-file", out)
     assert bad.returncode == 1 and "no variant 'LQR'" in bad.stderr
     assert "ASTNTSMC, CascadedPID, QuaternionPlant" in bad.stderr
 
@@ -135,7 +134,7 @@ def test_run_variant(tmp_path, fmu_dir):
                                             ("12.5", ("ISE", "IAE"))])
 def test_short_runs_are_not_compared_with_the_paper(tmp_path, fmu_dir, stop, compared):
     p = orchestrator_cli("run", "scenarios/case2.toml", "--stop-time", stop, "--fmu-dir",
-                str(fmu_dir), "--output-file", str(tmp_path / "c.csv"))
+                         fmu_dir, "--output-file", tmp_path / "c.csv")
     assert p.returncode == 0, p.stderr
     lines = {line.split()[0]: line for line in p.stdout.splitlines()
              if line.startswith("  ")}

@@ -117,8 +117,7 @@ parameters = {{ k = -1.0, label = "from TOML" }}
 fmu = "{fmus["fmi2"]}"
 ''')
     out = tmp_path / "mixed.csv"
-    p = orchestrator_cli("run", str(scenario),
-                         "--output-file", str(out))
+    p = orchestrator_cli("run", str(scenario), "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     assert '"from TOML"' in out.read_text().splitlines()[1]
 

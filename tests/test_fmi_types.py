@@ -141,8 +141,7 @@ parameters = {{ gain = 11.0 }}
     with pytest.raises(ScenarioError, match=r"\[components.a.parameters\] gain = 11.0 is "
                                             "above its maximum 10.0"):
         load(scenario)
-    p = orchestrator_cli("run", str(scenario),
-                         "--output-file", str(tmp_path / "o.csv"))
+    p = orchestrator_cli("run", str(scenario), "--output-file", str(tmp_path / "o.csv"))
     assert p.returncode == 1 and "above its maximum 10.0" in p.stderr
     scenario.write_text(scenario.read_text().replace("gain = 11.0", "gain = 1.0"))
     p = orchestrator_cli("run", str(scenario),
@@ -170,8 +169,7 @@ parameters = {{ label = 'say "hi", all', initial_mode = "Slow", x = 0.1 }}
 fmu = "{types_fmu}"
 ''')
     out = tmp_path / "types.csv"
-    p = orchestrator_cli("run", str(scenario),
-                         "--output-file", str(out))
+    p = orchestrator_cli("run", str(scenario), "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     lines = out.read_text().splitlines()
     header = [h.strip('"') for h in lines[0].split(",")]
@@ -265,8 +263,7 @@ fmu = "{types_fmu}"
 parameters = {{ stop_at = 0.009 }}
 ''')
     out = tmp_path / "stop.csv"
-    p = orchestrator_cli("run", str(scenario),
-                         "--output-file", str(out))
+    p = orchestrator_cli("run", str(scenario), "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     assert "note: t asked to terminate at t=0.009 s" in p.stdout
     rows = read_csv(out)

@@ -127,8 +127,7 @@ parameters = {{ stop_at = 0.0105 }}
     assert len(r.rows) == 11 and r.rows["time"][-1] == 0.01
     assert np.all(r.rows["stopper.t"] == r.rows["time"])     # its own clock agrees
     out = tmp_path / "stop.csv"
-    p = orchestrator_cli("run", str(scenario),
-                         "--output-file", str(out))
+    p = orchestrator_cli("run", str(scenario), "--output-file", str(out))
     assert p.returncode == 0, p.stderr
     assert "note: stopper asked to terminate at t=0.01 s" in p.stdout
     assert len(read_csv(str(out))) == 11

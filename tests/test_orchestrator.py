@@ -188,8 +188,7 @@ fmu = "{probe_fmu}"
 parameters = {{ fail_at_step = 21 }}
 ''')
     out = tmp_path / "out.csv"
-    p = orchestrator_cli("run", str(scenario),
-                         "--output-file", str(out))
+    p = orchestrator_cli("run", str(scenario), "--output-file", str(out))
     assert p.returncode == 1
     assert "Traceback" not in p.stderr
     message = p.stderr.strip().splitlines()[-1]
@@ -375,8 +374,7 @@ def test_scenario_mistakes_are_one_line_naming_file_and_key(text, words, tmp_pat
                                                             fmu_dir):
     scenario = tmp_path / "bad.toml"
     scenario.write_text(text)
-    p = orchestrator_cli("run", str(scenario),
-                         "--fmu-dir", str(fmu_dir))
+    p = orchestrator_cli("run", str(scenario), "--fmu-dir", str(fmu_dir))
     assert p.returncode == 1 and "Traceback" not in p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and str(scenario) in lines[0]
