@@ -240,14 +240,15 @@ def test_without_its_source_the_master_runs_the_python_loop(monkeypatch, tmp_pat
 def test_a_wheel_carries_the_c_sources_compiled_at_run_time(tmp_path):
     """pyproject.toml ships every C source the code compiles after installation:
     the step kernels, the native FMUs' wrapper and the master's step loop."""
+    import shutil
     import subprocess
     import sys
     import zipfile
-    import shutil
     root = Path(__file__).resolve().parent.parent
+    packages = ("astftsmc", "fmus", "orchestrator", "studies")
     # from a copy: setuptools would reuse what an earlier build left in build/lib
     source = tmp_path / "source"
-    for name in ("astftsmc", "fmus", "orchestrator", "studies"):
+    for name in packages:
         shutil.copytree(root / name, source / name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.so"))
     for name in ("pyproject.toml", "README.md"):
@@ -259,10 +260,6 @@ def test_a_wheel_carries_the_c_sources_compiled_at_run_time(tmp_path):
     assert done.returncode == 0, done.stderr
     wheel, = (tmp_path / "wheel").glob("*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    needed = {f"orchestrator/csrc/{p.name}"
-              for p in (root / "orchestrator" / "csrc").glob("*.c")}
-    needed |= {f"fmus/native/{p.name}" for p in (root / "fmus" / "native").iterdir()
-               if p.suffix in (".c", ".h")}
-    needed |= {f"astftsmc/csrc/{p.name}" for p in (root / "astftsmc" / "csrc").iterdir()
-               if p.suffix in (".c", ".h")}
+    needed = {p.relative_to(root).as_posix() for package in packages
+              for p in (root / package).rglob("*") if p.suffix in (".c", ".h")}
     assert len(needed) > 10 and not needed - names, sorted(needed - names)
