@@ -93,10 +93,8 @@ double astf_gain_adaptation_rate_f(double s, double K1, double adaptation, doubl
                                    double Km, double eta);
 
 /* the parts of eq. 7 and its slope that depend on e alone: lam sig(e)^(1/a), q e and
- * lam/a |e|^(1/a - 1) + q; s = (xt2 + terms[0]) + terms[1] */
+ * lam/a |e|^(1/a - 1) + q; s = (xt2 + terms[0]) + terms[1] (control.surface_and_slope) */
 void astf_surface_terms(double e, double lam, double a, double q, double terms[3]);
-void astf_surface_and_slope(double e, double xt2, double lam, double a, double q,
-                            double *s, double *slope);
 double astf_commanded_acceleration(double xt2, double slope, double sig_s, double w,
                                    double K1, double d2_hat, double dd1_hat,
                                    double dd_ref);

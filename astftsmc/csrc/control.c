@@ -16,15 +16,6 @@ void astf_surface_terms(double e, double lam, double a, double q, double terms[3
     terms[2] = lam / a * slope_power + q;
 }
 
-void astf_surface_and_slope(double e, double xt2, double lam, double a, double q,
-                            double *s, double *slope)
-{
-    double terms[3];
-    astf_surface_terms(e, lam, a, q, terms);
-    *s = xt2 + terms[0] + terms[1];              /* (7): xt2 + lam sig(e)^(1/a) + q e */
-    *slope = terms[2];
-}
-
 double astf_commanded_acceleration(double xt2, double slope, double sig_s, double w,
                                    double K1, double d2_hat, double dd1_hat,
                                    double dd_ref)
@@ -71,7 +62,7 @@ void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
 {
     double z10 = st[0], z11 = st[1], z12 = st[2], z20 = st[3], z21 = st[4];
     double w = st[5], K1 = st[6];
-    double d1_hat, dd1_hat, d2_hat, e, xt2, slope, sig_s, sig_s_rho2, dz2[2];
+    double d1_hat, dd1_hat, d2_hat, xt2, slope, sig_s, sig_s_rho2, dz2[2], terms[3];
     astf_mismatched_observer_rates_f(z10, z11, z12, x1, x2, &g->observer, rates);
     if (observer_feedback) {
         d1_hat = z11;
@@ -80,14 +71,13 @@ void astf_axis_law(double x1, double x2, double ref, double dref, double ddref,
     } else {
         d1_hat = dd1_hat = d2_hat = 0.0;
     }
-    e = x1 - ref;
     xt2 = x2 + d1_hat - dref;
-    if (surface) {
-        *s = xt2 + surface[0] + surface[1];                                /* (7) */
-        slope = surface[2];
-    } else {
-        astf_surface_and_slope(e, xt2, g->lam, g->a, q, s, &slope);
+    if (!surface) {
+        astf_surface_terms(x1 - ref, g->lam, g->a, q, terms);
+        surface = terms;
     }
+    *s = xt2 + surface[0] + surface[1];      /* (7): xt2 + lam sig(e)^(1/a) + q e */
+    slope = surface[2];
     astf_sig_pair(*s, g->rho1, &sig_s, &sig_s_rho2);          /* super_twisting_powers */
     *acc = astf_commanded_acceleration(xt2, slope, sig_s, w, K1, d2_hat, dd1_hat, ddref);
     /* f + g U equals acc by construction of U, so channel 2 gets it directly */
