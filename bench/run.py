@@ -759,4 +759,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # pythonfmu's binaries can abort the interpreter's teardown once all is written
+    from orchestrator.slave import exit_without_teardown
+    exit_without_teardown(main())

@@ -152,6 +152,18 @@ def remove_extractions():
 atexit.register(remove_extractions)
 
 
+def exit_without_teardown(code):
+    """End this process with ``code`` once its results are written: the unpacked
+    FMUs removed, stdout and stderr flushed, and no interpreter teardown, since
+    pythonfmu 0.7.0 binaries tear down their embedded-interpreter state when the
+    process unloads them, and that has been seen to corrupt the heap ("corrupted
+    double-linked list") after every result was written."""
+    remove_extractions()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def _drop_repeated_paths():
     """pythonfmu puts an FMU's resources folder at the front of sys.path at every
     instantiation; with FMUs unpacked once per process the same folders come again
