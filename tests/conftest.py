@@ -59,10 +59,17 @@ os._exit(0)
 
 def pytest_configure(config):
     """The first process of a run (the only one, or pytest-xdist's controller) makes
-    the run's shared folder; the workers it starts inherit its name."""
+    the run's shared folder; the workers it starts inherit its name. Every process
+    the run starts imports this checkout's packages first: pytest imports them from
+    here, but a Python subprocess (the command line, a job) would import whatever is
+    installed, which may be another checkout."""
     global _owns_run_dir
     import os
     import tempfile
+    root = str(Path(__file__).resolve().parent.parent)
+    path = os.environ.get("PYTHONPATH", "")
+    if path.split(os.pathsep)[0] != root:
+        os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (root, path) if p)
     if _RUN_DIR not in os.environ:
         os.environ[_RUN_DIR] = tempfile.mkdtemp(prefix="astftsmc-tests-")
         _owns_run_dir = True

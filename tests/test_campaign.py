@@ -7,7 +7,6 @@ worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
 
 import contextlib
 import itertools
-import os
 import signal
 import socket
 import subprocess
@@ -27,7 +26,6 @@ from studies.metrics import control_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "robustness.toml"
-ENV = dict(os.environ, PYTHONPATH=str(ROOT))
 #: columns that say where and how fast a run ran, not what it computed
 WHERE = ["wall_time", "worker"]
 
@@ -175,13 +173,13 @@ def real_cluster():
     address = f"tcp://127.0.0.1:{port}"
     dask = [sys.executable, "-m", "dask"]
     started = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port",
-                                        str(port), "--no-dashboard"], env=ENV, cwd=ROOT,
+                                        str(port), "--no-dashboard"], cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         for _ in range(2):
             started.append(subprocess.Popen(
                 dask + ["worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-                        "--nworkers", "1", "--no-dashboard"], env=ENV, cwd=ROOT,
+                        "--nworkers", "1", "--no-dashboard"], cwd=ROOT,
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from dask.distributed import Client
         with Client(address, timeout="30s") as client:
@@ -210,7 +208,7 @@ def real_cluster():
 def _campaign_through_scheduler(address, mc_file, mc_reference, fmu_dir, tmp_path):
     done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
                                         tmp_path / "out", "--fmu-dir", fmu_dir),
-                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     table = pq.read_table(tmp_path / "out" / "results.parquet")
     assert _what(table) == _what(mc_reference)
@@ -225,7 +223,7 @@ def _compare_through_scheduler(address, fmu_dir, tmp_path):
         out = tmp_path / where[0].strip("-")
         done = orchestrator_cli("compare", SCENARIO, "--controllers", "ASTFTSMC,ASTSMC",
                                 "--stop-time", "0.2", "--output-dir", out, "--fmu-dir",
-                                fmu_dir, *where, env=ENV, cwd=ROOT, timeout=300)
+                                fmu_dir, *where, cwd=ROOT, timeout=300)
         assert done.returncode == 0, done.stderr
         tables.append((out / "metrics.md").read_text())
     assert tables[0] == tables[1] and "| ASTSMC |" in tables[0]
@@ -265,7 +263,7 @@ plant.phi0 = {{ uniform = [-0.5, 0.5] }}
 """)
     process = subprocess.Popen(_campaign_cli(path, "--scheduler", address, "--output",
                                              tmp_path / "out", "--fmu-dir", fmu_dir),
-                               env=ENV, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                               cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for_progress(process, 6)
         _worker_process(workers[0]).kill()       # SIGKILL, mid-run: the nanny restarts it
@@ -284,7 +282,7 @@ def _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir, tmp_path)
     out = tmp_path / "out"
     process = subprocess.Popen(_campaign_cli(mc_file, "--workers", 1, "--output", out,
                                              "--fmu-dir", fmu_dir),
-                               env=ENV, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                               cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for_progress(process, 5)
         process.send_signal(signal.SIGINT)
@@ -299,7 +297,7 @@ def _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir, tmp_path)
     # the rest on the real cluster
     done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output", out,
                                         "--resume", "--fmu-dir", fmu_dir),
-                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=300)
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert f"resuming: {len(kept)} of 24 runs" in done.stderr
     table = pq.read_table(out / "results.parquet")

@@ -17,9 +17,8 @@ def test_engine_imports_no_study_code():
     script = ("import json, sys\n"
               + "".join(f"import orchestrator.{m}\n" for m in ENGINE)
               + "print(json.dumps(sorted(sys.modules)))\n")
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
     done = subprocess.run([sys.executable, "-c", script], capture_output=True,
-                          text=True, env=env, cwd=ROOT, timeout=120)
+                          text=True, cwd=ROOT, timeout=120)
     assert done.returncode == 0, done.stderr
     loaded = json.loads(done.stdout)
     assert "orchestrator.master" in loaded          # the check sees what it imports
@@ -34,3 +33,23 @@ def test_command_line_still_has_the_study_commands():
     parser = build_parser("prog")
     sub = next(a for a in parser._actions if a.dest == "command")
     assert {"run", "describe", "reference", "compare", "reproduce"} <= set(sub.choices)
+
+
+def test_the_suites_subprocesses_import_this_checkout(tmp_path):
+    """A command-line run or job of the suite imports the packages of the checkout
+    under test, not another copy on the path or installed (here a decoy folder after
+    the run's own path, as another checkout would be), from whatever folder it runs
+    in (tests/conftest.py)."""
+    decoy = tmp_path / "elsewhere"
+    for package in ("orchestrator", "astftsmc", "studies", "fmus"):
+        (decoy / package).mkdir(parents=True)
+        (decoy / package / "__init__.py").write_text("")
+    path = os.environ.get("PYTHONPATH", "")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (path, str(decoy)) if p))
+    script = ("import orchestrator, astftsmc, studies, fmus\n"
+              "for m in (orchestrator, astftsmc, studies, fmus): print(m.__file__)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True,
+                          text=True, env=env, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0, done.stderr
+    files = [Path(f) for f in done.stdout.split()]
+    assert len(files) == 4 and all(f.is_relative_to(ROOT) for f in files), files
