@@ -38,6 +38,8 @@ _started = {}            # name -> Popen of the jobs this process started
 #: The environment variable naming the folder shared by every process of one test
 #: run (pytest-xdist's workers and the controller that starts them).
 _RUN_DIR = "ASTFTSMC_TEST_RUN_DIR"
+#: The checkout under test.
+_ROOT = Path(__file__).resolve().parent.parent
 _owns_run_dir = False
 
 #: Runs a job's script with the result path as argv[1]; marks a failure for the
@@ -66,10 +68,9 @@ def pytest_configure(config):
     global _owns_run_dir
     import os
     import tempfile
-    root = str(Path(__file__).resolve().parent.parent)
     path = os.environ.get("PYTHONPATH", "")
-    if path.split(os.pathsep)[0] != root:
-        os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (root, path) if p)
+    if path.split(os.pathsep)[0] != str(_ROOT):
+        os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(_ROOT), path) if p)
     if _RUN_DIR not in os.environ:
         os.environ[_RUN_DIR] = tempfile.mkdtemp(prefix="astftsmc-tests-")
         _owns_run_dir = True
@@ -83,9 +84,8 @@ def _compile_project():
     each run); Python still reads bytecode it may not write, and checks it against
     the source. Elsewhere the first process writes it anyway."""
     import compileall
-    root = Path(__file__).resolve().parent.parent
     for package in ("astftsmc", "fmus", "orchestrator", "studies"):
-        compileall.compile_dir(root / package, quiet=1)
+        compileall.compile_dir(_ROOT / package, quiet=1)
 
 
 def _run_dir():
@@ -119,11 +119,10 @@ def _start(name, *args):
         os.close(os.open(_run_dir() / f"{name}.started", os.O_CREAT | os.O_EXCL))
     except FileExistsError:
         return
-    root = Path(__file__).resolve().parent.parent
     partial = _run_dir() / f"{name}.part.npy"
     script = _JOBS[name][0] + (f"\nimport os; os.replace(sys.argv[1], {str(_result_path(name))!r})\n")
     _started[name] = subprocess.Popen([sys.executable, "-c", _JOB_RUNNER, script,
-                                       str(partial), *map(str, args)], cwd=root)
+                                       str(partial), *map(str, args)], cwd=_ROOT)
 
 
 def pytest_collection_finish(session):
