@@ -16,7 +16,8 @@ from orchestrator.api import apply_overrides, load_system
 from orchestrator.master import Master
 from orchestrator.system import Component, Connection, Experiment, System
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIOS = ROOT / "scenarios"
 
 
 @pytest.fixture(scope="module")
@@ -244,15 +245,14 @@ def test_a_wheel_carries_the_c_sources_compiled_at_run_time(tmp_path):
     import subprocess
     import sys
     import zipfile
-    root = Path(__file__).resolve().parent.parent
     packages = ("astftsmc", "fmus", "orchestrator", "studies")
     # from a copy: setuptools would reuse what an earlier build left in build/lib
     source = tmp_path / "source"
     for name in packages:
-        shutil.copytree(root / name, source / name,
+        shutil.copytree(ROOT / name, source / name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.so"))
     for name in ("pyproject.toml", "README.md"):
-        shutil.copy(root / name, source / name)
+        shutil.copy(ROOT / name, source / name)
     # with build isolation, as pip installs it (pyproject.toml's build-system)
     done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q",
                            "-w", str(tmp_path / "wheel"), str(source)],
@@ -260,6 +260,6 @@ def test_a_wheel_carries_the_c_sources_compiled_at_run_time(tmp_path):
     assert done.returncode == 0, done.stderr
     wheel, = (tmp_path / "wheel").glob("*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    needed = {p.relative_to(root).as_posix() for package in packages
-              for p in (root / package).rglob("*") if p.suffix in (".c", ".h")}
+    needed = {p.relative_to(ROOT).as_posix() for package in packages
+              for p in (ROOT / package).rglob("*") if p.suffix in (".c", ".h")}
     assert len(needed) > 10 and not needed - names, sorted(needed - names)
