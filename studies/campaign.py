@@ -561,31 +561,16 @@ def tasks(campaign, indices, traces):
                campaign.time_limit, traces)
 
 
-def connect(scheduler=None, workers=2):
-    """A Dask client: of the cluster at ``scheduler``, or of a new local cluster of
-    ``workers`` single-threaded worker processes on which a run whose worker died is
-    run again once, then recorded as lost (distributed.scheduler.allowed-failures).
-    Close it with the returned closer."""
-    import dask
-    from dask.distributed import Client, LocalCluster
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as e:
-            raise CampaignError(f"--scheduler {scheduler}: cannot connect: {e}") from None
-        return client, client.close
-    # Dask's worker profiler samples the running task's stack every 10 ms, holding the
-    # GIL the run needs: a run of figure M's campaign took about 3 % longer with it.
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
-                          "distributed.worker.profile.enabled": False}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0")
-    client = Client(cluster)
-
-    def close():
-        client.close()
-        cluster.close()
-    return client, close
+def connect(scheduler=None, workers=2, start=None):
+    """The Dask workers (:class:`studies.dask_runs.Workers`): of the cluster at
+    ``scheduler``, or of a new local cluster of ``workers`` single-threaded worker
+    processes on which a run whose worker died is run again once, then recorded as
+    lost. ``start(client)`` runs on each new cluster's client."""
+    from .dask_runs import Workers
+    try:
+        return Workers(scheduler, workers, start)
+    except (OSError, TimeoutError) as e:
+        raise CampaignError(f"--scheduler {scheduler}: cannot connect: {e}") from None
 
 
 def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=None,
@@ -648,7 +633,8 @@ BATCHES_PER_WORKER, MAX_BATCH = 20, 32
 
 def batch_size(runs, workers):
     """Runs per Dask task for ``runs`` runs on ``workers`` worker threads."""
-    return max(1, min(MAX_BATCH, math.ceil(runs / (max(1, workers) * BATCHES_PER_WORKER))))
+    from .dask_runs import batch_size
+    return batch_size(runs, workers, BATCHES_PER_WORKER, MAX_BATCH)
 
 
 def execute_batch(batch):
@@ -656,58 +642,52 @@ def execute_batch(batch):
     return [execute(task) for task in batch]
 
 
+def _batches(items, size):
+    """Lists of ``size`` items of the iterator ``items`` (the last one shorter)."""
+    batch = []
+    for item in items:
+        batch.append(item)
+        if len(batch) == size:
+            yield batch
+            batch = []
+    if batch:
+        yield batch
+
+
 def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, announce):
-    from dask.distributed import as_completed
-    from distributed.scheduler import KilledWorker
+    from .dask_runs import BatchRunner, NoWorkers
     from .study import _dashboard
-    client, close = connect(scheduler, workers)
-    try:
+    variants = [v or None for v in sorted({v or "" for v in campaign.variants.values()})]
+
+    def start(client):          # imports and the scenario on every worker, first
         link = _dashboard(client)
         if link:
             announce(f"Dask dashboard: {link}")
-        variants = sorted({v or "" for v in campaign.variants.values()})
-        try:        # imports and the scenario loaded on every worker, before any run
-            client.run(warm, str(campaign.scenario), str(campaign.fmu_dir),
-                       [v or None for v in variants])
+        try:
+            client.run(warm, str(campaign.scenario), str(campaign.fmu_dir), variants)
         except Exception as e:  # noqa: BLE001 - a worker without our code or files
             raise CampaignError(f"the workers cannot run this campaign: "
                                 f"{type(e).__name__}: {' '.join(str(e).split())}") \
                 from None
-        every = list(tasks(campaign, todo, trace_dir))
-        size = batch_size(len(every), sum(client.nthreads().values()))
-        batches = {}                    # future key -> (its runs, run alone?)
-        # A worker's death is blamed on every task it held, the innocent queued one
-        # too; so the runs of a batch whose worker died (twice: allowed-failures) are
-        # suspects, run alone one after another: one that dies again is lost.
-        suspects = []
+    cluster = connect(scheduler, workers, start)
+    emitted = 0
 
-        def submit(batch, alone=False):
-            key = f"runs-{batch[0][0]}-{len(batch)}-{os.getpid()}-{time.time_ns()}"
-            future = client.submit(execute_batch, batch, pure=False, key=key)
-            batches[future.key] = batch, alone
-            return future
-        running = as_completed([submit(every[i:i + size])
-                                for i in range(0, len(every), size)])
-        for future in running:
-            batch, alone = batches.pop(future.key)
-            try:
-                rows = future.result()
-            except KilledWorker:
-                if alone:
-                    rows = [_lost(campaign, batch[0], future.exception())]
-                else:
-                    rows, suspects = [], suspects + batch
-            except Exception as e:  # noqa: BLE001 - the run's row says what happened
-                rows = [_failed(campaign, task, f"{type(e).__name__}: "
-                                + " ".join(str(e).split())) for task in batch]
-            if suspects and (alone or not any(a for _, a in batches.values())):
-                running.add(submit([suspects.pop(0)], alone=True))
-            for row in rows:
-                results.add(row)
-                progress(row)
-            future.release()
+    def emit(row):
+        nonlocal emitted
+        emitted += 1
+        results.add(row)
+        progress(row)
+    try:
+        size = batch_size(len(todo), cluster.threads())
+        runner = BatchRunner(cluster, execute_batch, emit,
+                             lambda task, why: _failed(campaign, task, why, "lost"),
+                             lambda task, why: _failed(campaign, task, why), announce)
+        runner.run(_batches(tasks(campaign, todo, trace_dir), size))
+    except NoWorkers as e:
+        raise CampaignError(f"{e}; {len(todo) - emitted} not started (--resume runs "
+                            f"them)") from None
     finally:
-        close()
+        cluster.close()
 
 
 def _failed(campaign, task, error, status="failed"):
@@ -716,8 +696,3 @@ def _failed(campaign, task, error, status="failed"):
     return {"index": task[0], "variant": label, **values,
             **{m: math.nan for m in campaign.metrics}, "status": status,
             "error": error, "wall_time": math.nan, "worker": None}
-
-
-def _lost(campaign, task, exception):
-    return _failed(campaign, task, "its worker died more often than the scheduler "
-                   "retries: " + " ".join(str(exception).split()), status="lost")

@@ -16,6 +16,7 @@ import subprocess
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -88,23 +89,39 @@ def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
             outcomes.append(run_spec(spec, fmu_dir))
             progress(len(outcomes), len(specs), outcomes[-1])
         return outcomes
-    from dask.distributed import as_completed
+    from .campaign import CampaignError, connect
+    from .dask_runs import BatchRunner, NoWorkers
+    outcomes = [None] * len(specs)
 
-    from .campaign import connect
-    client, close = connect(scheduler, workers)
+    def emit(item):
+        k, outcome = item
+        outcomes[k] = outcome
+        progress(sum(o is not None for o in outcomes), len(specs), outcome)
+
+    def gave_none(task, why):         # the outcome of a run that returned none
+        return task[0], Outcome(task[1], None, why, float("nan"))
+    cluster = connect(scheduler, workers, lambda client: _announce_dashboard(
+        client, announce))
     try:
-        link = _dashboard(client)
-        if link and announce:
-            announce(f"Dask dashboard: {link}")
-        futures = client.map(run_spec, specs, fmu_dir=str(fmu_dir), pure=False)
-        index = {f.key: k for k, f in enumerate(futures)}
-        outcomes = [None] * len(specs)
-        for done, future in enumerate(as_completed(futures), start=1):
-            outcomes[index[future.key]] = future.result()
-            progress(done, len(specs), outcomes[index[future.key]])
-        return outcomes
+        BatchRunner(cluster, partial(run_specs, fmu_dir=str(fmu_dir)), emit, gave_none,
+                    gave_none, announce or (lambda text: None)).run(
+            [task] for task in enumerate(specs))
+    except NoWorkers as e:
+        raise CampaignError(str(e)) from None
     finally:
-        close()
+        cluster.close()
+    return outcomes
+
+
+def run_specs(batch, fmu_dir=DEFAULT_FMU_DIR):
+    """[(k, outcome)] of a batch of (k, spec) (one Dask task)."""
+    return [(k, run_spec(spec, fmu_dir)) for k, spec in batch]
+
+
+def _announce_dashboard(client, announce):
+    link = _dashboard(client)
+    if link and announce:
+        announce(f"Dask dashboard: {link}")
 
 
 # -- the paper's simulation section --------------------------------------------------

@@ -7,6 +7,7 @@ worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
 
 import contextlib
 import itertools
+import re
 import signal
 import socket
 import subprocess
@@ -164,9 +165,10 @@ plant.phi0 = [0.3, 0.7]
 # -- a real cluster: `dask scheduler` and two `dask worker`s on loopback ---------------
 
 @contextlib.contextmanager
-def real_cluster():
-    """`dask scheduler` and two `dask worker`s (each a nanny and its worker process)
-    on 127.0.0.1: (address, the two `dask worker` processes)."""
+def real_cluster(workers=2, nanny=True):
+    """`dask scheduler` and ``workers`` `dask worker`s (each a nanny and its worker
+    process, or a worker process alone) on 127.0.0.1: (address, the `dask worker`
+    processes)."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -176,14 +178,15 @@ def real_cluster():
                                         str(port), "--no-dashboard"], cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        for _ in range(2):
+        for _ in range(workers):
             started.append(subprocess.Popen(
                 dask + ["worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-                        "--nworkers", "1", "--no-dashboard"], cwd=ROOT,
+                        "--nworkers", "1", "--no-dashboard"]
+                + ([] if nanny else ["--no-nanny"]), cwd=ROOT,
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from dask.distributed import Client
         with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
+            client.wait_for_workers(workers, timeout=60)
         yield address, started[1:]
     finally:
         import psutil
@@ -320,6 +323,21 @@ def test_on_a_real_cluster(mc_file, mc_reference, fmu_dir, tmp_path):
                                   tmp_path / "resumed")
 
 
+def _probe_campaign(tmp_path, probe_fmu, exits):
+    """A campaign of len(exits) runs of 20 ms with the probe FMU, run k ending its
+    worker process in its exits[k]-th step (0: never)."""
+    scenario = _file(tmp_path, SCENARIO.read_text()
+                     + f'\n[components.probe]\nfmu = "{probe_fmu}"\n', "with_probe.toml")
+    return _file(tmp_path, f"""
+scenario = "{scenario}"
+metrics = ["peak"]
+[experiment]
+stop_time = 0.02
+[grid]
+probe.exit_at_step = {list(exits)}
+""")
+
+
 def test_a_run_that_kills_its_worker_is_lost_and_costs_no_other_row(probe_fmu, fmu_dir,
                                                                     tmp_path,
                                                                     monkeypatch):
@@ -327,25 +345,79 @@ def test_a_run_that_kills_its_worker_is_lost_and_costs_no_other_row(probe_fmu, f
     0-2) dies twice (allowed-failures = 1); then each of its runs runs alone: run 0
     dies twice more and is recorded as lost; its batch mates, and the runs of any
     batch queued on the dying worker (blamed by Dask too), are rows of their own."""
-    scenario = _file(tmp_path, SCENARIO.read_text()
-                     + f'\n[components.probe]\nfmu = "{probe_fmu}"\n', "with_probe.toml")
     runs = 6
     monkeypatch.setattr(campaign_module, "BATCHES_PER_WORKER", 1)
     assert campaign_module.batch_size(runs, 2) == 3
-    path = _file(tmp_path, f"""
-scenario = "{scenario}"
-metrics = ["peak"]
-[experiment]
-stop_time = 0.02
-[grid]
-probe.exit_at_step = {[5] + [0] * (runs - 1)}
-""")
+    path = _probe_campaign(tmp_path, probe_fmu, [5] + [0] * (runs - 1))
     table, ran = run_campaign(load_campaign(path, fmu_dir), tmp_path / "out", workers=2,
                               announce=lambda text: None)
     assert ran == runs and table["index"].to_pylist() == list(range(runs))
     status = table["status"].to_pylist()
     assert status == ["lost"] + ["ok"] * (runs - 1), table.to_pylist()[:3]
     assert "its worker died" in table["error"].to_pylist()[0]
+
+
+def test_a_campaign_whose_workers_are_all_gone_records_its_runs_lost_and_says_so(
+        probe_fmu, fmu_dir, tmp_path, monkeypatch):
+    """One `dask worker --no-nanny`: run 0 ends it and nothing starts another. The
+    campaign does not wait for ever: after the grace without a worker, the runs it
+    had submitted (a window of 2 x 1 thread + 2) are rows marked lost, the others
+    were never started, and the error says both counts."""
+    from studies import dask_runs
+    monkeypatch.setattr(dask_runs, "NO_WORKER_GRACE", 2.0)
+    monkeypatch.setattr(campaign_module, "MAX_BATCH", 1)
+    path = _probe_campaign(tmp_path, probe_fmu, [5] + [0] * 5)
+    out = tmp_path / "out"
+    with real_cluster(workers=1, nanny=False) as (address, _):
+        with pytest.raises(campaign_module.CampaignError) as raised:
+            run_campaign(load_campaign(path, fmu_dir), out, scheduler=address,
+                         announce=lambda text: None)
+    message = str(raised.value)
+    assert re.fullmatch(rf"--scheduler {address} had no worker for \d+ s: 4 unfinished "
+                        rf"runs recorded lost; 2 not started \(--resume runs them\)",
+                        message), message
+    rows = [r for p in sorted((out / "parts").glob("part-*.parquet"))
+            for r in pq.read_table(p).to_pylist()]
+    assert sorted(r["index"] for r in rows) == [0, 1, 2, 3]
+    assert {r["status"] for r in rows} == {"lost"}
+    assert all(re.fullmatch(rf"no worker was left on --scheduler {address} for \d+ s",
+                            r["error"]) for r in rows), rows
+
+
+def test_a_local_cluster_whose_workers_are_gone_is_started_again_and_loses_no_row(
+        fmu_dir, tmp_path, monkeypatch):
+    """Both nannies of the local cluster are closed after the first row, as when a
+    nanny fails to restart its worker: no worker will come back, so the cluster is
+    started anew and the unfinished runs are submitted there; every row is the one
+    of the same run in this process."""
+    from studies import dask_runs
+    made = []
+    monkeypatch.setattr(campaign_module, "MAX_BATCH", 1)
+    monkeypatch.setattr(campaign_module, "connect", lambda *a, **k: made.append(
+        dask_runs.Workers(*a, **k)) or made[-1])
+    path = _file(tmp_path, f"""
+scenario = "{SCENARIO}"
+metrics = ["peak"]
+[experiment]
+stop_time = 0.02
+[grid]
+plant.phi0 = {np.linspace(0.1, 0.8, 8).tolist()}
+""")
+
+    def close_every_nanny(row):
+        if len(made) == 1 and made[0].restarts == 0:
+            cluster = made[0].cluster
+            for nanny in list(cluster.workers.values()):
+                cluster.sync(nanny.close)
+    said = []
+    campaign = load_campaign(path, fmu_dir)
+    table, ran = run_campaign(campaign, tmp_path / "out", workers=2,
+                              progress=close_every_nanny, announce=said.append)
+    alone, _ = run_campaign(campaign, tmp_path / "here", workers=1,
+                            announce=lambda text: None)
+    assert made[0].restarts == 1
+    assert any("lost every worker: started it again" in text for text in said), said
+    assert _what(table) == _what(alone)
 
 
 # -- bad campaign files -----------------------------------------------------------------
