@@ -133,6 +133,47 @@ def draws(seed, sample, name):
 
 # -- reading a campaign file ---------------------------------------------------------
 
+@dataclass(frozen=True)
+class Spaced:
+    """The points of a ``linear`` or ``log`` grid, each computed when a run needs it,
+    bit for bit as numpy's linspace and geomspace compute it: a grid of 1e9 points
+    costs nothing until its runs run."""
+    kind: str                 # "linear" or "log"
+    start: float
+    stop: float
+    n: int
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, k):
+        k = k + self.n if k < 0 else k
+        if not 0 <= k < self.n:
+            raise IndexError(k)
+        if self.kind == "linear":
+            return _linspace_at(self.start, self.stop, self.n, k)
+        if k in (0, self.n - 1):            # geomspace sets its ends exactly
+            return self.start if k == 0 else self.stop
+        sign = math.copysign(1.0, self.start)
+        exponent = _linspace_at(math.log10(self.start / sign),
+                                math.log10(self.stop / sign), self.n, k)
+        return float(np.power(10.0, exponent)) * sign
+
+    def __iter__(self):
+        return (self[k] for k in range(self.n))
+
+
+def _linspace_at(start, stop, n, k):
+    """np.linspace(start, stop, n)[k], with the same floating-point operations."""
+    if n == 1:
+        return 0.0 * (stop - start) + start
+    if k == n - 1:
+        return stop
+    delta = stop - start
+    step = delta / (n - 1)
+    return (k / (n - 1)) * delta + start if step == 0 else k * step + start
+
+
 def _number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
@@ -153,6 +194,9 @@ def _leaves(table, where, is_leaf, prefix=""):
 
 
 GRID_KINDS = ("values", "linear", "log")
+#: A normal draw's mean +- this many sigmas must be finite (a draw beyond has
+#: probability 1e-23).
+SIGMAS = 10
 RANDOM_KINDS = ("uniform", "normal", "truncated_normal")
 
 
@@ -180,8 +224,10 @@ def _grid(name, spec, where):
                 raise CampaignError(f"{at} an empty grid ({kind} count {n})")
             if kind == "log" and (start <= 0 or stop <= 0):
                 raise CampaignError(f"{at} log needs start and stop > 0")
-            arg = (np.geomspace(start, stop, n) if kind == "log"
-                   else np.linspace(start, stop, n)).tolist()
+            if not math.isfinite(float(stop) - float(start)):
+                raise CampaignError(f"{at} {kind} from {start:g} to {stop:g}: the span "
+                                    f"is not a finite number")
+            return Spaced(kind, float(start), float(stop), n), relative
         spec = arg
     if not isinstance(spec, list):
         raise CampaignError(f"{at} expected a list of values")
@@ -216,8 +262,15 @@ def _distribution(name, spec, where):
         raise CampaignError(f"{at} relative must be true or false")
     if kind == "uniform" and not args[0] < args[1]:
         raise CampaignError(f"{at} uniform needs low < high, not {args}")
+    if kind == "uniform" and not math.isfinite(float(args[1]) - float(args[0])):
+        raise CampaignError(f"{at} uniform from {args[0]:g} to {args[1]:g}: the width "
+                            f"is not a finite number")
     if kind != "uniform" and not args[1] > 0:
         raise CampaignError(f"{at} sigma must be positive, not {args[1]!r}")
+    if kind != "uniform" and not all(math.isfinite(float(args[0]) + z * float(args[1]))
+                                     for z in (-SIGMAS, SIGMAS)):
+        raise CampaignError(f"{at} mean {args[0]:g} +- {SIGMAS} sigma ({args[1]:g}) is "
+                            f"not a finite number: draws would overflow")
     if kind == "truncated_normal":
         mean, sigma, low, high = args
         if not low < high:
@@ -352,11 +405,14 @@ def load_campaign(path, fmu_dir=None):
                 raise CampaignError(f"{at} a relative range on {comp}.{var} = "
                                     f"{value!r} (the scenario's value): relative to zero "
                                     f"is zero; give absolute values")
-        # every grid value, and one draw of each distribution, as the runs set them
-        checks = [("grid", n, campaign._value(label, n, x, r))
-                  for n, (xs, r) in grid.items() for x in xs]
-        checks += [("random", n, campaign._value(label, n, d.draw(draws(seed, 0, n)),
-                                                 d.relative)) for n, d in random.items()]
+        # every value a run may set, as the runs set it: each grid value (a linear
+        # or log grid lies between its ends), the bounds of a bounded distribution,
+        # one draw of a normal one
+        checks = [("grid", n, campaign._value(label, n, x, r)) for n, (xs, r)
+                  in grid.items() for x in ((xs[0], xs[-1]) if isinstance(xs, Spaced)
+                                            else xs)]
+        checks += [("random", n, campaign._value(label, n, x, d.relative))
+                   for n, d in random.items() for x in _extremes(d, seed, n)]
         for section, name, value in checks:
             try:
                 apply_overrides(system_v, values={name: value})
@@ -369,6 +425,16 @@ def load_campaign(path, fmu_dir=None):
         except ScenarioError as e:
             raise CampaignError(f"{where} [experiment]: {e}") from None
     return campaign
+
+
+def _extremes(dist, seed, name):
+    """The values of ``dist`` that bound its draws: its bounds, or the first draw of
+    an unbounded one."""
+    if dist.kind == "uniform":
+        return dist.args
+    if dist.kind == "truncated_normal":
+        return dist.args[2:]
+    return (dist.draw(draws(seed, 0, name)),)
 
 
 # -- one run, on a worker ------------------------------------------------------------
@@ -463,7 +529,8 @@ def schema(campaign):
         return pa.string()
     fields = [("index", pa.int64()), ("variant", pa.string())]
     for name, (points, relative) in campaign.grid.items():
-        fields.append((name, pa.float64() if relative else kind(points)))
+        spaced = relative or isinstance(points, Spaced)
+        fields.append((name, pa.float64() if spaced else kind(points)))
     fields += [(name, pa.float64()) for name in campaign.random]
     fields += [(m, pa.float64()) for m in campaign.metrics]
     fields += [("status", pa.string()), ("error", pa.string()),
@@ -472,83 +539,49 @@ def schema(campaign):
 
 
 class Results:
-    """The campaign's output folder: parts as runs finish, merged at the end."""
+    """The campaign's rows in its output folder (studies.campaign_folder): parts as
+    runs finish, merged at the end. Holds the folder's lock until :meth:`close`."""
 
     def __init__(self, out, campaign, resume):
-        self.out, self.campaign = Path(out), campaign
-        self.parts = self.out / "parts"
-        self.table_path = self.out / "results.parquet"
-        self.schema = schema(campaign)
-        stored = self.out / "campaign.toml"
-        exists = self.table_path.exists() or (self.parts.is_dir()
-                                              and any(self.parts.glob("*.parquet")))
-        if exists and not resume:
-            raise CampaignError(f"{self.out}: holds results of a campaign already; "
-                                f"--resume to continue it, or another --output")
-        if exists and stored.exists() and stored.read_text(encoding="utf-8") \
-                != campaign.text:
-            raise CampaignError(f"{self.out}: was made by another campaign file "
-                                f"({stored} differs from {campaign.path}); use another "
-                                f"--output")
-        self.buffer, self.flushed = [], time.monotonic()
+        from .campaign_folder import CampaignFolder, FolderError, Rows
+        try:
+            self.folder = CampaignFolder(out, campaign.text, schema(campaign), resume)
+        except FolderError as e:
+            raise CampaignError(str(e)) from None
+        self.rows = Rows(self.folder, PART_ROWS, PART_SECONDS)
+        self.add, self.flush = self.rows.add, self.rows.flush
 
     def prepare(self):
-        self.parts.mkdir(parents=True, exist_ok=True)
-        (self.out / "campaign.toml").write_text(self.campaign.text, encoding="utf-8")
+        self.folder.prepare()
 
     def done(self):
         """The indices with a row already (from the merged table and the parts)."""
-        tables = self._tables()
-        return {i for table in tables for i in table["index"].to_pylist()}
+        return {i for table in self._tables() for i in table["index"].to_pylist()}
 
     def _tables(self):
-        import pyarrow.parquet as pq
-        paths = [self.table_path] if self.table_path.exists() else []
-        if self.parts.is_dir():
-            paths += sorted(self.parts.glob("part-*.parquet"))
-        return [pq.read_table(p, schema=self.schema) for p in paths]
-
-    def add(self, row):
-        self.buffer.append(row)
-        if len(self.buffer) >= PART_ROWS or time.monotonic() - self.flushed > PART_SECONDS:
-            self.flush()
-
-    def flush(self):
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-        self.flushed = time.monotonic()
-        if not self.buffer:
-            return
-        names = self.schema.names
-        table = pa.Table.from_pylist([{n: r.get(n) for n in names} for r in self.buffer],
-                                     schema=self.schema)
-        k = len(list(self.parts.glob("part-*.parquet")))
-        while (self.parts / f"part-{k:05d}.parquet").exists():
-            k += 1
-        tmp = self.parts / f".part-{k:05d}.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.parts / f"part-{k:05d}.parquet")   # whole parts only
-        self.buffer = []
+        from .campaign_folder import FolderError
+        try:
+            return self.folder.tables()
+        except FolderError as e:
+            raise CampaignError(str(e)) from None
 
     def merge(self):
         """Every row so far as one table sorted by index, written to results.parquet
         (atomically), the parts removed; returns the table."""
         import pyarrow as pa
-        import pyarrow.parquet as pq
         self.flush()
         tables = self._tables()
-        table = pa.concat_tables(tables) if tables else self.schema.empty_table()
+        table = pa.concat_tables(tables) if tables else self.folder.schema.empty_table()
         table = table.sort_by("index")
         index = table["index"].to_numpy()
         keep = np.ones(len(index), bool)
         keep[1:] = index[1:] != index[:-1]          # a run recorded twice: the first
         table = table.filter(pa.array(keep)) if not keep.all() else table
-        tmp = self.out / ".results.parquet.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.table_path)
-        for p in self.parts.glob("part-*.parquet"):
-            p.unlink()
+        self.folder.write_table(table)
         return table
+
+    def close(self):
+        self.folder.close()
 
 
 # -- running -------------------------------------------------------------------------
@@ -564,8 +597,7 @@ def tasks(campaign, indices, traces):
 def connect(scheduler=None, workers=2, start=None):
     """The Dask workers (:class:`studies.dask_runs.Workers`): of the cluster at
     ``scheduler``, or of a new local cluster of ``workers`` single-threaded worker
-    processes on which a run whose worker died is run again once, then recorded as
-    lost. ``start(client)`` runs on each new cluster's client."""
+    processes. ``start(client)`` runs on each new cluster's client."""
     from .dask_runs import Workers
     try:
         return Workers(scheduler, workers, start)
@@ -574,13 +606,26 @@ def connect(scheduler=None, workers=2, start=None):
 
 
 def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=None,
-                 traces=False, progress=None, announce=print):
+                 traces=False, progress=None, announce=print, report=None):
     """Run every missing run of ``campaign`` (the first ``limit``), rows into ``out``;
     returns (the merged table, how many ran now). ``workers=1`` without a scheduler
     runs in this process. KeyboardInterrupt (Ctrl-C) keeps every finished row.
     ``progress(row)`` as each run finishes (``progress.begin(n)`` first, if it has
-    one, with the number of runs to do); ``announce(text)`` for what it is doing."""
+    one, with the number of runs to do); ``announce(text)`` for what it is doing;
+    ``report(table)`` writes what goes with the table, while the folder is locked."""
     results = Results(out, campaign, resume)
+    try:
+        table, ran = _run_missing(campaign, results, out, scheduler, workers, resume,
+                                  limit, traces, progress, announce)
+        if report is not None:
+            report(table)
+        return table, ran
+    finally:
+        results.close()
+
+
+def _run_missing(campaign, results, out, scheduler, workers, resume, limit, traces,
+                 progress, announce):
     total = campaign.n_runs if limit is None else min(limit, campaign.n_runs)
     where = f"--scheduler {scheduler}" if scheduler else (
         f"{workers} local worker processes" if workers > 1 else "this process")
@@ -588,8 +633,8 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
              f"{campaign.n_grid} grid points x {campaign.samples} samples"
              + (f", the first {total}" if total < campaign.n_runs else "")
              + f") on {where}, results in {out}")
-    done = results.done() if resume else set()
-    todo = [i for i in range(total) if i not in done]
+    done = {i for i in results.done() if i < total} if resume else set()
+    todo = _Todo(total, done)
     results.prepare()
     trace_dir = None
     if traces:
@@ -612,6 +657,20 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
     finally:
         results.flush()
     return results.merge(), len(todo)
+
+
+class _Todo:
+    """The run indices below ``total`` not in ``done``, in order: generated as they
+    are needed, so that 1e9 runs cost no memory before they run."""
+
+    def __init__(self, total, done):
+        self.total, self.done = total, done
+
+    def __len__(self):
+        return self.total - len(self.done)
+
+    def __iter__(self):
+        return (i for i in range(self.total) if i not in self.done)
 
 
 def _in_process(campaign, todo, trace_dir, results, progress):
@@ -681,7 +740,9 @@ def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, a
         size = batch_size(len(todo), cluster.threads())
         runner = BatchRunner(cluster, execute_batch, emit,
                              lambda task, why: _failed(campaign, task, why, "lost"),
-                             lambda task, why: _failed(campaign, task, why), announce)
+                             lambda task, why: _failed(campaign, task, why), announce,
+                             timeout=None if campaign.time_limit is None
+                             else 2 * campaign.time_limit + 60)
         runner.run(_batches(tasks(campaign, todo, trace_dir), size))
     except NoWorkers as e:
         raise CampaignError(f"{e}; {len(todo) - emitted} not started (--resume runs "

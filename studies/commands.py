@@ -377,9 +377,21 @@ def cmd_campaign(args):
                          + f"; more than {CONFIRM_ABOVE} need --yes (or try --limit N)")
         out = Path(args.output or f"results/campaign-{Path(args.file).stem}")
         progress = CampaignProgress(n)
+        lines, names = [], []
+
+        def report(table):          # written while the folder is still locked
+            lines.extend(summary(table, campaign))
+            text = "\n".join([f"# Campaign {campaign.path.name}", "",
+                              f"{len(table)} runs of {campaign.scenario.name} "
+                              f"(seed {campaign.seed}), metrics the mean over the three "
+                              f"angles; worst = largest.", ""] + lines) + "\n"
+            (out / "summary.md").write_text(text, encoding="utf-8")
+            for name, fig in figures(table, campaign).items():
+                plots.save(fig, out / name)
+                names.append(name)
         table, ran = run_campaign(campaign, out, args.scheduler, args.workers,
                                   args.resume, args.limit, args.traces, progress,
-                                  progress.announce)
+                                  progress.announce, report)
     except CampaignError as e:
         return _fail(str(e))
     except KeyboardInterrupt:
@@ -387,16 +399,6 @@ def cmd_campaign(args):
         _fail(f"interrupted (SIGINT): the finished runs are in {out}; run again with "
               f"--resume to do the rest")
         return 130
-    lines = summary(table, campaign)
-    text = "\n".join([f"# Campaign {campaign.path.name}", "",
-                      f"{len(table)} runs of {campaign.scenario.name} "
-                      f"(seed {campaign.seed}), metrics the mean over the three angles; "
-                      f"worst = largest.", ""] + lines) + "\n"
-    (out / "summary.md").write_text(text, encoding="utf-8")
-    names = []
-    for name, fig in figures(table, campaign).items():
-        plots.save(fig, out / name)
-        names.append(name)
     print("\n".join(lines))
     print(f"wrote {out / 'results.parquet'} ({len(table)} rows, {ran} run now), "
           f"{out / 'summary.md'}, " + ", ".join(names))

@@ -1,20 +1,24 @@
 """Batches of runs on Dask workers, robust to workers that die.
 
 Dask blames a worker's death on every task the worker held, the innocent queued ones
-too, and ``as_completed`` waits forever once no worker is left (a local cluster whose
-nanny fails to restart its worker under load; a remote cluster whose workers are
-gone). So the runs of a batch that killed its workers are suspects, run again alone
-one after another: the one that kills again is lost, the others are rows of their
-own. The wait for results has a timeout; while it finds no worker, a clock runs: a
-local cluster whose workers are gone is started anew (its unfinished batches
-resubmitted), at most :data:`CLUSTER_RESTARTS` times; otherwise, after
-:data:`NO_WORKER_GRACE` seconds without a worker, the unfinished runs are recorded
-lost and :class:`NoWorkers` says how many.
+too, and on the running task when the worker's own nanny kills it (seen under load:
+a nanny that fails to restart its worker closes itself and the worker with the run it
+had just taken). And ``as_completed`` waits forever once no worker is left. So:
+
+- the runs of a batch whose worker died are suspects: each runs again by itself in
+  a new process on a worker (:func:`isolated`); one that ends that process is lost,
+  for what it did; the others are rows of their own;
+- the wait for results has a timeout, and while it finds no worker a clock runs: a
+  local cluster whose nannies are all gone is started anew (its unfinished batches
+  resubmitted), at most :data:`CLUSTER_RESTARTS` times; otherwise, after
+  :data:`NO_WORKER_GRACE` seconds without a worker, the unfinished runs are
+  recorded lost and :class:`NoWorkers` says how many.
 
 Nothing here knows what a run is: a task is a tuple whose first item is its index.
 """
 
 import math
+import os
 import time
 
 #: Seconds without any worker after which the unfinished runs are given up (or a
@@ -25,6 +29,9 @@ NO_WORKER_GRACE = 60.0
 POLL = 1.0
 #: How often a local cluster whose workers are all gone is started again.
 CLUSTER_RESTARTS = 2
+#: A suspect in a process of its own is lost when its worker died this often
+#: under it (which the run itself cannot have caused).
+SUSPECT_DEATHS = 3
 
 
 class NoWorkers(RuntimeError):
@@ -56,10 +63,11 @@ class Workers:
         if self.scheduler:
             self.client = Client(self.scheduler, timeout="10s")
         else:
-            # a run whose worker died runs again once, then counts as killing it
-            # (allowed-failures); Dask's profiler samples the running task's stack
-            # every 10 ms, holding the GIL the run needs (about 3 % of a run)
-            with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+            # a batch whose worker died is not retried by Dask (allowed-failures):
+            # its runs are suspects, each run in a process of its own; Dask's
+            # profiler samples the running task's stack every 10 ms, holding the GIL
+            # the run needs (about 3 % of a run)
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                                   "distributed.worker.profile.enabled": False}):
                 self.cluster = LocalCluster(n_workers=self.n, threads_per_worker=1,
                                             processes=True, dashboard_address=":0")
@@ -109,18 +117,78 @@ def batch_size(runs, threads, per_thread, largest):
     return max(1, min(largest, math.ceil(runs / (max(1, threads) * per_thread))))
 
 
+class RunDied(RuntimeError):
+    """A run in a process of its own ended that process without a result."""
+
+
+#: A run in a process of its own, on a worker: reads (function, batch) pickled from
+#: the file argv[1], writes function(batch) pickled to argv[2], and leaves without
+#: the interpreter's teardown (orchestrator.slave.exit_without_teardown).
+_CHILD = """
+import pickle, sys
+with open(sys.argv[1], "rb") as f:
+    function, batch = pickle.load(f)
+result = function(batch)
+with open(sys.argv[2] + ".tmp", "wb") as f:
+    pickle.dump(result, f)
+import os
+os.replace(sys.argv[2] + ".tmp", sys.argv[2])
+from orchestrator.slave import exit_without_teardown
+exit_without_teardown(0)
+"""
+
+
+def isolated(function, batch, timeout=None):
+    """``function(batch)`` in a new Python process (on the worker that calls this):
+    a run that ends its process (a crash in an FMU, os._exit) ends only that one,
+    and says how (:class:`RunDied`), so that no other run is blamed for it."""
+    import pickle
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+    root = str(Path(__file__).resolve().parent.parent)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    with tempfile.TemporaryDirectory(prefix="astftsmc-run-") as folder:
+        task, result = Path(folder) / "task.pickle", Path(folder) / "result.pickle"
+        task.write_bytes(pickle.dumps((function, batch)))
+        try:
+            done = subprocess.run([sys.executable, "-c", _CHILD, task, result], env=env,
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise RunDied(f"it ran over {timeout:g} s in a process of its own and was "
+                          f"killed") from None
+        if result.exists():
+            return pickle.loads(result.read_bytes())
+        code = done.returncode
+        how = (f"signal {signal.Signals(-code).name}" if code < 0 else
+               f"exit status {code}")
+        last = (done.stderr.decode(errors="replace").strip().splitlines() or [""])[-1]
+        raise RunDied(f"it ended its own process ({how}) when run alone"
+                      + (f": {last[:200]}" if last else ""))
+
+
 class BatchRunner:
     """Runs batches of tasks through ``function(batch) -> rows`` on ``workers``,
     giving every row to ``emit``: ``lost(task, why)`` and ``failed(task, why)`` make
     the row of a task that returned none. At most ``window`` batches are submitted
-    at a time, so the batches may come from a generator of any length."""
+    at a time, so the batches may come from a generator of any length.
 
-    def __init__(self, workers, function, emit, lost, failed, announce, window=None):
+    A batch whose worker died is not retried as it is: each of its runs is a
+    suspect, run by itself in a process of its own on a worker (:func:`isolated`),
+    so a run that kills its process is lost by what it did, never by what Dask
+    blames (a worker killed by its nanny, a queued batch's neighbour)."""
+
+    def __init__(self, workers, function, emit, lost, failed, announce, window=None,
+                 timeout=None):
         self.workers, self.function, self.emit = workers, function, emit
         self.lost, self.failed, self.announce = lost, failed, announce
         self.window = window or 2 * max(1, workers.threads()) + 2
-        self.pending = {}             # future -> (its batch, run alone?)
-        self.suspects = []            # tasks of batches that killed their workers
+        self.timeout = timeout        # s a suspect may run in its own process
+        self.pending = {}             # future -> (its batch, deaths of its workers)
         self.since = None             # when the cluster was first seen without worker
 
     def run(self, batches):
@@ -129,13 +197,11 @@ class BatchRunner:
         batches = iter(batches)
         more = True
         while True:
-            while more and sum(not a for _, a in self.pending.values()) < self.window:
+            while more and sum(d is None for _, d in self.pending.values()) < self.window:
                 batch = next(batches, None)
                 more = batch is not None
                 if more:
                     self._submit(batch)
-            if self.suspects and not any(a for _, a in self.pending.values()):
-                self._submit([self.suspects.pop(0)], alone=True)
             if not self.pending:
                 return
             try:
@@ -148,21 +214,39 @@ class BatchRunner:
             for future in done:
                 self._collect(future)
 
-    def _submit(self, batch, alone=False):
-        future = self.workers.client.submit(self.function, batch, pure=False)
-        self.pending[future] = batch, alone
+    def _submit(self, batch, deaths=None):
+        """A batch (``deaths`` None), or a suspect alone in its own process whose
+        workers died ``deaths`` times under it."""
+        if deaths is None:
+            future = self.workers.client.submit(self.function, batch, pure=False)
+        else:
+            future = self.workers.client.submit(isolated, self.function, batch,
+                                                self.timeout, pure=False)
+        self.pending[future] = batch, deaths
 
     def _collect(self, future):
         from distributed.scheduler import KilledWorker
-        batch, alone = self.pending.pop(future)
+        batch, deaths = self.pending.pop(future)
+        rows = []
         try:
-            rows = future.result()
+            rows = future.result(timeout=POLL)
+        except TimeoutError:
+            # done a moment ago, but its result was on a worker that has died since:
+            # Dask computes it again when it has a worker, and the watch goes on
+            self.pending[future] = batch, deaths
+            return
         except KilledWorker as e:
-            if alone:
-                rows = [self.lost(batch[0], "its worker died more often than the "
-                                  "scheduler retries: " + " ".join(str(e).split()))]
+            if deaths is None:                   # each run a suspect
+                for task in batch:
+                    self._submit([task], 0)
+            elif deaths + 1 < SUSPECT_DEATHS:    # a worker died under a run in its
+                self._submit(batch, deaths + 1)  # own process: not the run's doing
             else:
-                rows, self.suspects = [], self.suspects + batch
+                rows = [self.lost(batch[0], f"its worker died {SUSPECT_DEATHS} times "
+                                  f"while it ran in a process of its own: "
+                                  + " ".join(str(e).split()))]
+        except RunDied as e:
+            rows = [self.lost(batch[0], str(e))]
         except Exception as e:  # noqa: BLE001 - the run's row says what happened
             why = f"{type(e).__name__}: " + " ".join(str(e).split())
             rows = [self.failed(task, why) for task in batch]
@@ -187,11 +271,10 @@ class BatchRunner:
                           f"{sum(len(b) for b, _ in unfinished)} unfinished runs "
                           f"submitted again")
             self.since = None
-            for batch, alone in unfinished:
-                self._submit(batch, alone)
+            for batch, deaths in unfinished:
+                self._submit(batch, deaths)
             return
-        tasks = [t for b, _ in unfinished for t in b] + self.suspects
-        self.suspects = []
+        tasks = [t for b, _ in unfinished for t in b]
         for task in tasks:
             self.emit(self.lost(task, f"no worker was left on {self.workers.where} "
                                       f"for {waited:.0f} s"))

@@ -342,9 +342,10 @@ def test_a_run_that_kills_its_worker_is_lost_and_costs_no_other_row(probe_fmu, f
                                                                     tmp_path,
                                                                     monkeypatch):
     """Run 0 ends its worker process in its 5th step, every time. Its batch (runs
-    0-2) dies twice (allowed-failures = 1); then each of its runs runs alone: run 0
-    dies twice more and is recorded as lost; its batch mates, and the runs of any
-    batch queued on the dying worker (blamed by Dask too), are rows of their own."""
+    0-2) is not retried; each of its runs, and those of any batch queued on the
+    dying worker (blamed by Dask too), runs again in a process of its own: run 0
+    ends that one too and is recorded lost, with its exit status; the others are
+    rows of their own."""
     runs = 6
     monkeypatch.setattr(campaign_module, "BATCHES_PER_WORKER", 1)
     assert campaign_module.batch_size(runs, 2) == 3
@@ -354,7 +355,8 @@ def test_a_run_that_kills_its_worker_is_lost_and_costs_no_other_row(probe_fmu, f
     assert ran == runs and table["index"].to_pylist() == list(range(runs))
     status = table["status"].to_pylist()
     assert status == ["lost"] + ["ok"] * (runs - 1), table.to_pylist()[:3]
-    assert "its worker died" in table["error"].to_pylist()[0]
+    assert table["error"].to_pylist()[0] == \
+        "it ended its own process (exit status 70) when run alone"
 
 
 def test_a_campaign_whose_workers_are_all_gone_records_its_runs_lost_and_says_so(
@@ -432,6 +434,19 @@ BAD = {
                          "a relative range on plant.dphi0 = 0.0"),
     "ten million runs": ('samples = 10_000_000\n[random]\nplant.phi0 = { uniform = [0.0, 1.0] }\n',
                          "10000000 runs; more than 10000 need --yes"),
+    # counted, not expanded: 1e9 points would be 8 GB before the question
+    "a billion grid points": ('[grid]\n"controller.lam" = { linear = [1.0, 9.0, '
+                              '1_000_000_000] }\n',
+                              "1000000000 runs; more than 10000 need --yes"),
+    "overflowing uniform": ('[random]\nplant.phi0 = { uniform = [-1e308, 1e308] }\n',
+                            "[random] plant.phi0: uniform from -1e+308 to 1e+308: the "
+                            "width is not a finite number"),
+    "overflowing normal": ('[random]\nplant.phi0 = { normal = [0.0, 1e308] }\n',
+                           "[random] plant.phi0: mean 0 +- 10 sigma (1e+308) is not a "
+                           "finite number: draws would overflow"),
+    "overflowing linear grid": ('[grid]\nplant.phi0 = { linear = [-1e308, 1e308, 3] }\n',
+                                "[grid] plant.phi0: linear from -1e+308 to 1e+308: the "
+                                "span is not a finite number"),
 }
 
 
