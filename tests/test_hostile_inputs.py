@@ -24,7 +24,8 @@ from lxml import etree
 
 from orchestrator import recording, ssp
 from orchestrator.api import apply_overrides, run
-from orchestrator.archive import ArchiveError, Limits, private_folder, safe_extract
+from orchestrator.archive import ArchiveError, Limits, check_archive, private_folder, \
+    safe_extract
 from orchestrator.scenario import ScenarioError, load
 
 from independent import orchestrator_cli
@@ -285,6 +286,129 @@ def test_the_size_caps(plant_ssp, tmp_path, tmpdir_env):
     assert sorted(p.name for p in into.iterdir()) == [f"m{i}.bin" for i in range(4)]
     with pytest.raises(ArchiveError, match="already there"):   # never overwrites
         safe_extract(small, into)
+
+
+def _declaring(path, members, declared):
+    """A zip at ``path`` of ``members`` (name -> bytes, deflated) whose central
+    directory declares the sizes ``declared`` (name -> bytes) instead: the CRC and
+    the data stay those of the real contents, only the size fields lie."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    raw = bytearray(path.read_bytes())
+    end = raw.rindex(b"PK\x05\x06")                 # end of central directory record
+    count = int.from_bytes(raw[end + 10:end + 12], "little")
+    at = int.from_bytes(raw[end + 16:end + 20], "little")
+    for _ in range(count):
+        assert raw[at:at + 4] == b"PK\x01\x02"
+        n, m, k = (int.from_bytes(raw[at + o:at + o + 2], "little") for o in (28, 30, 32))
+        name = raw[at + 46:at + 46 + n].decode()
+        if name in declared:
+            raw[at + 24:at + 28] = declared[name].to_bytes(4, "little")
+        at += 46 + n + m + k
+    path.write_bytes(raw)
+    return path
+
+
+def test_the_default_caps_are_the_documented_ones(tmp_path, monkeypatch):
+    """docs/robustness.md: at most 10 000 members, 100 MB per member and 500 MB in
+    all, with no environment variable set. Each cap is met exactly by one archive and
+    exceeded by one byte (or one member) by the next; the sizes are those the central
+    directory declares, so nothing needs unpacking to be refused."""
+    for name in ("ASTFTSMC_MAX_MEMBERS", "ASTFTSMC_MAX_MEMBER_MB", "ASTFTSMC_MAX_TOTAL_MB"):
+        monkeypatch.delenv(name, raising=False)
+    mb = 1024 * 1024
+    cases = (([100 * mb], None),
+             ([100 * mb + 1], "member 'm0.bin' unpacks to 100 MB, more than the cap of "
+                              "100 MB (ASTFTSMC_MAX_MEMBER_MB)"),
+             ([100 * mb] * 5, None),
+             ([100 * mb] * 5 + [1], "unpacks to more than the cap of 500 MB in all (at "
+                                    "member 'm5.bin'; ASTFTSMC_MAX_TOTAL_MB)"))
+    for k, (sizes, refused) in enumerate(cases):
+        names = [f"m{i}.bin" for i in range(len(sizes))]
+        path = _declaring(tmp_path / f"d{k}.zip", dict.fromkeys(names, b"x"),
+                          dict(zip(names, sizes)))
+        if refused is None:
+            assert check_archive(path) == names
+        else:
+            with pytest.raises(ArchiveError) as info:
+                check_archive(path)
+            assert str(info.value) == f"{path}: {refused}"
+    for n in (10_000, 10_001):
+        path = tmp_path / f"n{n}.zip"
+        with zipfile.ZipFile(path, "w") as z:
+            for i in range(n):
+                z.writestr(str(i), b"")
+        if n == 10_000:
+            assert len(check_archive(path)) == n
+        else:
+            with pytest.raises(ArchiveError) as info:
+                check_archive(path)
+            assert str(info.value) == (f"{path}: 10001 members, more than the cap of "
+                                       f"10000 (ASTFTSMC_MAX_MEMBERS)")
+
+
+@pytest.fixture
+def believing_reader(monkeypatch):
+    """zipfile that reads a member to the end of its compressed data, whatever size
+    the central directory declares. CPython's stops at the declared size (then the
+    CRC fails), so with it a lying header never gets past the caps whether or not
+    safe_extract counts; this reader, as a zip library that believes the data would
+    be, leaves the count of bytes actually decompressed as the only guard."""
+    opened_member = zipfile.ZipFile.open
+
+    def open_member(self, name, mode="r", **kwargs):
+        stream = opened_member(self, name, mode, **kwargs)
+        if mode == "r":
+            assert hasattr(stream, "_left"), "zipfile changed: this fixture needs work"
+            stream._left = 1 << 62
+        return stream
+    monkeypatch.setattr(zipfile.ZipFile, "open", open_member)
+
+
+def test_a_header_lying_about_a_size_is_stopped_by_the_bytes_decompressed(
+        tmp_path, believing_reader):
+    """A member declaring 10 bytes that holds 2000: refused by the per-member cap of
+    1000 bytes counted on what comes out (the total cap far away); two declaring 10
+    that hold 600 each: by the total cap of 1000. Nothing past a cap is written."""
+    liar = _declaring(tmp_path / "liar.zip", {"big.bin": bytes(2000)}, {"big.bin": 10})
+    into = tmp_path / "one"
+    into.mkdir()
+    with pytest.raises(ArchiveError) as info:
+        safe_extract(liar, into, Limits(max_member_bytes=1000, max_total_bytes=10**9))
+    assert str(info.value) == (f"{liar}: member 'big.bin' unpacks to more than the cap "
+                               f"of 1000 bytes (ASTFTSMC_MAX_MEMBER_MB)")
+    assert (into / "big.bin").stat().st_size == 0
+    pair = _declaring(tmp_path / "pair.zip", {"a.bin": bytes(600), "b.bin": bytes(600)},
+                      {"a.bin": 10, "b.bin": 10})
+    into = tmp_path / "two"
+    into.mkdir()
+    with pytest.raises(ArchiveError) as info:
+        safe_extract(pair, into, Limits(max_member_bytes=1000, max_total_bytes=1000))
+    assert str(info.value) == (f"{pair}: unpacks to more than the cap of 1000 bytes in "
+                               f"all (at member 'b.bin'; ASTFTSMC_MAX_TOTAL_MB)")
+    assert (into / "a.bin").stat().st_size == 600 and (into / "b.bin").stat().st_size == 0
+    # the reader is the only change: the same archive's members, honestly declared,
+    # come out whole
+    honest = tmp_path / "honest.zip"
+    with zipfile.ZipFile(honest, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("big.bin", bytes(2000))
+    into = tmp_path / "three"
+    into.mkdir()
+    safe_extract(honest, into, Limits(max_member_bytes=2000))
+    assert (into / "big.bin").read_bytes() == bytes(2000)
+
+
+def test_a_header_lying_about_a_size_is_refused_by_cpythons_zipfile_too(tmp_path):
+    """Without the fixture: CPython stops reading at the declared 10 bytes, the CRC
+    of those is not the header's, and the archive is refused in one line."""
+    liar = _declaring(tmp_path / "liar.zip", {"big.bin": bytes(2000)}, {"big.bin": 10})
+    into = tmp_path / "into"
+    into.mkdir()
+    with pytest.raises(ArchiveError) as info:
+        safe_extract(liar, into, Limits(max_member_bytes=1000, max_total_bytes=10**9))
+    assert str(info.value).startswith(f"{liar}: not a readable zip archive: Bad CRC-32")
+    assert (into / "big.bin").stat().st_size <= 10
 
 
 def test_safe_extract_refuses_a_planted_symlink_in_the_target(tmp_path):
