@@ -3,7 +3,7 @@ loop, its readable reference: the same rows, bit for bit, and the same errors, o
 every kind of system the master runs (both algorithms, without feedthrough,
 multi-rate, transformations, Integer and Enumeration ports, a failing FMU, a terminate
 request with and without the step it completed, outputs nobody reads, input tables,
-a non-finite output, a stop request); String ports run in the Python loop."""
+a NaN and an infinite output, a stop request); String ports run in the Python loop."""
 
 from pathlib import Path
 
@@ -118,6 +118,25 @@ def test_failures_stop_both_alike(compiled, probe_fmu, fmu_paths):
     assert str(a.error).startswith("p.y = nan at t=0.013 s")
     assert_same(a, b)
 
+
+
+def test_an_infinite_output_stops_both_alike(compiled, probe_fmu):
+    """Not only NaN: an output that overflows to inf mid-run stops both loops at the
+    exchange where it appears. The clock's t_end (the end of its last step) reaches p
+    times 1e308, so p.y = 1e308 t_end is finite up to t = 1.79 s and inf from 1.8 s
+    (the largest double is 1.797e308), the step that overflows being the 180th."""
+    system = System("inf", {"clock": Component("clock", probe_fmu),
+                            "p": Component("p", probe_fmu)},
+                    [Connection("clock", "t_end", "p", "x", 1e308, 0.0, True)],
+                    Experiment(stop_time=3.0, step=0.01), record=("p.y",))
+    with np.errstate(over="ignore"):            # the overflow is the point
+        a, b, used = both(system)
+    assert used == "compiled"
+    assert str(a.error).startswith("p.y = inf at t=1.8 s: an output that is not a "
+                                   "finite number"), a.error
+    assert len(b.rows) == 180 and b.rows["time"][-1] == 1.79
+    assert np.isfinite(b.rows["p.y"]).all() and b.rows["p.y"][-1] == 1.79e308
+    assert_same(a, b)
 
 def test_a_stop_request_ends_both_at_the_same_point(compiled, fmu_dir):
     system = apply_overrides(load_system(SCENARIOS / "case2.toml", fmu_dir), stop_time=2.0)
