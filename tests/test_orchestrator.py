@@ -1,12 +1,14 @@
 """The co-simulation master against the monolithic reference, and its contract: time
 grid, initialization, multi-rate, order, loops, failures, and the scenario files."""
 
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.util import read_csv
 
+import needs
 from astftsmc.paper import CASE1, CASE2, ROBUSTNESS, fmu_parameters
 from astftsmc.reference_sim import simulate
 from orchestrator.api import run
@@ -35,12 +37,42 @@ def case2_gs(fmu_dir):
     return run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir)
 
 
+def exact_grid(n, step):
+    """t_0 .. t_(n-1) of a grid from 0 by ``step`` (a Fraction): each the double
+    nearest k step, computed in exact rationals, nothing summed or multiplied in
+    floating point (k * 0.001 misses it for 4 % of k, summing drifts further)."""
+    return np.array([float(k * step) for k in range(n)])
+
+
 def test_time_grid_is_exact(case2_gs):
     rows = case2_gs.rows
     assert case2_gs.error is None
     assert len(rows) == 20001 and rows["time"][-1] == 20.0
-    # the double nearest k/1000 (k * 0.001 misses it for 4 % of k)
-    assert np.all(rows["time"] == np.arange(20001) / 1000)
+    assert np.array_equal(rows["time"], exact_grid(20001, Fraction(1, 1000)))
+
+
+@pytest.mark.parametrize("compiled_loop", [True, False])
+def test_the_fmus_step_on_the_exact_grid(probe_fmu, compiled_loop):
+    """What the FMU is handed, not only what the master records: the probe reports
+    t_end = currentCommunicationPoint + communicationStepSize of its last doStep and
+    h_last = the step size. On the exact grid both are exact: h = t_(k+1) - t_k is
+    a difference of doubles within a factor 2 of each other (exact, Sterbenz), and
+    t_k + h is then t_(k+1) itself. So row k has t_end = t_k and h_last = t_k -
+    t_(k-1) bit for bit; a grid advanced by t += h drifts off it within a few steps."""
+    from orchestrator.master import Master
+    if compiled_loop:
+        needs.program("cc", "gcc")
+    system = System("grid", {"probe": Component("probe", probe_fmu)}, [],
+                    Experiment(stop_time=2.0, step=1e-3),
+                    record=("probe.t_end", "probe.h_last"))
+    master = Master(system, compiled_loop=compiled_loop)
+    r = master.run()
+    assert r.error is None and master.loop_used == ("compiled" if compiled_loop
+                                                    else "python")
+    t = exact_grid(2001, Fraction(1, 1000))
+    assert np.array_equal(r.rows["time"], t)
+    assert np.array_equal(r.rows["probe.t_end"], t)
+    assert np.array_equal(r.rows["probe.h_last"][1:], t[1:] - t[:-1])
 
 
 def test_gauss_seidel_sets_the_plants_torque_with_its_disturbance(fmu_dir):
