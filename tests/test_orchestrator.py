@@ -122,9 +122,10 @@ def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, 
 
 def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
     """Case 2 with the quaternion rigid-body plant instead of ours (a variant that
-    swaps the plant FMU only): the angles stay within 1e-4 rad of our plant's run
-    over 20 s (measured 1.5e-5: two integrations of the same physics in different
-    coordinates, RK4 at 1e-4 each)."""
+    swaps the plant FMU only): the angles stay within 1.6e-5 rad of our plant's run
+    over 20 s (measured 1.54e-5: two integrations of the same physics in different
+    coordinates, RK4 at 1e-4 each; bound: measured + 4 %). The rigid body's
+    gyroscopic term left out gives 5.1e-5, one of its signs flipped 1.06e-4."""
     system = load(SCENARIOS / "case2.toml", fmu_dir).with_variant("QuaternionPlant")
     assert system.components["plant"].fmu.name == "QuaternionAttitude.fmu"
     r = run(system)
@@ -132,7 +133,7 @@ def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
     diff = max(np.max(np.abs(r.rows[f"plant.{ax}"] - case2_gs.rows[f"plant.{ax}"]))
                for ax in AXES)
     print(f"quaternion plant vs ours: max angle difference {diff:.3e} rad")
-    assert diff < 1e-4
+    assert diff < 1.6e-5
 
 
 def test_jacobi_case2_converges(mono, fmu_dir):
@@ -244,19 +245,28 @@ def test_a_non_finite_output_stops_the_run_naming_it_and_the_time(probe_fmu, tmp
 
 def test_sigterm_stops_the_run_at_a_communication_point_with_the_rows(fmu_dir):
     """SIGTERM inside ``stop_on_signals``: the run ends at the next communication
-    point with every row so far and says so; 143 is the exit status to report."""
+    point with every row so far and says so; 143 is the exit status to report. The
+    signal is sent once the run reports 500 of its 20 000 steps done (its progress
+    callback, every 100 steps): it arrives mid-run, whatever the machine's load. The
+    handler runs before os.kill returns (a signal to oneself, unblocked), so the
+    next communication point the loop reaches is t = 0.5 s."""
     import os
     import signal
-    import threading
     from orchestrator.master import stop_on_signals
+    sent = []
+
+    def progress(k, n):
+        if k >= 500 and not sent:
+            sent.append(k)
+            os.kill(os.getpid(), signal.SIGTERM)
     with stop_on_signals() as stop:
-        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
-        r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=20.0)
+        r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=20.0,
+                progress=progress)
+    assert sent == [500]
     assert stop.received == signal.SIGTERM and stop.exit_status == 143
-    t_end = r.rows["time"][-1]
-    assert str(r.error) == f"interrupted by SIGTERM at t={t_end:.9g} s"
-    assert 0.0 < t_end < 20.0 and len(r.rows) == round(t_end * 1000) + 1
-    assert np.all(r.rows["time"] == np.arange(len(r.rows)) / 1000)
+    assert str(r.error) == "interrupted by SIGTERM at t=0.5 s"
+    assert len(r.rows) == 501
+    assert np.array_equal(r.rows["time"], exact_grid(501, Fraction(1, 1000)))
 
 
 def test_gauss_seidel_order_follows_feedthrough_and_can_be_overridden(fmu_dir):
