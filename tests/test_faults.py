@@ -2,7 +2,9 @@
 refusing a step, and many runs in one process (issue: reliability)."""
 
 import os
+import pty
 import re
+import select
 import signal
 import subprocess
 import sys
@@ -26,20 +28,57 @@ def _cli(*args, **kwargs):
                             **kwargs)
 
 
+def _read_terminal(fd, until=None, timeout=120):
+    """What a process wrote to the terminal whose master side is ``fd``: up to and
+    including the first ``until`` (bytes), or to its end (its last writer gone)
+    when ``until`` is None. AssertionError if neither comes within ``timeout`` s."""
+    read = b""
+    deadline = time.monotonic() + timeout
+    while until is None or until not in read:
+        left = deadline - time.monotonic()
+        assert left > 0, f"nothing more within {timeout} s: {read.decode()!r}"
+        ready, _, _ = select.select([fd], [], [], left)
+        if not ready:
+            continue
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:                 # EIO: every writer closed its side
+            chunk = b""
+        if not chunk:
+            assert until is None, f"it ended first: {read.decode()!r}"
+            return read
+        read += chunk
+    return read
+
+
 @pytest.mark.parametrize("signum, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_to_a_running_run_keeps_every_row_and_exits_128_plus_it(
         tmp_path, fmu_dir, signum, status):
     """SIGTERM (or Ctrl-C's SIGINT) ends the run at the next communication point:
-    the CSV has every row before it, the JSON says why, no FMU is blamed."""
+    the CSV has every row before it, the JSON says why, no FMU is blamed. Its
+    stderr is a terminal, as a user's: the signal is sent once the progress bar it
+    draws there while stepping (after 2 s) has appeared."""
     name = signal.Signals(signum).name
     out = tmp_path / "case2.csv"
-    p = _cli("run", SCENARIOS / "case2.toml", "--fmu-dir", fmu_dir, "--stop-time", 3600,
-             "--output-file", out)
-    time.sleep(5.0)                 # loaded and stepping: an hour takes far longer
-    assert p.poll() is None
-    p.send_signal(signum)
-    stdout, stderr = p.communicate(timeout=60)
-    assert p.returncode == status, stderr
+    terminal, its_side = pty.openpty()
+    try:
+        p = subprocess.Popen([sys.executable, "-m", "orchestrator", "run",
+                              str(SCENARIOS / "case2.toml"), "--fmu-dir", str(fmu_dir),
+                              "--stop-time", "3600", "--output-file", str(out)],
+                             stdout=subprocess.PIPE, stderr=its_side)
+        os.close(its_side)
+        try:
+            shown = _read_terminal(terminal, until=b"s left")  # the bar: stepping
+            p.send_signal(signum)
+            shown += _read_terminal(terminal)
+            assert p.wait(timeout=60) == status, shown
+        finally:
+            p.kill()
+            p.wait()
+            p.stdout.close()
+    finally:
+        os.close(terminal)
+    stderr = shown.decode()
     assert "Traceback" not in stderr and "fmi2" not in stderr
     assert f"interrupted by {name} at t=" in stderr
     rows = read_csv(str(out))
