@@ -205,28 +205,27 @@ def real_cluster():
                 p.kill()
 
 
-def _campaign_through_scheduler(address, mc_file, mc_reference, fmu_dir, tmp_path):
+def _campaign_through_scheduler(address, mc_file, fmu_dir, tmp_path):
+    """The Monte Carlo campaign run by the command line on the cluster at
+    ``address``: (the finished process, its output folder)."""
     done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
                                         tmp_path / "out", "--fmu-dir", fmu_dir),
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    table = pq.read_table(tmp_path / "out" / "results.parquet")
-    assert _what(table) == _what(mc_reference)
-    assert (tmp_path / "out" / "summary.md").exists()
-    assert (tmp_path / "out" / "distributions.png").exists()
+    return done, tmp_path / "out"
 
 
 def _compare_through_scheduler(address, fmu_dir, tmp_path):
-    """compare --scheduler writes the table compare --workers 1 writes."""
-    tables = []
+    """compare in this process (--workers 1) and on the cluster: {where: (the
+    finished process, its metrics.md or None)}."""
+    made = {}
     for where in (["--workers", "1"], ["--scheduler", address]):
         out = tmp_path / where[0].strip("-")
         done = orchestrator_cli("compare", SCENARIO, "--controllers", "ASTFTSMC,ASTSMC",
                                 "--stop-time", "0.2", "--output-dir", out, "--fmu-dir",
                                 fmu_dir, *where, cwd=ROOT, timeout=300)
-        assert done.returncode == 0, done.stderr
-        tables.append((out / "metrics.md").read_text())
-    assert tables[0] == tables[1] and "| ASTSMC |" in tables[0]
+        table = out / "metrics.md"
+        made[where[0]] = (done, table.read_text() if table.exists() else None)
+    return made
 
 
 def _worker_process(nanny):
@@ -238,23 +237,37 @@ def _worker_process(nanny):
     return children[0]
 
 
+def _runs_done(line):
+    """The count of a campaign's progress line ("6/20 runs (...)"), else None."""
+    head = line.split(" runs (")[0]
+    if "/" in head and head.split("/")[0].isdigit():
+        return int(head.split("/")[0])
+    return None
+
+
 def _wait_for_progress(process, runs):
-    """Read the campaign's progress lines until ``runs`` runs are done."""
+    """Read the campaign's progress lines until ``runs`` runs are done; returns how
+    many its last line says."""
     lines = []
     for line in process.stderr:
         lines.append(line)
-        head = line.split(" runs (")[0]
-        if "/" in head and head.split("/")[0].isdigit() and \
-                int(head.split("/")[0]) >= runs:
-            return lines
+        done = _runs_done(line)
+        if done is not None and done >= runs:
+            return done
     raise AssertionError("the campaign ended first: " + "".join(lines))
 
 
+KILLED_RUNS = 20
+
+
 def _a_worker_killed_mid_campaign(address, workers, fmu_dir, tmp_path):
+    """A campaign of KILLED_RUNS runs whose first worker process is SIGKILLed once
+    six are done: (runs done when it was killed, whether that process is gone, the
+    campaign's exit status, its stderr after the kill, its output folder)."""
     path = _file(tmp_path, f"""
 scenario = "{SCENARIO}"
 metrics = ["MSE", "peak"]
-samples = 20
+samples = {KILLED_RUNS}
 seed = 3
 [experiment]
 stop_time = 0.2
@@ -265,20 +278,22 @@ plant.phi0 = {{ uniform = [-0.5, 0.5] }}
                                              tmp_path / "out", "--fmu-dir", fmu_dir),
                                cwd=ROOT, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_for_progress(process, 6)
-        _worker_process(workers[0]).kill()       # SIGKILL, mid-run: the nanny restarts it
+        at_kill = _wait_for_progress(process, 6)
+        worker = _worker_process(workers[0])
+        worker.kill()                # SIGKILL, mid-run: the nanny restarts it
+        gone = worker.wait(timeout=30) is not None or not worker.is_running()
         rest = process.stderr.read()
-        assert process.wait(timeout=300) == 0, rest
+        status = process.wait(timeout=300)
     finally:
         process.kill()
-    table = pq.read_table(tmp_path / "out" / "results.parquet")
-    assert table["index"].to_pylist() == list(range(20))
-    assert set(table["status"].to_pylist()) == {"ok"}
+    return at_kill, gone, status, rest, tmp_path / "out"
 
 
-def _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir, tmp_path):
-    """Ctrl-C on a campaign in this process, --resume on the cluster: the table of
-    the uninterrupted campaign."""
+def _interrupted_then_resumed(address, mc_file, fmu_dir, tmp_path):
+    """Ctrl-C on the Monte Carlo campaign in this process once five runs are done,
+    then --resume on the cluster: (the interrupted campaign's exit status and
+    stderr, the indices its parts kept, the resumed campaign's finished process,
+    the output folder)."""
     out = tmp_path / "out"
     process = subprocess.Popen(_campaign_cli(mc_file, "--workers", 1, "--output", out,
                                              "--fmu-dir", fmu_dir),
@@ -287,21 +302,15 @@ def _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir, tmp_path)
         _wait_for_progress(process, 5)
         process.send_signal(signal.SIGINT)
         rest = process.stderr.read()
-        assert process.wait(timeout=60) == 130, rest
+        status = process.wait(timeout=60)
     finally:
         process.kill()
-    assert "--resume" in rest.strip().splitlines()[-1]
     kept = {i for p in (out / "parts").glob("*.parquet")
             for i in pq.read_table(p)["index"].to_pylist()}
-    assert 5 <= len(kept) < 24
-    # the rest on the real cluster
-    done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output", out,
-                                        "--resume", "--fmu-dir", fmu_dir),
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    assert f"resuming: {len(kept)} of 24 runs" in done.stderr
-    table = pq.read_table(out / "results.parquet")
-    assert _what(table) == _what(mc_reference)
+    resumed = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
+                                           out, "--resume", "--fmu-dir", fmu_dir),
+                             cwd=ROOT, capture_output=True, text=True, timeout=300)
+    return (status, rest), kept, resumed, out
 
 
 def test_on_a_real_cluster(mc_file, mc_reference, fmu_dir, tmp_path):
@@ -312,12 +321,40 @@ def test_on_a_real_cluster(mc_file, mc_reference, fmu_dir, tmp_path):
     for part in ("campaign", "compare", "killed", "resumed"):
         (tmp_path / part).mkdir()
     with real_cluster() as (address, workers):
-        _campaign_through_scheduler(address, mc_file, mc_reference, fmu_dir,
-                                    tmp_path / "campaign")
-        _compare_through_scheduler(address, fmu_dir, tmp_path / "compare")
-        _a_worker_killed_mid_campaign(address, workers, fmu_dir, tmp_path / "killed")
-        _interrupted_then_resumed(address, mc_file, mc_reference, fmu_dir,
-                                  tmp_path / "resumed")
+        campaign = _campaign_through_scheduler(address, mc_file, fmu_dir,
+                                               tmp_path / "campaign")
+        compared = _compare_through_scheduler(address, fmu_dir, tmp_path / "compare")
+        killed = _a_worker_killed_mid_campaign(address, workers, fmu_dir,
+                                               tmp_path / "killed")
+        resumed = _interrupted_then_resumed(address, mc_file, fmu_dir,
+                                            tmp_path / "resumed")
+    # the Monte Carlo through --scheduler: the in-process table, bit for bit
+    done, out = campaign
+    assert done.returncode == 0, done.stderr
+    assert _what(pq.read_table(out / "results.parquet")) == _what(mc_reference)
+    assert (out / "summary.md").exists() and (out / "distributions.png").exists()
+    # compare --scheduler writes the table compare --workers 1 writes
+    for where, (done, _) in compared.items():
+        assert done.returncode == 0, (where, done.stderr)
+    here, there = compared["--workers"][1], compared["--scheduler"][1]
+    assert here == there and "| ASTFTSMC |" in here and "| ASTSMC |" in here
+    assert "failed" not in here
+    # a worker process killed mid-campaign: every run a row, every one ok
+    at_kill, gone, status, rest, out = killed
+    assert 6 <= at_kill < KILLED_RUNS and gone
+    assert status == 0, rest
+    table = pq.read_table(out / "results.parquet")
+    assert table["index"].to_pylist() == list(range(KILLED_RUNS))
+    assert set(table["status"].to_pylist()) == {"ok"}
+    # Ctrl-C keeps the finished runs and says --resume; --resume on the cluster runs
+    # the rest: the uninterrupted table
+    (status, rest), kept, done, out = resumed
+    assert status == 130, rest
+    assert "--resume" in rest.strip().splitlines()[-1]
+    assert 5 <= len(kept) < 24
+    assert done.returncode == 0, done.stderr
+    assert f"resuming: {len(kept)} of 24 runs" in done.stderr
+    assert _what(pq.read_table(out / "results.parquet")) == _what(mc_reference)
 
 
 def test_a_run_that_kills_its_worker_is_lost_and_costs_no_other_row(probe_fmu, fmu_dir,
@@ -383,3 +420,43 @@ def test_bad_campaign_files_are_refused_in_one_line_before_any_worker(
     assert err.count("\n") == 1 and err.startswith(f"error: {path}: "), err
     assert expected in err
     assert not (tmp_path / "out").exists()
+
+
+# -- --resume on a folder with gaps: exactly the missing runs, nothing twice -----------
+
+def test_resume_runs_exactly_the_missing_indices(mc_file, mc_reference, fmu_dir,
+                                                 tmp_path):
+    """A folder holding the reference's rows but for three: a merged results.parquet
+    without runs 4 and 9 (gaps below the highest index there) and a part without run
+    20 (below the highest, 23). --resume runs those three and nothing else (a run
+    already in results.parquet or a part is not run again), and the merged table is
+    the uninterrupted campaign's; the rows kept are kept as they were."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    out = tmp_path / "out"
+    (out / "parts").mkdir(parents=True)
+    index = mc_reference["index"]
+    missing = [4, 9, 20]
+    kept = pc.invert(pc.is_in(index, value_set=pa.array(missing, index.type)))
+    merged = mc_reference.filter(pc.and_(kept, pc.less(index, 16)))
+    part = mc_reference.filter(pc.and_(kept, pc.greater_equal(index, 16)))
+    pq.write_table(merged, out / "results.parquet")
+    pq.write_table(part, out / "parts" / "part-00000.parquet")
+    ran, announced = [], []
+
+    def progress(row):
+        ran.append(row["index"])
+    table, count = run_campaign(load_campaign(mc_file, fmu_dir), out, workers=1,
+                                resume=True, progress=progress,
+                                announce=announced.append)
+    assert sorted(ran) == missing and count == 3
+    assert f"resuming: 21 of 24 runs already in {out}" in announced
+    assert table["index"].to_pylist() == list(range(24))
+    assert _what(table) == _what(mc_reference)
+    # wall_time and worker too: a kept row is the row as it was, not a run again
+    bits = lambda row: {k: np.float64(v).tobytes() if isinstance(v, float) else v  # noqa: E731
+                        for k, v in row.items()}
+    stored = {r["index"]: bits(r) for r in pq.read_table(out / "results.parquet")
+              .to_pylist()}
+    assert all(stored[r["index"]] == bits(r)
+               for r in merged.to_pylist() + part.to_pylist())
