@@ -453,9 +453,10 @@ def test_resume_runs_exactly_the_missing_indices(mc_file, mc_reference, fmu_dir,
     assert f"resuming: 21 of 24 runs already in {out}" in announced
     assert table["index"].to_pylist() == list(range(24))
     assert _what(table) == _what(mc_reference)
-    # wall_time and worker too: a kept row is the row as it was, not a run again
-    bits = lambda row: {k: np.float64(v).tobytes() if isinstance(v, float) else v  # noqa: E731
-                        for k, v in row.items()}
+
+    def bits(row):      # wall_time and worker too: a kept row was not run again
+        return {k: np.float64(v).tobytes() if isinstance(v, float) else v
+                for k, v in row.items()}
     stored = {r["index"]: bits(r) for r in pq.read_table(out / "results.parquet")
               .to_pylist()}
     assert all(stored[r["index"]] == bits(r)

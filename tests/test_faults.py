@@ -65,7 +65,7 @@ def test_a_signal_to_a_running_run_keeps_every_row_and_exits_128_plus_it(
         p = subprocess.Popen([sys.executable, "-m", "orchestrator", "run",
                               str(SCENARIOS / "case2.toml"), "--fmu-dir", str(fmu_dir),
                               "--stop-time", "3600", "--output-file", str(out)],
-                             stdout=subprocess.PIPE, stderr=its_side)
+                             stdout=subprocess.DEVNULL, stderr=its_side)
         os.close(its_side)
         try:
             shown = _read_terminal(terminal, until=b"s left")  # the bar: stepping
@@ -75,7 +75,6 @@ def test_a_signal_to_a_running_run_keeps_every_row_and_exits_128_plus_it(
         finally:
             p.kill()
             p.wait()
-            p.stdout.close()
     finally:
         os.close(terminal)
     stderr = shown.decode()
