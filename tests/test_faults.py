@@ -36,7 +36,7 @@ def _read_terminal(fd, until=None, timeout=120):
     deadline = time.monotonic() + timeout
     while until is None or until not in read:
         left = deadline - time.monotonic()
-        assert left > 0, f"nothing more within {timeout} s: {read.decode()!r}"
+        assert left > 0, f"nothing more within {timeout} s: ...{read.decode()[-300:]!r}"
         ready, _, _ = select.select([fd], [], [], left)
         if not ready:
             continue
@@ -45,7 +45,7 @@ def _read_terminal(fd, until=None, timeout=120):
         except OSError:                 # EIO: every writer closed its side
             chunk = b""
         if not chunk:
-            assert until is None, f"it ended first: {read.decode()!r}"
+            assert until is None, f"it ended first: ...{read.decode()[-300:]!r}"
             return read
         read += chunk
     return read
@@ -71,7 +71,7 @@ def test_a_signal_to_a_running_run_keeps_every_row_and_exits_128_plus_it(
             shown = _read_terminal(terminal, until=b"s left")  # the bar: stepping
             p.send_signal(signum)
             shown += _read_terminal(terminal)
-            assert p.wait(timeout=60) == status, shown
+            assert p.wait(timeout=60) == status, shown[-300:]
         finally:
             p.kill()
             p.wait()
