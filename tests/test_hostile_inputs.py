@@ -334,18 +334,17 @@ def test_the_default_caps_are_the_documented_ones(tmp_path, monkeypatch):
             with pytest.raises(ArchiveError) as info:
                 check_archive(path)
             assert str(info.value) == f"{path}: {refused}"
-    for n in (10_000, 10_001):
-        path = tmp_path / f"n{n}.zip"
-        with zipfile.ZipFile(path, "w") as z:
-            for i in range(n):
-                z.writestr(str(i), b"")
-        if n == 10_000:
-            assert len(check_archive(path)) == n
-        else:
-            with pytest.raises(ArchiveError) as info:
-                check_archive(path)
-            assert str(info.value) == (f"{path}: 10001 members, more than the cap of "
-                                       f"10000 (ASTFTSMC_MAX_MEMBERS)")
+    path = tmp_path / "many.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for i in range(10_000):
+            z.writestr(str(i), b"")
+    assert len(check_archive(path)) == 10_000
+    with zipfile.ZipFile(path, "a") as z:
+        z.writestr("one more", b"")
+    with pytest.raises(ArchiveError) as info:
+        check_archive(path)
+    assert str(info.value) == (f"{path}: 10001 members, more than the cap of 10000 "
+                               f"(ASTFTSMC_MAX_MEMBERS)")
 
 
 @pytest.fixture
