@@ -1,12 +1,14 @@
 """The co-simulation master against the monolithic reference, and its contract: time
 grid, initialization, multi-rate, order, loops, failures, and the scenario files."""
 
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.util import read_csv
 
+import needs
 from astftsmc.paper import CASE1, CASE2, ROBUSTNESS, fmu_parameters
 from astftsmc.reference_sim import simulate
 from orchestrator.api import run
@@ -35,12 +37,42 @@ def case2_gs(fmu_dir):
     return run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir)
 
 
+def exact_grid(n, step):
+    """t_0 .. t_(n-1) of a grid from 0 by ``step`` (a Fraction): each the double
+    nearest k step, computed in exact rationals, nothing summed or multiplied in
+    floating point (k * 0.001 misses it for 4 % of k, summing drifts further)."""
+    return np.array([float(k * step) for k in range(n)])
+
+
 def test_time_grid_is_exact(case2_gs):
     rows = case2_gs.rows
     assert case2_gs.error is None
     assert len(rows) == 20001 and rows["time"][-1] == 20.0
-    # the double nearest k/1000 (k * 0.001 misses it for 4 % of k)
-    assert np.all(rows["time"] == np.arange(20001) / 1000)
+    assert np.array_equal(rows["time"], exact_grid(20001, Fraction(1, 1000)))
+
+
+@pytest.mark.parametrize("compiled_loop", [True, False])
+def test_the_fmus_step_on_the_exact_grid(probe_fmu, compiled_loop):
+    """What the FMU is handed, not only what the master records: the probe reports
+    t_end = currentCommunicationPoint + communicationStepSize of its last doStep and
+    h_last = the step size. On the exact grid both are exact: h = t_(k+1) - t_k is
+    a difference of doubles within a factor 2 of each other (exact, Sterbenz), and
+    t_k + h is then t_(k+1) itself. So row k has t_end = t_k and h_last = t_k -
+    t_(k-1) bit for bit; a grid advanced by t += h drifts off it within a few steps."""
+    from orchestrator.master import Master
+    if compiled_loop:
+        needs.program("cc", "gcc")
+    system = System("grid", {"probe": Component("probe", probe_fmu)}, [],
+                    Experiment(stop_time=2.0, step=1e-3),
+                    record=("probe.t_end", "probe.h_last"))
+    master = Master(system, compiled_loop=compiled_loop)
+    r = master.run()
+    assert r.error is None and master.loop_used == ("compiled" if compiled_loop
+                                                    else "python")
+    t = exact_grid(2001, Fraction(1, 1000))
+    assert np.array_equal(r.rows["time"], t)
+    assert np.array_equal(r.rows["probe.t_end"], t)
+    assert np.array_equal(r.rows["probe.h_last"][1:], t[1:] - t[:-1])
 
 
 def test_gauss_seidel_sets_the_plants_torque_with_its_disturbance(fmu_dir):
@@ -90,9 +122,10 @@ def test_gauss_seidel_case2_matches_the_reference_and_converges(case2_gs, mono, 
 
 def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
     """Case 2 with the quaternion rigid-body plant instead of ours (a variant that
-    swaps the plant FMU only): the angles stay within 1e-4 rad of our plant's run
-    over 20 s (measured 1.5e-5: two integrations of the same physics in different
-    coordinates, RK4 at 1e-4 each)."""
+    swaps the plant FMU only): the angles stay within 1.6e-5 rad of our plant's run
+    over 20 s (measured 1.54e-5: two integrations of the same physics in different
+    coordinates, RK4 at 1e-4 each; bound: measured + 4 %). The rigid body's
+    gyroscopic term left out gives 5.1e-5, one of its signs flipped 1.06e-4."""
     system = load(SCENARIOS / "case2.toml", fmu_dir).with_variant("QuaternionPlant")
     assert system.components["plant"].fmu.name == "QuaternionAttitude.fmu"
     r = run(system)
@@ -100,7 +133,7 @@ def test_an_independently_formulated_plant_drops_in(case2_gs, fmu_dir):
     diff = max(np.max(np.abs(r.rows[f"plant.{ax}"] - case2_gs.rows[f"plant.{ax}"]))
                for ax in AXES)
     print(f"quaternion plant vs ours: max angle difference {diff:.3e} rad")
-    assert diff < 1e-4
+    assert diff < 1.6e-5
 
 
 def test_jacobi_case2_converges(mono, fmu_dir):
@@ -212,19 +245,28 @@ def test_a_non_finite_output_stops_the_run_naming_it_and_the_time(probe_fmu, tmp
 
 def test_sigterm_stops_the_run_at_a_communication_point_with_the_rows(fmu_dir):
     """SIGTERM inside ``stop_on_signals``: the run ends at the next communication
-    point with every row so far and says so; 143 is the exit status to report."""
+    point with every row so far and says so; 143 is the exit status to report. The
+    signal is sent once the run reports 500 of its 20 000 steps done (its progress
+    callback, every 100 steps): it arrives mid-run, whatever the machine's load. The
+    handler runs before os.kill returns (a signal to oneself, unblocked), so the
+    next communication point the loop reaches is t = 0.5 s."""
     import os
     import signal
-    import threading
     from orchestrator.master import stop_on_signals
+    sent = []
+
+    def progress(k, n):
+        if k >= 500 and not sent:
+            sent.append(k)
+            os.kill(os.getpid(), signal.SIGTERM)
     with stop_on_signals() as stop:
-        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
-        r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=20.0)
+        r = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=20.0,
+                progress=progress)
+    assert sent == [500]
     assert stop.received == signal.SIGTERM and stop.exit_status == 143
-    t_end = r.rows["time"][-1]
-    assert str(r.error) == f"interrupted by SIGTERM at t={t_end:.9g} s"
-    assert 0.0 < t_end < 20.0 and len(r.rows) == round(t_end * 1000) + 1
-    assert np.all(r.rows["time"] == np.arange(len(r.rows)) / 1000)
+    assert str(r.error) == "interrupted by SIGTERM at t=0.5 s"
+    assert len(r.rows) == 501
+    assert np.array_equal(r.rows["time"], exact_grid(501, Fraction(1, 1000)))
 
 
 def test_gauss_seidel_order_follows_feedthrough_and_can_be_overridden(fmu_dir):
