@@ -44,6 +44,7 @@ from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
 
 from .archive import PrivateFolder, safe_extract
+from .binary import check_library
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
@@ -250,6 +251,7 @@ class Slave:
         self.variables = {v.name: v for v in md.modelVariables}
         self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
                           else extracted(self.path))
+        check_library(self.unzip_dir, md, self.path, self.name)   # before FMPy loads it
         self.messages = []          # (status, text) logged since the last check
         self._fmu = _bound_once(fmu_class)(
             guid=md.guid, unzipDirectory=self.unzip_dir,

@@ -7,6 +7,7 @@ nothing is left in $TMPDIR, and an existing result survives a failed write."""
 import hashlib
 import json
 import os
+import platform
 import resource
 import shutil
 import signal
@@ -757,3 +758,94 @@ def test_debug_shows_the_traceback(tmp_path):
     p = cli("run", tmp_path, "--debug")
     assert p.returncode == 1 and "Traceback" in p.stderr
     one_line(cli("run", tmp_path), "is a folder")
+
+
+# -- issue 23: FMU binaries that cannot load here, named before they are loaded --------
+
+def _with_member(src, dst, member, data, new_name=None):
+    """A copy of the FMU ``src`` with ``member`` replaced by ``data`` (bytes, or a
+    function of the old bytes), stored as ``new_name`` if given."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as z:
+        for info in zin.infolist():
+            if info.filename != member:
+                z.writestr(info, zin.read(info))
+                continue
+            body = data(zin.read(info)) if callable(data) else data
+            out = zipfile.ZipInfo(new_name or member, info.date_time)
+            out.external_attr = info.external_attr
+            z.writestr(out, body)
+    return dst
+
+
+def _plant_toml(folder, fmu, extra=""):
+    path = folder / "s.toml"
+    path.write_text(f'[experiment]\nstop_time = 0.01\nstep = 0.001\n'
+                    f'[components.plant]\nfmu = "{fmu}"\n{extra}')
+    return path
+
+
+PLANT_SO = "binaries/linux64/QuadrotorAttitude.so"
+_OTHER = 183 if platform.machine() != "aarch64" else 62     # aarch64 / x86_64
+_OTHER_NAME = {183: "aarch64", 62: "x86_64"}[_OTHER]
+
+
+@pytest.mark.parametrize("case", ["truncated", "machine", "class", "pe", "mach-o"])
+def test_a_binary_that_cannot_load_here_is_named_before_loading(tmp_path, fmu_paths,
+                                                                 case):
+    """Loading them killed the process with SIGBUS and no word (truncated) or gave
+    glibc's "No such file or directory" (another machine) as an internal error."""
+    original = fmu_paths["QuadrotorAttitude"]
+    with zipfile.ZipFile(original) as z:
+        size = z.getinfo(PLANT_SO).file_size     # its section headers end the file
+    edit, expected = {
+        "truncated": (lambda d: d[:12000], f"truncated: 12 kB of a {size / 1000:.0f} kB "
+                                           f"ELF (12000 of {size} bytes)"),
+        "machine": (lambda d: d[:18] + _OTHER.to_bytes(2, "little") + d[20:],
+                    f"built for {_OTHER_NAME}, this is {platform.machine()}"),
+        "class": (lambda d: d[:4] + b"\x01" + d[5:],
+                  f"a 32-bit ELF, this is a 64-bit {platform.machine()} process"),
+        "pe": (lambda d: b"MZ\x90\x00" + d[4:],
+               "is a Windows PE (DLL) binary, not a Linux ELF shared library"),
+        "mach-o": (lambda d: b"\xcf\xfa\xed\xfe" + d[4:],
+                   "is a macOS Mach-O binary, not a Linux ELF shared library"),
+    }[case]
+    fmu = _with_member(original, tmp_path / "broken.fmu", PLANT_SO, edit)
+    p = cli("run", _plant_toml(tmp_path, fmu), "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == f"error: plant: {fmu}: {PLANT_SO}: {expected}"
+    assert not (tmp_path / "o.csv").exists()
+
+
+@pytest.fixture(scope="module")
+def counter3(tmp_path_factory):
+    """The FMI 3.0 C FMU of tests/fmus/c/fmi3.c."""
+    import typed_fmus
+    return typed_fmus.build_counter3(tmp_path_factory.mktemp("c3"))
+
+
+def test_an_fmi2_binary_under_an_fmi3_description_is_named(tmp_path, fmu_paths,
+                                                           counter3):
+    """It gave 'internal error: AttributeError' (FMPy looking up an fmi3 function).
+    FMI 2.0 co-simulation has 34 functions, FMI 3.0 75 (FMPy binds every one)."""
+    with zipfile.ZipFile(fmu_paths["QuadrotorAttitude"]) as z:
+        fmi2 = z.read(PLANT_SO)
+    so = "binaries/x86_64-linux/Counter3.so"
+    fmu = _with_member(counter3, tmp_path / "swapped.fmu", so, fmi2)
+    p = cli("run", _plant_toml(tmp_path, fmu), "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == (
+        f"error: plant: {fmu}: {so}: an FMI 2.0 binary under an FMI 3.0 "
+        "modelDescription.xml: it exports 34 fmi2* functions and no fmi3 one "
+        "(fmi3InstantiateCoSimulation and 74 more missing)")
+
+
+def test_an_fmi3_binary_under_an_fmi2_description_is_named(tmp_path, fmu_paths,
+                                                           counter3):
+    with zipfile.ZipFile(counter3) as z:
+        fmi3 = z.read("binaries/x86_64-linux/Counter3.so")
+    fmu = _with_member(fmu_paths["QuadrotorAttitude"], tmp_path / "swapped.fmu",
+                       PLANT_SO, fmi3)
+    with pytest.raises(ScenarioError) as e:
+        run(_plant_toml(tmp_path, fmu))
+    assert str(e.value) == (
+        f"plant: {fmu}: {PLANT_SO}: an FMI 3.0 binary under an FMI 2.0 "
+        "modelDescription.xml: it exports 75 fmi3* functions and no fmi2 one "
+        "(fmi2Instantiate and 33 more missing)")
