@@ -70,8 +70,30 @@ def validate(root, source="SystemStructure.ssd", schema="SystemStructureDescript
         raise ScenarioError(f"{source}: not valid SSP 1.0: {shown}{more}")
 
 
-def _parse(data, source):
-    """XML from bytes with no entity expansion, DTD or network access."""
+def _refuse_dtd(root, source):
+    """ScenarioError naming the external DTD or the entity of a document that
+    declares or uses any: the parser expands and fetches none, and an SSP file
+    needs none, so one is refused rather than left for the schema to trip on."""
+    info = root.getroottree().docinfo
+    if info.system_url or info.public_id:
+        raise ScenarioError(f"{source}: its DOCTYPE refers to the external DTD "
+                            f"{info.system_url or info.public_id!r}; SSP files need no "
+                            "DTD: refused (never fetched)")
+    dtd = info.internalDTD
+    for entity in dtd.iterentities() if dtd is not None else ():
+        what = (f"external entity {entity.name!r} (SYSTEM {entity.system_url!r})"
+                if entity.system_url else f"entity {entity.name!r}")
+        raise ScenarioError(f"{source}: its DOCTYPE declares the {what}; SSP files "
+                            "need no DTD or entities: refused (nothing expanded or read)")
+    for node in root.iter(etree.Entity):
+        raise ScenarioError(f"{source}: uses the entity reference {node.text}, which "
+                            "SSP files need not: refused (nothing expanded or read)")
+
+
+def _parse(data, source, named=None):
+    """XML from bytes with no entity expansion, DTD or network access; a document
+    with a DTD or entities refused, naming them and the file (``named``, or
+    ``source``)."""
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
                              huge_tree=False, remove_comments=True)
     try:
@@ -81,6 +103,7 @@ def _parse(data, source):
                             f"{' '.join(str(e).split())}") from None
     if root is None:
         raise ScenarioError(f"{source}: empty XML document")
+    _refuse_dtd(root, named or source)
     return root
 
 
@@ -390,7 +413,8 @@ def load(path, step=None) -> System:
 
 
 def _load(folder, data, source, stem, step, workspace) -> System:
-    root = _parse(data, source)
+    root = _parse(data, source, f"{source}: SystemStructure.ssd"
+                  if workspace is not None else None)
     if etree.QName(root).namespace != SSD or \
             etree.QName(root).localname != "SystemStructureDescription":
         raise ScenarioError(f"{source}: not an SSP system structure description (root "

@@ -849,3 +849,47 @@ def test_an_fmi3_binary_under_an_fmi2_description_is_named(tmp_path, fmu_paths,
         f"plant: {fmu}: {PLANT_SO}: an FMI 3.0 binary under an FMI 2.0 "
         "modelDescription.xml: it exports 75 fmi3* functions and no fmi2 one "
         "(fmi2Instantiate and 33 more missing)")
+
+
+# -- issue 23: an SSD with a DTD or entities ---------------------------------------------
+
+def _with_doctype(ssp_path, out, doctype, body_text=""):
+    """A copy of the SSP whose .ssd has ``doctype`` after its XML declaration and
+    ``body_text`` as the text of its Elements."""
+    with zipfile.ZipFile(ssp_path) as z:
+        text = z.read("SystemStructure.ssd").decode()
+    declaration, rest = text.split("\n", 1)
+    text = (f"{declaration}\n{doctype}\n" +
+            rest.replace("<ssd:Elements>", f"<ssd:Elements>{body_text}", 1))
+    data = text.encode()
+    with zipfile.ZipFile(ssp_path) as zin, zipfile.ZipFile(out, "w") as z:
+        for info in zin.infolist():
+            z.writestr(info, data if info.filename == "SystemStructure.ssd"
+                       else zin.read(info))
+    return out
+
+
+SSD_REFUSED = "SSP files need no DTD or entities: refused (nothing expanded or read)"
+
+
+@pytest.mark.parametrize("doctype, body, expected", [
+    ('<!DOCTYPE x [<!ENTITY xxe SYSTEM "file:///etc/passwd">]>', "&xxe;",
+     f"its DOCTYPE declares the external entity 'xxe' (SYSTEM 'file:///etc/passwd'); "
+     f"{SSD_REFUSED}"),
+    ('<!DOCTYPE x [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;">]>', "&lol2;",
+     f"its DOCTYPE declares the entity 'lol'; {SSD_REFUSED}"),
+    ('<!DOCTYPE x SYSTEM "http://example.invalid/ssd.dtd">', "",
+     "its DOCTYPE refers to the external DTD 'http://example.invalid/ssd.dtd'; SSP "
+     "files need no DTD: refused (never fetched)"),
+])
+def test_an_ssd_with_a_dtd_or_entity_names_it(plant_ssp, tmp_path, tmpdir_env, doctype,
+                                              body, expected):
+    """It gave 'internal error: XMLSchemaValidateError'; /etc/passwd stays unread."""
+    evil = _with_doctype(plant_ssp, tmp_path / "evil.ssp", doctype, body)
+    with opened() as paths, pytest.raises(ScenarioError) as e:
+        ssp.load(evil)
+    assert str(e.value) == f"{evil}: SystemStructure.ssd: {expected}"
+    assert "/etc/passwd" not in paths
+    assert ours(tmpdir_env) == []
+    p = cli("run", evil, "--output-file", tmp_path / "o.csv", tmpdir=tmpdir_env)
+    assert one_line(p) == f"error: {evil}: SystemStructure.ssd: {expected}"
