@@ -733,6 +733,21 @@ def fmi_value(v, value):
     return value
 
 
+def _check_divides(where, multiple, grid, exp):
+    """Refuse a step_multiple whose macro steps do not end at the stop time: the
+    component would take no step over the last rows and its outputs would stay
+    those of its last step (stale), without a word."""
+    if grid.n_steps % multiple:
+        stale = grid.n_steps % multiple
+        rows = "row" if stale == 1 else f"{stale} rows"
+        raise ScenarioError(
+            f"{where} step_multiple = {multiple} does not divide the run: "
+            f"{grid.n_steps} steps of {exp.step!r} s to stop_time {exp.stop_time!r} s "
+            f"are not a whole number of its {multiple}-step macro steps (its outputs "
+            f"would go stale for the last {rows}); make "
+            f"step_multiple divide {grid.n_steps} or change the stop time")
+
+
 def check(system: System, descriptions=None):
     """Raise ScenarioError for anything the master could not run."""
     src = system.source
@@ -773,6 +788,7 @@ def check(system: System, descriptions=None):
                 or not 1 <= comp.step_multiple <= MAX_STEPS:
             raise ScenarioError(f"{src}: [components.{name}] step_multiple must be a "
                                 f"whole number >= 1, not {comp.step_multiple!r}")
+        _check_divides(f"{src}: [components.{name}]", comp.step_multiple, grid, exp)
         for var, value in comp.values.items():
             check_value(f"{src}: [components.{name}.parameters]", comp.fmu.name,
                         variables[name].get(var), var, value)

@@ -893,3 +893,23 @@ def test_an_ssd_with_a_dtd_or_entity_names_it(plant_ssp, tmp_path, tmpdir_env, d
     assert ours(tmpdir_env) == []
     p = cli("run", evil, "--output-file", tmp_path / "o.csv", tmpdir=tmpdir_env)
     assert one_line(p) == f"error: {evil}: SystemStructure.ssd: {expected}"
+
+
+# -- issue 23: a step_multiple that does not divide the run -------------------------------
+
+def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_paths):
+    """10 steps in macro steps of 3: the plant would take no step over the last row,
+    its outputs there those of t = 9 ms."""
+    path = _plant_toml(tmp_path, fmu_paths["QuadrotorAttitude"], "step_multiple = 3\n")
+    p = cli("run", path, "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == (
+        f"error: {path}: [components.plant] step_multiple = 3 does not divide the run: "
+        "10 steps of 0.001 s to stop_time 0.01 s are not a whole number of its 3-step "
+        "macro steps (its outputs would go stale for the last row); make "
+        "step_multiple divide 10 or change the stop time")
+    # a run it divides goes; a --stop-time it does not divide is refused the same way
+    path = _plant_toml(tmp_path, fmu_paths["QuadrotorAttitude"], "step_multiple = 5\n")
+    assert len(run(path).rows) == 11
+    with pytest.raises(ScenarioError, match=r"step_multiple = 5 does not divide the run: "
+                       r"12 steps .* the last 2 rows\)"):
+        run(path, stop_time=0.012)
