@@ -3,6 +3,7 @@
 from dataclasses import replace
 from pathlib import Path
 
+from .leftovers import clean
 from .master import Master, RunResult
 from .scenario import (ALGORITHMS, DEFAULT_FMU_DIR, ScenarioError, _model_description,
                        check, check_value, finite, is_number, kind_of, load)
@@ -79,7 +80,9 @@ def run(scenario, fmu_dir=DEFAULT_FMU_DIR, progress=None, stop_time=None, step=N
     Raises ScenarioError (or AlgebraicLoopError) for a system that cannot run; an FMU
     failing during the run is reported in ``RunResult.error`` with the rows so far.
     A file loaded here is closed here (an SSP's unpacked folder removed) on every
-    path; a System passed in stays the caller's to close."""
+    path; a System passed in stays the caller's to close. The first run of a process
+    removes what killed runs left in $TMPDIR (orchestrator.leftovers)."""
+    clean()
     if isinstance(scenario, System):
         system = apply_overrides(scenario, stop_time, step, algorithm, values,
                                  feedthrough)

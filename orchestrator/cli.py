@@ -213,6 +213,8 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
             check_provenance(out, scenario_id)
     except (ScenarioError, OutputError) as e:
         return _fail(str(e))
+    from .leftovers import clean
+    clean([Path(out).parent])         # what killed runs left there and in $TMPDIR
     with _stop_on_signals() as stop:
         try:
             result = Master(system, progress=_progress()).run()

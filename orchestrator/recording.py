@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .leftovers import tag
+
 
 class Recorder:
     """Rows in one float64 array allocated for the whole run (Integer and Boolean
@@ -344,7 +346,8 @@ def check_output(path, protect=(), minimum_bytes=0):
     except OSError as e:
         raise OutputError(f"{csv}: cannot make the folder {parent}: {e.strerror}") from None
     try:
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{csv.name}.", suffix=".probe")
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{csv.name}.{tag()}.",
+                                    suffix=".probe")
         os.close(fd)
         os.unlink(probe)
     except OSError as e:
@@ -441,7 +444,7 @@ def _umask():
 
 def _write_temporary(folder, name, fill):
     """A new file in ``folder`` filled by ``fill(path)``, flushed to disk; its path."""
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.{tag()}.", suffix=".tmp")
     os.close(fd)
     try:
         fill(tmp)

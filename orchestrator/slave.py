@@ -45,6 +45,7 @@ from fmpy.logging import addLoggerProxy
 
 from .archive import PrivateFolder, safe_extract
 from .binary import check_library
+from .leftovers import folder_prefix
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
@@ -108,7 +109,7 @@ def extracted(path):
     folder = _extractions.get(key)
     if folder is None:
         if not _extraction_root:
-            _extraction_root.append(PrivateFolder("astftsmc-fmus-"))
+            _extraction_root.append(PrivateFolder(folder_prefix("fmus")))
         folder = tempfile.mkdtemp(prefix=Path(path).stem + "-",
                                   dir=_extraction_root[0].path)
         safe_extract(path, folder)        # members checked: no links, no '..', caps

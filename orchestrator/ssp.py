@@ -28,6 +28,7 @@ from fmpy import read_model_description
 from lxml import etree
 
 from .archive import ArchiveError, inside, private_folder, safe_extract
+from .leftovers import folder_prefix
 from .scenario import ScenarioError, check, finite
 from .system import Component, Connection, Experiment, System, Variant
 
@@ -393,7 +394,7 @@ def load(path, step=None) -> System:
         raise ScenarioError(f"{source}: no such file")
     if path.suffix.lower() != ".ssp":
         return _load(path.parent, _read(path, source), source, path.stem, step, None)
-    workspace = private_folder("astftsmc-ssp-")
+    workspace = private_folder(folder_prefix("ssp"))
     try:
         try:
             safe_extract(path, workspace.path)

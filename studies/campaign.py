@@ -595,6 +595,8 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
     runs in this process. KeyboardInterrupt (Ctrl-C) keeps every finished row.
     ``progress(row)`` as each run finishes (``progress.begin(n)`` first, if it has
     one, with the number of runs to do); ``announce(text)`` for what it is doing."""
+    from orchestrator.leftovers import clean
+    clean()                           # what killed runs left in $TMPDIR
     results = Results(out, campaign, resume)
     total = campaign.n_runs if limit is None else min(limit, campaign.n_runs)
     where = f"--scheduler {scheduler}" if scheduler else (

@@ -6,6 +6,7 @@ uninterrupted campaign, and bad campaign files are refused in one line before an
 worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
 
 import contextlib
+import os
 import itertools
 import signal
 import socket
@@ -383,3 +384,24 @@ def test_bad_campaign_files_are_refused_in_one_line_before_any_worker(
     assert err.count("\n") == 1 and err.startswith(f"error: {path}: "), err
     assert expected in err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_campaign_start_removes_what_killed_runs_left(tmp_path, fmu_dir):
+    """Issue 23: the folder a killed worker unpacked its FMUs into (named with its
+    pid and start time, the process gone) goes at the next campaign's start."""
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    tmpdir = tmp_path / "TMPDIR"
+    tmpdir.mkdir()
+    leftover = tmpdir / f"astftsmc-fmus-{int(gone.stdout)}-4242-abcdefgh"
+    (leftover / "QuadrotorAttitude-x").mkdir(parents=True)
+    os.utime(leftover, (1e9, 1e9))
+    path = _file(tmp_path, f'scenario = "{SCENARIO}"\nmetrics = {list(METRICS)!r}\n'
+                 '[experiment]\nstop_time = 0.01\n[grid]\n"controller.lam" = [8.0]\n')
+    p = subprocess.run(_campaign_cli(path, "--workers", 1, "--output", tmp_path / "out",
+                                     "--fmu-dir", fmu_dir), capture_output=True,
+                       text=True, env=dict(os.environ, TMPDIR=str(tmpdir)), timeout=240)
+    assert p.returncode == 0, p.stderr
+    assert f"removed 1 leftover of dead runs: {leftover}\n" in p.stderr
+    assert p.stderr.count("leftover") == 1 and not leftover.exists()

@@ -15,6 +15,7 @@ import stat
 import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 
@@ -913,3 +914,118 @@ def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_p
     with pytest.raises(ScenarioError, match=r"step_multiple = 5 does not divide the run: "
                        r"12 steps .* the last 2 rows\)"):
         run(path, stop_time=0.012)
+
+
+# -- issue 23: what killed runs leave behind is removed at the next start --------------
+
+_LEAVER = r"""
+import sys
+from orchestrator import recording, slave
+slave.extracted(sys.argv[1])            # $TMPDIR/astftsmc-fmus-PID-START-XXXXXXXX
+
+def fill(tmp):                          # killed here: in the middle of the write
+    print("writing", flush=True)
+    sys.stdin.readline()
+recording._write_temporary(sys.argv[2], "a.csv", fill)
+"""
+
+
+def _start_ticks(pid):
+    """Field 22 of /proc/PID/stat (after the parenthesised name)."""
+    text = Path(f"/proc/{pid}/stat").read_text()
+    return int(text[text.rindex(")") + 2:].split()[19])
+
+
+def _leaver(fmu, out, tmpdir):
+    """A process stopped in the middle of writing a result in ``out``, with an FMU
+    unpacked in ``tmpdir``."""
+    env = dict(os.environ, TMPDIR=str(tmpdir))
+    p = subprocess.Popen([sys.executable, "-c", _LEAVER, str(fmu), str(out)],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                         env=env)
+    assert p.stdout.readline() == "writing\n"
+    return p
+
+
+def _old(path):
+    os.utime(path, (1e9, 1e9), follow_symlinks=False)       # 2001
+    return path
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_leftovers_of_killed_runs_are_removed_at_the_next_run(plant_scenario, fmu_paths,
+                                                             tmp_path, tmpdir_env):
+    """A run SIGKILLed while writing leaves its .a.csv.PID-START.*.tmp and its
+    $TMPDIR/astftsmc-fmus-PID-START-* folder; the next run removes them and says so.
+    A live run's, a reused pid's (another start time: removed), and whatever is not
+    ours or is newer than the run stay."""
+    out = tmp_path / "results"
+    out.mkdir()
+    fmu = fmu_paths["QuadrotorAttitude"]
+    dead, live = _leaver(fmu, out, tmpdir_env), _leaver(fmu, out, tmpdir_env)
+    try:
+        dead.kill()
+        dead.wait(timeout=60)
+        def of(pid, folder, prefix):
+            return sorted(p for p in folder.iterdir()
+                          if p.name.startswith(f"{prefix}{pid}-"))
+        killed = of(dead.pid, tmpdir_env, "astftsmc-fmus-") + of(dead.pid, out, ".a.csv.")
+        alive = of(live.pid, tmpdir_env, "astftsmc-fmus-") + of(live.pid, out, ".a.csv.")
+        assert len(killed) == 2 and len(alive) == 2
+        me, start = os.getpid(), _start_ticks(os.getpid())
+        reused = tmpdir_env / f"astftsmc-ssp-{me}-{start + 1}-abcdefgh"   # pid reused
+        reused.mkdir()
+        (reused / "f").write_text("x")
+        _old(reused)
+        outside = tmp_path / "outside"
+        outside.mkdir()
+        stay = [tmpdir_env / f"astftsmc-ssp-{me}-{start}-abcdefgh",        # alive
+                tmpdir_env / "astftsmc-ssp-0123456789abcdef",              # not ours
+                tmpdir_env / f"astftsmc-fmus-{dead.pid}-1-newer123",       # newer
+                tmpdir_env / f"astftsmc-fmus-{dead.pid}-1-symlink1",       # a link
+                out / ".a.csv.abcdefgh.tmp"]                               # no owner
+        for p in stay[:3]:
+            p.mkdir()
+        stay[3].symlink_to(outside)
+        stay[4].write_text("x")
+        for p in stay[:2] + stay[3:]:
+            _old(p)
+        future = time.time() + 3600                 # changed after the run started
+        os.utime(stay[2], (future, future))
+        p = cli("run", plant_scenario, "--output-file", out / "a.csv",
+                tmpdir=tmpdir_env)
+        assert p.returncode == 0, p.stderr
+        removed = [tmpdir_env / n for n in sorted(
+            [killed[0].name, reused.name])] + [killed[1]]
+        assert p.stderr.splitlines() == [
+            f"removed 3 leftovers of dead runs: {', '.join(map(str, removed))}"]
+        assert not any(os.path.lexists(r) for r in removed)
+        assert all(os.path.lexists(s) for s in alive + stay) and outside.is_dir()
+        assert (out / "a.csv").is_file()
+        again = cli("run", plant_scenario, "--output-file", out / "a.csv",
+                    tmpdir=tmpdir_env)
+        assert again.returncode == 0 and again.stderr == ""
+    finally:
+        for child in (dead, live):
+            child.kill()
+            child.wait(timeout=60)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_api_run_removes_dead_leftovers_once_per_process(plant_scenario, tmpdir_env,
+                                                         capsys):
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    pid = int(gone.stdout)                   # a process that has ended
+    first = tmpdir_env / f"astftsmc-fmus-{pid}-4242-abcdefgh"
+    first.mkdir()
+    _old(first)
+    assert run(plant_scenario).error is None
+    assert capsys.readouterr().err == \
+        f"removed 1 leftover of dead runs: {first}\n"
+    assert not first.exists()
+    second = tmpdir_env / f"astftsmc-ssp-{pid}-4242-abcdefgh"
+    second.mkdir()
+    _old(second)
+    assert run(plant_scenario).error is None     # this process swept this $TMPDIR
+    assert capsys.readouterr().err == "" and second.is_dir()
