@@ -9,9 +9,10 @@ first (ELF header, class, byte order, machine, type, the end of its program and
 section headers, and the FMI functions its dynamic symbol table exports) and raises
 :class:`BinaryError` with one line saying what is wrong. It reads, never loads.
 
-The check is for Linux hosts (ELF); elsewhere it only names a PE or Mach-O file as
-such when this host would not load it. A file without section headers (``sstrip``)
-skips the symbol check: FMPy's own then applies.
+The check is for Linux hosts (ELF: a PE or Mach-O file is named as such); elsewhere
+it does nothing. It reads the FMU's own library, not the libraries that one needs. A
+file without section headers (``sstrip``) skips the symbol check: FMPy's own then
+applies.
 """
 
 import os
@@ -56,9 +57,9 @@ def _foreign_format(head):
     return None
 
 
-def library_path(unzip_dir, md):
-    """Where FMPy loads the library of an unpacked FMU from (FMI 2.0: binaries/
-    linux64, FMI 3.0: binaries/x86_64-linux), relative to ``unzip_dir``."""
+def library_path(md):
+    """Where FMPy loads the library of an unpacked FMU from, relative to its folder
+    (FMI 2.0: binaries/linux64, FMI 3.0: binaries/x86_64-linux, on x86_64 Linux)."""
     fmi3 = (md.fmiVersion or "").startswith("3.")
     return (f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/"
             f"{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}")
@@ -69,7 +70,7 @@ def check_library(unzip_dir, md, fmu, component):
     ``unzip_dir`` (``md`` its ModelDescription, ``fmu`` its file, ``component``
     the instance's name) fits this process and exports the FMI functions of
     ``md``'s version; a file checked good is not read again."""
-    relative = library_path(unzip_dir, md)
+    relative = library_path(md)
     path = os.path.join(unzip_dir, relative)
     try:
         st = os.stat(path)
