@@ -896,6 +896,20 @@ def test_an_ssd_with_a_dtd_or_entity_names_it(plant_ssp, tmp_path, tmpdir_env, d
     assert one_line(p) == f"error: {evil}: SystemStructure.ssd: {expected}"
 
 
+
+def test_a_parameter_file_with_an_entity_names_it(plant_ssp, tmp_path, outside):
+    text = (outside / "evil.ssv").read_text()
+    declaration, rest = text.split("\n", 1) if text.startswith("<?xml") else ("", text)
+    evil = (f'{declaration}\n<!DOCTYPE x [<!ENTITY xxe SYSTEM "file:///etc/passwd">]>\n'
+            + rest.replace("<ssv:Parameters>", "<ssv:Parameters>&xxe;", 1))
+    bad = rebuild(plant_ssp, tmp_path / "ssv.ssp", _ssv_binding("p.ssv"),
+                  extra=[("p.ssv", evil)])
+    with opened() as paths, pytest.raises(ScenarioError) as e:
+        ssp.load(bad)
+    assert "/etc/passwd" not in paths
+    assert str(e.value) == (f"{bad}: p.ssv: its DOCTYPE declares the external entity "
+                            f"'xxe' (SYSTEM 'file:///etc/passwd'); {SSD_REFUSED}")
+
 # -- issue 23: a step_multiple that does not divide the run -------------------------------
 
 def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_paths):
