@@ -912,7 +912,8 @@ def test_a_parameter_file_with_an_entity_names_it(plant_ssp, tmp_path, outside):
 
 # -- issue 23: a step_multiple that does not divide the run -------------------------------
 
-def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_paths):
+def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_paths,
+                                                                 plant_ssp):
     """10 steps in macro steps of 3: the plant would take no step over the last row,
     its outputs there those of t = 9 ms."""
     path = _plant_toml(tmp_path, fmu_paths["QuadrotorAttitude"], "step_multiple = 3\n")
@@ -928,6 +929,18 @@ def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_p
     with pytest.raises(ScenarioError, match=r"step_multiple = 5 does not divide the run: "
                        r"12 steps .* the last 2 rows\)"):
         run(path, stop_time=0.012)
+    # and in an SSP, through our annotation's stepMultiple (plant.ssp: 10 steps)
+    def multiple(root):
+        master = root.find(".//m:Master", ssp.NS)
+        etree.SubElement(master, f"{{{ssp.MASTER}}}Component", name="plant",
+                         stepMultiple="4")
+    bad = rebuild(plant_ssp, tmp_path / "m.ssp", multiple)
+    p = cli("run", bad, "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == (
+        f"error: {bad}: [components.plant] step_multiple = 4 does not divide the run: "
+        "10 steps of 0.001 s to stop_time 0.01 s are not a whole number of its 4-step "
+        "macro steps (its outputs would go stale for the last 2 rows); make "
+        "step_multiple divide 10 or change the stop time")
 
 
 # -- issue 23: what killed runs leave behind is removed at the next start --------------
