@@ -613,6 +613,8 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
     ``progress(row)`` as each run finishes (``progress.begin(n)`` first, if it has
     one, with the number of runs to do); ``announce(text)`` for what it is doing;
     ``report(table)`` writes what goes with the table, while the folder is locked."""
+    from orchestrator.leftovers import clean
+    clean()                           # what killed runs left in $TMPDIR
     results = Results(out, campaign, resume)
     try:
         table, ran = _run_missing(campaign, results, out, scheduler, workers, resume,

@@ -7,6 +7,7 @@ worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
 
 import contextlib
 import itertools
+import os
 import re
 import signal
 import socket
@@ -520,20 +521,26 @@ def test_resume_runs_exactly_the_missing_indices(mc_file, mc_reference, fmu_dir,
     the uninterrupted campaign's; the rows kept are kept as they were."""
     import pyarrow as pa
     import pyarrow.compute as pc
+    from studies.campaign_folder import CampaignFolder
     out = tmp_path / "out"
-    (out / "parts").mkdir(parents=True)
+    campaign = load_campaign(mc_file, fmu_dir)
+    folder = CampaignFolder(out, campaign.text, campaign_module.schema(campaign), True)
+    folder.prepare()            # the folder as a campaign leaves it: marker, hash
+    folder.close()
     index = mc_reference["index"]
     missing = [4, 9, 20]
     kept = pc.invert(pc.is_in(index, value_set=pa.array(missing, index.type)))
     merged = mc_reference.filter(pc.and_(kept, pc.less(index, 16)))
     part = mc_reference.filter(pc.and_(kept, pc.greater_equal(index, 16)))
-    pq.write_table(merged, out / "results.parquet")
-    pq.write_table(part, out / "parts" / "part-00000.parquet")
+    pq.write_table(merged.replace_schema_metadata(folder.schema.metadata),
+                   out / "results.parquet")
+    pq.write_table(part.replace_schema_metadata(folder.schema.metadata),
+                   out / "parts" / "part-00000.parquet")
     ran, announced = [], []
 
     def progress(row):
         ran.append(row["index"])
-    table, count = run_campaign(load_campaign(mc_file, fmu_dir), out, workers=1,
+    table, count = run_campaign(campaign, out, workers=1,
                                 resume=True, progress=progress,
                                 announce=announced.append)
     assert sorted(ran) == missing and count == 3
@@ -548,3 +555,24 @@ def test_resume_runs_exactly_the_missing_indices(mc_file, mc_reference, fmu_dir,
               .to_pylist()}
     assert all(stored[r["index"]] == bits(r)
                for r in merged.to_pylist() + part.to_pylist())
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_campaign_start_removes_what_killed_runs_left(tmp_path, fmu_dir):
+    """Issue 23: the folder a killed worker unpacked its FMUs into (named with its
+    pid and start time, the process gone) goes at the next campaign's start."""
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    tmpdir = tmp_path / "TMPDIR"
+    tmpdir.mkdir()
+    leftover = tmpdir / f"astftsmc-fmus-{int(gone.stdout)}-4242-abcdefgh"
+    (leftover / "QuadrotorAttitude-x").mkdir(parents=True)
+    os.utime(leftover, (1e9, 1e9))
+    path = _file(tmp_path, f'scenario = "{SCENARIO}"\nmetrics = {list(METRICS)!r}\n'
+                 '[experiment]\nstop_time = 0.01\n[grid]\n"controller.lam" = [8.0]\n')
+    p = subprocess.run(_campaign_cli(path, "--workers", 1, "--output", tmp_path / "out",
+                                     "--fmu-dir", fmu_dir), capture_output=True,
+                       text=True, env=dict(os.environ, TMPDIR=str(tmpdir)), timeout=240)
+    assert p.returncode == 0, p.stderr
+    assert f"removed 1 leftover of dead runs: {leftover}\n" in p.stderr
+    assert p.stderr.count("leftover") == 1 and not leftover.exists()

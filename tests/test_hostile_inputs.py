@@ -7,6 +7,7 @@ nothing is left in $TMPDIR, and an existing result survives a failed write."""
 import hashlib
 import json
 import os
+import platform
 import resource
 import shutil
 import signal
@@ -14,6 +15,7 @@ import stat
 import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 
@@ -880,3 +882,300 @@ def test_debug_shows_the_traceback(tmp_path):
     p = cli("run", tmp_path, "--debug")
     assert p.returncode == 1 and "Traceback" in p.stderr
     one_line(cli("run", tmp_path), "is a folder")
+
+
+# -- issue 23: FMU binaries that cannot load here, named before they are loaded --------
+
+def _with_member(src, dst, member, data, new_name=None):
+    """A copy of the FMU ``src`` with ``member`` replaced by ``data`` (bytes, or a
+    function of the old bytes), stored as ``new_name`` if given."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as z:
+        for info in zin.infolist():
+            if info.filename != member:
+                z.writestr(info, zin.read(info))
+                continue
+            body = data(zin.read(info)) if callable(data) else data
+            out = zipfile.ZipInfo(new_name or member, info.date_time)
+            out.external_attr = info.external_attr
+            z.writestr(out, body)
+    return dst
+
+
+def _plant_toml(folder, fmu, extra=""):
+    path = folder / "s.toml"
+    path.write_text(f'[experiment]\nstop_time = 0.01\nstep = 0.001\n'
+                    f'[components.plant]\nfmu = "{fmu}"\n{extra}')
+    return path
+
+
+PLANT_SO = "binaries/linux64/QuadrotorAttitude.so"
+_OTHER = 183 if platform.machine() != "aarch64" else 62     # aarch64 / x86_64
+_OTHER_NAME = {183: "aarch64", 62: "x86_64"}[_OTHER]
+
+
+@pytest.mark.parametrize("case", ["truncated", "machine", "class", "pe", "mach-o"])
+def test_a_binary_that_cannot_load_here_is_named_before_loading(tmp_path, fmu_paths,
+                                                                 case):
+    """Loading them killed the process with SIGBUS and no word (truncated) or gave
+    glibc's "No such file or directory" (another machine) as an internal error."""
+    original = fmu_paths["QuadrotorAttitude"]
+    with zipfile.ZipFile(original) as z:
+        size = z.getinfo(PLANT_SO).file_size     # its section headers end the file
+    edit, expected = {
+        "truncated": (lambda d: d[:12000], f"truncated: 12 kB of a {size / 1000:.0f} kB "
+                                           f"ELF (12000 of {size} bytes)"),
+        "machine": (lambda d: d[:18] + _OTHER.to_bytes(2, "little") + d[20:],
+                    f"built for {_OTHER_NAME}, this is {platform.machine()}"),
+        "class": (lambda d: d[:4] + b"\x01" + d[5:],
+                  f"a 32-bit ELF, this is a 64-bit {platform.machine()} process"),
+        "pe": (lambda d: b"MZ\x90\x00" + d[4:],
+               "is a Windows PE (DLL) binary, not a Linux ELF shared library"),
+        "mach-o": (lambda d: b"\xcf\xfa\xed\xfe" + d[4:],
+                   "is a macOS Mach-O binary, not a Linux ELF shared library"),
+    }[case]
+    fmu = _with_member(original, tmp_path / "broken.fmu", PLANT_SO, edit)
+    p = cli("run", _plant_toml(tmp_path, fmu), "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == f"error: plant: {fmu}: {PLANT_SO}: {expected}"
+    assert not (tmp_path / "o.csv").exists()
+
+
+@pytest.fixture(scope="module")
+def counter3(tmp_path_factory):
+    """The FMI 3.0 C FMU of tests/fmus/c/fmi3.c."""
+    import typed_fmus
+    return typed_fmus.build_counter3(tmp_path_factory.mktemp("c3"))
+
+
+def test_an_fmi2_binary_under_an_fmi3_description_is_named(tmp_path, fmu_paths,
+                                                           counter3):
+    """It gave 'internal error: AttributeError' (FMPy looking up an fmi3 function).
+    FMI 2.0 co-simulation has 34 functions, FMI 3.0 75 (FMPy binds every one)."""
+    with zipfile.ZipFile(fmu_paths["QuadrotorAttitude"]) as z:
+        fmi2 = z.read(PLANT_SO)
+    so = "binaries/x86_64-linux/Counter3.so"
+    fmu = _with_member(counter3, tmp_path / "swapped.fmu", so, fmi2)
+    p = cli("run", _plant_toml(tmp_path, fmu), "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == (
+        f"error: plant: {fmu}: {so}: an FMI 2.0 binary under an FMI 3.0 "
+        "modelDescription.xml: it exports 34 fmi2* functions and no fmi3 one "
+        "(fmi3InstantiateCoSimulation and 74 more missing)")
+
+
+def test_an_fmi3_binary_under_an_fmi2_description_is_named(tmp_path, fmu_paths,
+                                                           counter3):
+    with zipfile.ZipFile(counter3) as z:
+        fmi3 = z.read("binaries/x86_64-linux/Counter3.so")
+    fmu = _with_member(fmu_paths["QuadrotorAttitude"], tmp_path / "swapped.fmu",
+                       PLANT_SO, fmi3)
+    with pytest.raises(ScenarioError) as e:
+        run(_plant_toml(tmp_path, fmu))
+    assert str(e.value) == (
+        f"plant: {fmu}: {PLANT_SO}: an FMI 3.0 binary under an FMI 2.0 "
+        "modelDescription.xml: it exports 75 fmi3* functions and no fmi2 one "
+        "(fmi2Instantiate and 33 more missing)")
+
+
+# -- issue 23: an SSD with a DTD or entities ---------------------------------------------
+
+def _with_doctype(ssp_path, out, doctype, body_text=""):
+    """A copy of the SSP whose .ssd has ``doctype`` after its XML declaration and
+    ``body_text`` as the text of its Elements."""
+    with zipfile.ZipFile(ssp_path) as z:
+        text = z.read("SystemStructure.ssd").decode()
+    declaration, rest = text.split("\n", 1)
+    text = (f"{declaration}\n{doctype}\n" +
+            rest.replace("<ssd:Elements>", f"<ssd:Elements>{body_text}", 1))
+    data = text.encode()
+    with zipfile.ZipFile(ssp_path) as zin, zipfile.ZipFile(out, "w") as z:
+        for info in zin.infolist():
+            z.writestr(info, data if info.filename == "SystemStructure.ssd"
+                       else zin.read(info))
+    return out
+
+
+SSD_REFUSED = "SSP files need no DTD or entities: refused (nothing expanded or read)"
+
+
+@pytest.mark.parametrize("doctype, body, expected", [
+    ('<!DOCTYPE x [<!ENTITY xxe SYSTEM "file:///etc/passwd">]>', "&xxe;",
+     f"its DOCTYPE declares the external entity 'xxe' (SYSTEM 'file:///etc/passwd'); "
+     f"{SSD_REFUSED}"),
+    ('<!DOCTYPE x [<!ENTITY lol "lol"><!ENTITY lol2 "&lol;&lol;">]>', "&lol2;",
+     f"its DOCTYPE declares the entity 'lol'; {SSD_REFUSED}"),
+    ('<!DOCTYPE x SYSTEM "http://example.invalid/ssd.dtd">', "",
+     "its DOCTYPE refers to the external DTD 'http://example.invalid/ssd.dtd'; SSP "
+     "files need no DTD: refused (never fetched)"),
+])
+def test_an_ssd_with_a_dtd_or_entity_names_it(plant_ssp, tmp_path, tmpdir_env, doctype,
+                                              body, expected):
+    """It gave 'internal error: XMLSchemaValidateError'; /etc/passwd stays unread."""
+    evil = _with_doctype(plant_ssp, tmp_path / "evil.ssp", doctype, body)
+    with opened() as paths, pytest.raises(ScenarioError) as e:
+        ssp.load(evil)
+    assert str(e.value) == f"{evil}: SystemStructure.ssd: {expected}"
+    assert "/etc/passwd" not in paths
+    assert ours(tmpdir_env) == []
+    p = cli("run", evil, "--output-file", tmp_path / "o.csv", tmpdir=tmpdir_env)
+    assert one_line(p) == f"error: {evil}: SystemStructure.ssd: {expected}"
+
+
+
+def test_a_parameter_file_with_an_entity_names_it(plant_ssp, tmp_path, outside):
+    text = (outside / "evil.ssv").read_text()
+    declaration, rest = text.split("\n", 1) if text.startswith("<?xml") else ("", text)
+    evil = (f'{declaration}\n<!DOCTYPE x [<!ENTITY xxe SYSTEM "file:///etc/passwd">]>\n'
+            + rest.replace("<ssv:Parameters>", "<ssv:Parameters>&xxe;", 1))
+    bad = rebuild(plant_ssp, tmp_path / "ssv.ssp", _ssv_binding("p.ssv"),
+                  extra=[("p.ssv", evil)])
+    with opened() as paths, pytest.raises(ScenarioError) as e:
+        ssp.load(bad)
+    assert "/etc/passwd" not in paths
+    assert str(e.value) == (f"{bad}: p.ssv: its DOCTYPE declares the external entity "
+                            f"'xxe' (SYSTEM 'file:///etc/passwd'); {SSD_REFUSED}")
+
+# -- issue 23: a step_multiple that does not divide the run -------------------------------
+
+def test_a_step_multiple_that_does_not_divide_the_run_is_refused(tmp_path, fmu_paths,
+                                                                 plant_ssp):
+    """10 steps in macro steps of 3: the plant would take no step over the last row,
+    its outputs there those of t = 9 ms."""
+    path = _plant_toml(tmp_path, fmu_paths["QuadrotorAttitude"], "step_multiple = 3\n")
+    p = cli("run", path, "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == (
+        f"error: {path}: [components.plant] step_multiple = 3 does not divide the run: "
+        "10 steps of 0.001 s to stop_time 0.01 s are not a whole number of its 3-step "
+        "macro steps (its outputs would go stale for the last row); make "
+        "step_multiple divide 10 or change the stop time")
+    # a run it divides goes; a --stop-time it does not divide is refused the same way
+    path = _plant_toml(tmp_path, fmu_paths["QuadrotorAttitude"], "step_multiple = 5\n")
+    assert len(run(path).rows) == 11
+    with pytest.raises(ScenarioError, match=r"step_multiple = 5 does not divide the run: "
+                       r"12 steps .* the last 2 rows\)"):
+        run(path, stop_time=0.012)
+    # and in an SSP, through our annotation's stepMultiple (plant.ssp: 10 steps)
+    def multiple(root):
+        master = root.find(".//m:Master", ssp.NS)
+        etree.SubElement(master, f"{{{ssp.MASTER}}}Component", name="plant",
+                         stepMultiple="4")
+    bad = rebuild(plant_ssp, tmp_path / "m.ssp", multiple)
+    p = cli("run", bad, "--output-file", tmp_path / "o.csv")
+    assert one_line(p) == (
+        f"error: {bad}: [components.plant] step_multiple = 4 does not divide the run: "
+        "10 steps of 0.001 s to stop_time 0.01 s are not a whole number of its 4-step "
+        "macro steps (its outputs would go stale for the last 2 rows); make "
+        "step_multiple divide 10 or change the stop time")
+
+
+# -- issue 23: what killed runs leave behind is removed at the next start --------------
+
+_LEAVER = r"""
+import sys
+from orchestrator import recording, slave
+slave.extracted(sys.argv[1])            # $TMPDIR/astftsmc-fmus-PID-START-XXXXXXXX
+
+def fill(tmp):                          # killed here: in the middle of the write
+    print("writing", flush=True)
+    sys.stdin.readline()
+recording._write_temporary(sys.argv[2], "a.csv", fill)
+"""
+
+
+def _start_ticks(pid):
+    """Field 22 of /proc/PID/stat (after the parenthesised name)."""
+    text = Path(f"/proc/{pid}/stat").read_text()
+    return int(text[text.rindex(")") + 2:].split()[19])
+
+
+def _leaver(fmu, out, tmpdir):
+    """A process stopped in the middle of writing a result in ``out``, with an FMU
+    unpacked in ``tmpdir``."""
+    env = dict(os.environ, TMPDIR=str(tmpdir))
+    p = subprocess.Popen([sys.executable, "-c", _LEAVER, str(fmu), str(out)],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                         env=env)
+    assert p.stdout.readline() == "writing\n"
+    return p
+
+
+def _old(path):
+    os.utime(path, (1e9, 1e9), follow_symlinks=False)       # 2001
+    return path
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_leftovers_of_killed_runs_are_removed_at_the_next_run(plant_scenario, fmu_paths,
+                                                             tmp_path, tmpdir_env):
+    """A run SIGKILLed while writing leaves its .a.csv.PID-START.*.tmp and its
+    $TMPDIR/astftsmc-fmus-PID-START-* folder; the next run removes them and says so.
+    A live run's, a reused pid's (another start time: removed), and whatever is not
+    ours or is newer than the run stay."""
+    out = tmp_path / "results"
+    out.mkdir()
+    fmu = fmu_paths["QuadrotorAttitude"]
+    dead, live = _leaver(fmu, out, tmpdir_env), _leaver(fmu, out, tmpdir_env)
+    try:
+        dead.kill()
+        dead.wait(timeout=60)
+        def of(pid, folder, prefix):
+            return sorted(p for p in folder.iterdir()
+                          if p.name.startswith(f"{prefix}{pid}-"))
+        killed = of(dead.pid, tmpdir_env, "astftsmc-fmus-") + of(dead.pid, out, ".a.csv.")
+        alive = of(live.pid, tmpdir_env, "astftsmc-fmus-") + of(live.pid, out, ".a.csv.")
+        assert len(killed) == 2 and len(alive) == 2
+        me, start = os.getpid(), _start_ticks(os.getpid())
+        reused = tmpdir_env / f"astftsmc-ssp-{me}-{start + 1}-abcdefgh"   # pid reused
+        reused.mkdir()
+        (reused / "f").write_text("x")
+        _old(reused)
+        outside = tmp_path / "outside"
+        outside.mkdir()
+        stay = [tmpdir_env / f"astftsmc-ssp-{me}-{start}-abcdefgh",        # alive
+                tmpdir_env / "astftsmc-ssp-0123456789abcdef",              # not ours
+                tmpdir_env / f"astftsmc-fmus-{dead.pid}-1-newer123",       # newer
+                tmpdir_env / f"astftsmc-fmus-{dead.pid}-1-symlink1",       # a link
+                out / ".a.csv.abcdefgh.tmp"]                               # no owner
+        for p in stay[:3]:
+            p.mkdir()
+        stay[3].symlink_to(outside)
+        stay[4].write_text("x")
+        for p in stay[:2] + stay[3:]:
+            _old(p)
+        future = time.time() + 3600                 # changed after the run started
+        os.utime(stay[2], (future, future))
+        p = cli("run", plant_scenario, "--output-file", out / "a.csv",
+                tmpdir=tmpdir_env)
+        assert p.returncode == 0, p.stderr
+        removed = [tmpdir_env / n for n in sorted(
+            [killed[0].name, reused.name])] + [killed[1]]
+        assert p.stderr.splitlines() == [
+            f"removed 3 leftovers of dead runs: {', '.join(map(str, removed))}"]
+        assert not any(os.path.lexists(r) for r in removed)
+        assert all(os.path.lexists(s) for s in alive + stay) and outside.is_dir()
+        assert (out / "a.csv").is_file()
+        again = cli("run", plant_scenario, "--output-file", out / "a.csv",
+                    tmpdir=tmpdir_env)
+        assert again.returncode == 0 and again.stderr == ""
+    finally:
+        for child in (dead, live):
+            child.kill()
+            child.wait(timeout=60)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_api_run_removes_dead_leftovers_once_per_process(plant_scenario, tmpdir_env,
+                                                         capsys):
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    pid = int(gone.stdout)                   # a process that has ended
+    first = tmpdir_env / f"astftsmc-fmus-{pid}-4242-abcdefgh"
+    first.mkdir()
+    _old(first)
+    assert run(plant_scenario).error is None
+    assert capsys.readouterr().err == \
+        f"removed 1 leftover of dead runs: {first}\n"
+    assert not first.exists()
+    second = tmpdir_env / f"astftsmc-ssp-{pid}-4242-abcdefgh"
+    second.mkdir()
+    _old(second)
+    assert run(plant_scenario).error is None     # this process swept this $TMPDIR
+    assert capsys.readouterr().err == "" and second.is_dir()
