@@ -629,13 +629,14 @@ def run_campaign(campaign, out, scheduler=None, workers=2, resume=False, limit=N
 def _run_missing(campaign, results, out, scheduler, workers, resume, limit, traces,
                  progress, announce):
     total = campaign.n_runs if limit is None else min(limit, campaign.n_runs)
+    # the rows there are read (and checked) before anything is said or written
+    done = {i for i in results.done() if i < total} if resume else set()
     where = f"--scheduler {scheduler}" if scheduler else (
         f"{workers} local worker processes" if workers > 1 else "this process")
     announce(f"{campaign.path}: {total} runs ({len(campaign.variants)} variants x "
              f"{campaign.n_grid} grid points x {campaign.samples} samples"
              + (f", the first {total}" if total < campaign.n_runs else "")
              + f") on {where}, results in {out}")
-    done = {i for i in results.done() if i < total} if resume else set()
     todo = _Todo(total, done)
     results.prepare()
     trace_dir = None
