@@ -67,7 +67,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import stepper
+from . import pool, stepper
 from .recording import Recorder
 from .scenario import fmi_value
 from .slave import FMUError, claim_logger, slave as load_slave
@@ -688,8 +688,11 @@ class Master:
     #: component's set before its next step, not at the exchange (False: at once)
     defer_sets = True
 
-    def __init__(self, system: System, progress=None, compiled_loop=True):
+    def __init__(self, system: System, progress=None, compiled_loop=True, reuse=True):
         self.system = system
+        #: take instances from, and give them back to, orchestrator.pool (as
+        #: ``pool.policy`` says); False: fresh instances, freed after the run
+        self.reuse = reuse
         self.compiled_loop = compiled_loop   # False: the Python loop, the reference
         self.loop_used = None
         self.progress = progress
@@ -704,6 +707,7 @@ class Master:
         started = wallclock.perf_counter()
         error = terminated = None
         order = ()
+        clean = False           # whether the instances may serve another run
         _running.add(self)
         try:
             self._load()
@@ -711,6 +715,7 @@ class Master:
             self._plan()
             self._initialize()
             self._loop()
+            clean = self.stop_requested is None
         except FMUError as e:
             if e.terminate_request:
                 detail = "; ".join(m for _, m in e.messages)
@@ -727,7 +732,10 @@ class Master:
         finally:
             _running.discard(self)
             for slave in self.slaves.values():
-                slave.free()
+                if not self.reuse:
+                    slave.free()
+                else:
+                    pool.give(slave, clean)
         rows = self.recorder.result() if self.recorder else None
         return RunResult(rows, error, order, wallclock.perf_counter() - started,
                          terminated)
@@ -740,7 +748,8 @@ class Master:
                                 self.system.experiment.stop_time,
                                 self.system.experiment.step)
         for name, comp in self.system.components.items():
-            self.slaves[name] = load_slave(comp.fmu, name)
+            self.slaves[name] = (load_slave(comp.fmu, name) if not self.reuse
+                                 else pool.take(comp.fmu, name))
 
     def _order(self):
         descriptions = {n: s.model_description for n, s in self.slaves.items()}

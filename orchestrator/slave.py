@@ -402,6 +402,38 @@ class Slave:
         self._fmu = None
         self.raw = self.component = None
 
+    # -- reuse between runs (orchestrator.pool) --------------------------------------
+
+    def reset(self):
+        """Terminate and reset (fmi2Reset, fmi3Reset) the instance for another run:
+        True if both returned ok, the instance back in its instantiated state. Else
+        the instance is freed (after fatal: dropped, no further call) and False
+        returned, the FMU's messages logged."""
+        if self._fmu is None or self._fatal:
+            self.free()
+            return False
+        status = self.raw[f"{self.PREFIX}Terminate"](self.component)
+        call = f"{self.PREFIX}Terminate"
+        if status <= WARNING:
+            call = f"{self.PREFIX}Reset"
+            status = self.raw[call](self.component)
+        messages, self.messages = self.messages, []
+        if status != OK or messages:
+            label = STATUS[status] if 0 <= status < len(STATUS) else f"status {status}"
+            log.info("%s: %s returned %s%s", self.name, call, label,
+                     "".join(f"; {m}" for _, m in messages))
+        if status == OK:
+            self.time = None
+            return True
+        self._fatal = status >= FATAL
+        self.free()
+        return False
+
+    def reclaim(self):
+        """A reset instance taken for a new run: its messages come to it again when
+        the FMU names its instance rather than its componentEnvironment."""
+        _by_name[self.name] = self
+
 
 def _reached_end(reached, start, end):
     """Whether the time an FMU reached is the end of its step (to a millionth of the

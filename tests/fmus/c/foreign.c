@@ -5,6 +5,8 @@
  *                  inc over the steps taken while enable), Boolean output odd
  *   MODEL_STOPPER  Real output t (its time); asks to terminate (fmi2Discard with
  *                  fmi2Terminated) at the first step ending after stop_at
+ * With -DREFUSE_RESET, fmi2Reset refuses (fmi2Error, with a logged message), as an FMU
+ * that cannot be reset does.
  * Value references: Reals, Integers and Booleans each from 0, as listed in the test's
  * modelDescription.xml. */
 #include <stdlib.h>
@@ -75,7 +77,16 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fm
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) { update((Instance *)c); return fmi2OK; }
 fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+#ifdef REFUSE_RESET
+fmi2Status fmi2Reset(fmi2Component c) {
+    Instance *m = c;
+    m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logStatusError",
+                  "fmi2Reset is not supported");
+    return fmi2Error;
+}
+#else
 fmi2Status fmi2Reset(fmi2Component c) { start((Instance *)c); return fmi2OK; }
+#endif
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Instance *m = c; update(m);
     for (size_t k = 0; k < n; k++) v[k] = m->r[vr[k]];
