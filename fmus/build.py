@@ -4,8 +4,10 @@ Shared code plan (pythonfmu issue #228: in one process the first import of a mod
 name wins, so two FMUs bundling different ``astftsmc`` versions would silently share
 one): each FMU bundles the equation modules as a package named by a hash of the
 equations' and its own script's content, ``_astftsmc_<hash>``, and its script as
-``<script>_<hash>.py``; the script's ``astftsmc`` imports are rewritten to that
-package. So no two kinds of FMU share a module: not even identical equations, since a
+``<script>_<hash>_model.py``, whose ``astftsmc`` imports are rewritten to that
+package; pythonfmu runs ``<script>_<hash>.py`` (:data:`ENTRY`), which imports the
+model class from it (pythonfmu 0.7.0 runs that file again at each instantiation and
+keeps what each run defines). So no two kinds of FMU share a module: not even identical equations, since a
 package imported from one FMU's folder would look for the submodules another FMU needs
 in that folder, which hosts such as ``fmpy.simulate_fmu`` delete after the run.
 Instances of one FMU share its modules, which are the same code.
@@ -96,8 +98,29 @@ def core_package_name(script: Path, core_dir: Path = CORE_DIR):
                                   *(m + (core_dir / m).read_text() for m in CORE_MODULES))
 
 
-def stage(script: Path, work: Path, core_dir: Path = CORE_DIR):
-    """Copy the core under its hashed name and the rewritten script into ``work``."""
+#: The script pythonfmu runs (slavemodule.txt names it): the model class comes from the
+#: rewritten FMU script beside it. Why, in its docstring: each re-run of a script that
+#: defines the class left a class, its functions and a list behind (about 20 kB per
+#: instantiation of our FMUs); a re-run of this one leaves a list of five (about 1 kB).
+ENTRY = '''"""pythonfmu's entry point of {model} (written by fmus/build.py): the model is
+{module}.py, beside this file.
+
+pythonfmu 0.7.0's binary runs this file again at every instantiation, in this
+module's namespace with fresh locals; it keeps, for good, a list of the MRO of each
+class it finds there, and releases one reference to this module's namespace that it
+does not own. So this file defines no class (it binds the one imported once), and
+keeps one more reference to its namespace each time it runs.
+"""
+from {module} import {model}  # noqa: F401
+
+globals().setdefault("_held_by_each_run", []).append(globals())
+'''
+
+
+def stage(script: Path, work: Path, model: str, core_dir: Path = CORE_DIR):
+    """Copy the core under its hashed name, the rewritten script (the module of the
+    class ``model``) and the entry script pythonfmu runs (:data:`ENTRY`) into
+    ``work``: (entry, core folder, core name, model module)."""
     core_name = core_package_name(script, core_dir)
     staged_core = work / core_name
     staged_core.mkdir()
@@ -105,9 +128,12 @@ def stage(script: Path, work: Path, core_dir: Path = CORE_DIR):
     for module in CORE_MODULES:
         shutil.copy2(core_dir / module, staged_core / module)
     text = _IMPORT.sub(lambda m: m.group(1) + core_name, script.read_text())
-    staged = work / f"{script.stem}_{_digest(text)}.py"
-    staged.write_text(text)
-    return staged, staged_core, core_name
+    name = f"{script.stem}_{_digest(text)}"
+    staged_model = work / f"{name}_model.py"
+    staged_model.write_text(text)
+    staged = work / f"{name}.py"
+    staged.write_text(ENTRY.format(model=model, module=staged_model.stem))
+    return staged, staged_core, core_name, staged_model
 
 
 def _forget(*names):
@@ -229,9 +255,9 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
     fmu = output_dir / f"{model}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"build_{model}_") as tmp:
         work = Path(tmp)
-        staged, staged_core, core_name = stage(Path(script or HERE / FMUS[model]), work,
-                                               core_dir)
-        _forget(staged.stem, core_name)
+        staged, staged_core, core_name, staged_model = stage(
+            Path(script or HERE / FMUS[model]), work, model, core_dir)
+        _forget(staged.stem, staged_model.stem, core_name)
         slave = _instantiate(staged, model)
         if library is not None and not _reproduces_python(library, core_name):
             library = None
@@ -241,10 +267,10 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             model, type(slave).description, list(slave.vars.values()), slave.declared,
             core_name))
         try:
-            FmuBuilder.build_FMU(staged, dest=fmu, project_files=[staged_core],
+            FmuBuilder.build_FMU(staged, dest=fmu, project_files=[staged_core, staged_model],
                                  documentation_folder=docs)
         finally:
-            _forget(staged.stem, core_name)
+            _forget(staged.stem, staged_model.stem, core_name)
         with zipfile.ZipFile(fmu) as z:
             xml = z.read("modelDescription.xml")
         starts = {v.name: v.getter() for v in slave.vars.values()

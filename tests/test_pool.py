@@ -153,3 +153,27 @@ def test_after_a_failed_run_the_next_one_instantiates_afresh(probe_fmu):
     fresh, _ = _run(system, reuse=False)
     _same_rows(rows, fresh)
     assert list(rows["p.steps"]) == list(range(11))
+
+
+def test_each_instantiation_of_our_fmus_leaves_no_class_behind(fmu_paths):
+    """pythonfmu 0.7.0 runs the FMU's entry script again at each instantiation and
+    keeps what it defines; ours defines no class (fmus/build.py ENTRY): five fresh
+    instances of the Disturbance FMU leave one Disturbance class (the imported one),
+    and the entry module's namespace keeps its reference count (the binary releases
+    one reference per instantiation, which the script takes again)."""
+    import gc
+    import sys
+
+    from orchestrator.slave import slave
+    counts = []
+    for _ in range(5):
+        instance = slave(fmu_paths["Disturbance"], "d")
+        name = (Path(instance.unzip_dir) / "resources" / "slavemodule.txt").read_text()
+        instance.free()
+        gc.collect()
+        entry = sys.modules[name.strip()]
+        classes = [o for o in gc.get_objects() if isinstance(o, type)
+                   and o.__name__ == "Disturbance" and o.__module__.startswith(entry.__name__)]
+        counts.append((len(classes), sys.getrefcount(entry.__dict__)))
+    assert [c for c, _ in counts] == [1] * 5
+    assert len({r for _, r in counts}) == 1, counts
