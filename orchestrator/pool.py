@@ -30,6 +30,7 @@ run afresh.
 
 import atexit
 import threading
+import weakref
 
 from .slave import _file_key, model_description, slave as new_slave
 
@@ -42,17 +43,18 @@ KNOWN_TOOLS = ("PythonFMU", "astftsmc-fmi native")
 PER_KEY, TOTAL = 2, 64
 
 _idle = {}                  # (file key, instance name) -> [Slave], oldest first
+_keys = weakref.WeakKeyDictionary()     # Slave from take() -> its key
 _lock = threading.Lock()
 
 
-def reusable(path):
-    """Whether ``policy`` reuses instances of the FMU at ``path``."""
+def reusable(model_description):
+    """Whether ``policy`` reuses instances of the FMU of ``model_description``."""
     if policy not in POLICIES:
         raise ValueError(f"orchestrator.pool.policy {policy!r} is not one of "
                          f"{', '.join(POLICIES)}")
     if policy == "none":
         return False
-    tool = model_description(path).generationTool or ""
+    tool = model_description.generationTool or ""
     return policy == "all" or tool.startswith(KNOWN_TOOLS)
 
 
@@ -60,6 +62,8 @@ def take(path, instance_name):
     """An instance of the FMU at ``path`` named ``instance_name``: a reset one kept
     from an earlier run of the same file version, else a fresh one."""
     key = (_file_key(path), instance_name)
+    if not reusable(model_description(path)):
+        return new_slave(path, instance_name)
     stale = []
     with _lock:
         # an FMU file rebuilt in place: the instances of its old version go
@@ -73,18 +77,22 @@ def take(path, instance_name):
         old.free()
     if found is not None:
         found.reclaim()
-        return found
-    return new_slave(path, instance_name)
+    else:
+        found = new_slave(path, instance_name)
+        _keys[found] = key          # the file version it was made of, not a later one
+    return found
 
 
 def give(slave, clean):
-    """Hand an instance from :func:`take` back after its run: kept (reset) if the run was ``clean`` (no
-    error, not stopped, no request to terminate) and ``policy`` reuses its FMU, else
-    freed (or, after fmi2Fatal, dropped)."""
-    if not clean or not reusable(slave.path) or not slave.reset():
+    """Hand an instance back after its run: kept (reset) if it came from
+    :func:`take`, the run was ``clean`` (no error, not stopped, no request to
+    terminate) and ``policy`` reuses its FMU; else freed (after fatal: dropped)."""
+    key = _keys.get(slave)
+    if key is None or not clean or not reusable(slave.model_description) \
+            or not slave.reset():
+        _keys.pop(slave, None)
         slave.free()
         return
-    key = (_file_key(slave.path), slave.name)
     evicted = []
     with _lock:
         kept = _idle.setdefault(key, [])
@@ -97,6 +105,7 @@ def give(slave, clean):
             if not _idle[oldest]:
                 del _idle[oldest]
     for old in evicted:
+        _keys.pop(old, None)
         old.free()
 
 
@@ -112,6 +121,7 @@ def clear():
         kept = [s for group in _idle.values() for s in group]
         _idle.clear()
     for slave in kept:
+        _keys.pop(slave, None)
         slave.free()
 
 

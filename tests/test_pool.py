@@ -155,6 +155,33 @@ def test_after_a_failed_run_the_next_one_instantiates_afresh(probe_fmu):
     assert list(rows["p.steps"]) == list(range(11))
 
 
+@pytest.fixture(scope="module")
+def typed(tmp_path_factory):
+    import needs
+    import typed_fmus
+    needs.program("cc", "gcc")
+    out = tmp_path_factory.mktemp("typed")
+    return {"fmi2": typed_fmus.build_types(out), "fmi3": typed_fmus.build_counter3(out)}
+
+
+def test_fmi3_and_typed_fmi2_instances_reset_to_fresh_ones_rows(typed):
+    """Policy "all": tests/test_fmi3.py's chain (FMI 2.0 Types -> FMI 3.0 Counter3 ->
+    Types, every type both ways) with k = 3, then k = -1, then k = 3 on the same
+    instances (fmi2Reset, fmi3Reset): the rows of fresh instances, and the
+    independent computation's."""
+    import typed_fmus
+    from test_fmi3 import expected, mixed
+    pool.policy = "all"
+    first, other = {"k": 3.0, "label": "C3"}, {"k": -1.0, "label": "other"}
+    fresh, _ = _run(mixed(typed, c_values=first), reuse=False)
+    runs = [_run(mixed(typed, c_values=values)) for values in (first, other, first)]
+    assert all(runs[2][1][n] is runs[0][1][n] for n in ("a", "b", "c"))
+    assert runs[1][0]["c.y"][-1] != runs[0][0]["c.y"][-1]
+    _same_rows(runs[2][0], fresh)
+    _same_rows(runs[0][0], fresh)
+    typed_fmus.assert_rows(runs[1][0], *expected(20, "gauss-seidel", c_values=other))
+
+
 def test_each_instantiation_of_our_fmus_leaves_no_class_behind(fmu_paths):
     """pythonfmu 0.7.0 runs the FMU's entry script again at each instantiation and
     keeps what it defines; ours defines no class (fmus/build.py ENTRY): five fresh
