@@ -67,6 +67,14 @@ N  Case 2 with the native FMUs (fmus/native.py, built here into the run's tempor
    target >= 40), and through libcosim on the native SSP (``ssp.export`` of the same
    System; CosimExecution.from_ssp_file, then step(n) timed; every output recorded by
    a buffered time-series observer), reported beside ours (no target).
+R  many runs in one process (orchestrator.pool): Case 2 over 0.05 s run 2000 times
+   through the Master (as studies.campaign.execute does), instances reused: the RSS
+   after 100, 1000 and 2000 runs, its growth from run 100 to 2000 (target < 5 MB) and
+   per run; before them, 300 runs on fresh instances (Master(reuse=False)): growth
+   per run from run 100 to 300; runs per second of both, and their ratio. Then the campaign
+   of M (1 worker, in this process) with pool.policy "none" and with the default
+   ("known"): throughput of each and their ratio. --quick: 400 reused and 150 fresh
+   runs, 40 campaign runs.
 """
 
 import argparse
@@ -84,7 +92,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMN"
+FIGURES = "ABCDEMNR"
+RSS_RUNS = (100, 1000, 2000)       # R: RSS read after this many runs
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
                   for c in ("plant", "controller", "disturbance", "reference")}
@@ -561,7 +570,7 @@ plant.phi0 = {{ uniform = [-0.5, 0.5] }}
 """
 
 
-def campaign_throughput(s: Settings, workers, runs):
+def campaign_throughput(s: Settings, workers, runs, tag=""):
     import numpy as np
 
     from studies.campaign import load_campaign, run_campaign
@@ -570,7 +579,7 @@ def campaign_throughput(s: Settings, workers, runs):
                                     samples=runs))
     finished = []
     started = time.perf_counter()
-    table, ran = run_campaign(load_campaign(path), s.tmp / f"campaign_w{workers}",
+    table, ran = run_campaign(load_campaign(path), s.tmp / f"campaign_w{workers}{tag}",
                               workers=workers, progress=lambda row: finished.append(
                                   time.perf_counter()), announce=lambda text: None)
     wall = time.perf_counter() - started
@@ -626,6 +635,93 @@ def figure_m(s: Settings):
         what = f"scheduling overhead per run / run time, {w} worker{'s' if w > 1 else ''}"
         rows.append(Row(id_, what, 100 * m[w]["overhead"], "%", ("<=", 5))
                     if "overhead" in m[w] else na(id_, what, "%", m[w]["error"], ("<=", 5)))
+    return rows
+
+
+# -- R: memory and rate over many runs in one process, instances reused or not -------
+
+def rss_mb():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) / 1024
+
+
+def runs_in_process(checkpoints, reuse, stop_time=0.05):
+    """({n: RSS in MB after n runs} for n in ``checkpoints``, runs per second) of
+    Case 2 over ``stop_time`` run again and again in this process through the
+    Master, as studies.campaign.execute runs it; ``reuse``: instances from
+    orchestrator.pool (the default) or fresh ones."""
+    from orchestrator import pool
+    from orchestrator.api import apply_overrides
+    from orchestrator.master import Master
+    from orchestrator.scenario import load
+    system = apply_overrides(load(CASE2), stop_time=stop_time)
+    pool.clear()
+    rss, started = {}, time.perf_counter()
+    for i in range(1, max(checkpoints) + 1):
+        result = Master(system, reuse=reuse).run()
+        if result.error is not None:
+            raise RuntimeError(f"run {i}: {result.error}")
+        if i in checkpoints:
+            rss[i] = rss_mb()
+    return rss, max(checkpoints) / (time.perf_counter() - started)
+
+
+def _rss_rows(s: Settings):
+    rows = []
+    # fresh instances first: what they keep stays kept, where the heap that the
+    # reused runs leave free when the pool is cleared would absorb their growth
+    fresh, fresh_rate = runs_in_process((50, 150) if s.quick else (100, 300), reuse=False)
+    reused, rate = runs_in_process((50, 100, 200, 400) if s.quick
+                                   else RSS_RUNS, reuse=True)
+    first, last = min(k for k in reused if k >= 100), max(reused)
+    s.details["R_rss"] = {"reused_mb": reused, "fresh_mb": fresh, "reused_runs_per_s":
+                          rate, "fresh_runs_per_s": fresh_rate}
+    for n, mb in reused.items():
+        if n >= 100:
+            rows.append(Row(f"R.rss{n}", f"RSS after {n} Case 2 runs (0.05 s), reused "
+                                         "instances", mb, "MB"))
+    rows.append(Row("R.growth", f"RSS growth from run {first} to {last}, reused",
+                    reused[last] - reused[first], "MB", ("<", 5)))
+    rows.append(Row("R.per_run", "RSS growth per run after run 100, reused",
+                    1024 * (reused[last] - reused[first]) / (last - first), "kB"))
+    a, b = sorted(fresh)
+    rows.append(Row("R.fresh_per_run", f"RSS growth per run (runs {a} to {b}), fresh "
+                                       "instances", 1024 * (fresh[b] - fresh[a]) / (b - a),
+                    "kB"))
+    rows.append(Row("R.rate", "Case 2 (0.05 s) runs per second in one process, reused",
+                    rate, "run/s"))
+    rows.append(Row("R.rate_fresh", "the same, fresh instances", fresh_rate, "run/s"))
+    rows.append(Row("R.speedup", "runs per second, reused / fresh", rate / fresh_rate, "x"))
+    return rows
+
+
+def _campaign_rows(s: Settings):
+    from orchestrator import pool
+    runs, m = (40 if s.quick else 200), {}
+    try:
+        for policy in ("none", "known"):
+            pool.policy = policy
+            m[policy] = campaign_throughput(s, 1, runs, tag=f"-{policy}")
+    finally:
+        pool.policy = "known"
+    s.details["R_campaign"] = m
+    what = f"campaign throughput, 1 worker ({runs} runs)"
+    return [Row("R.campaign_fresh", f"{what}, fresh instances", m["none"]["throughput"],
+                "run/s"),
+            Row("R.campaign", f"{what}, reused instances", m["known"]["throughput"],
+                "run/s"),
+            Row("R.campaign_speedup", "campaign throughput, reused / fresh",
+                m["known"]["throughput"] / m["none"]["throughput"], "x")]
+
+
+def figure_r(s: Settings):
+    rows = []
+    for part, ids in ((_rss_rows, "R.growth"), (_campaign_rows, "R.campaign")):
+        try:
+            rows += part(s)
+        except Exception as e:  # noqa: BLE001
+            rows.append(na(ids, part.__name__.strip("_").replace("_", " "), "-",
+                           f"{type(e).__name__}: {e}"))
     return rows
 
 
@@ -704,7 +800,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -716,7 +812,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -729,7 +825,7 @@ def main(argv=None):
         if path not in sys.path:
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
-               "M": figure_m, "N": figure_n}
+               "M": figure_m, "N": figure_n, "R": figure_r}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]
@@ -759,6 +855,8 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    # this checkout's project before an installed one (the import below comes first)
+    sys.path.insert(0, str(REPO))
     # pythonfmu's binaries can abort the interpreter's teardown once all is written
     from orchestrator.slave import exit_without_teardown
     exit_without_teardown(main())
