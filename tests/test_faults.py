@@ -105,7 +105,9 @@ def _rss_kib():
 def test_fifty_runs_in_one_process_leave_nothing_and_do_not_grow(fmu_dir):
     """Each FMU file is unpacked once per process (then reused) and removed at exit;
     fifty short Case 2 runs add no folder after the first and grow the RSS by less
-    than 10 % after the first ten (measured here: 3 %, about 75 KiB a run)."""
+    than 10 % after the first ten (measured here: 7 %, the warm-up of the first 50
+    runs, which instances reused or fresh both show; bench figure R measures the
+    growth after it)."""
     system = load(SCENARIOS / "case2.toml", fmu_dir)
     rss = []
     folders = []
