@@ -204,3 +204,22 @@ def test_each_instantiation_of_our_fmus_leaves_no_class_behind(fmu_paths):
         counts.append((len(classes), sys.getrefcount(entry.__dict__)))
     assert [c for c, _ in counts] == [1] * 5
     assert len({r for _, r in counts}) == 1, counts
+
+
+def test_after_fatal_the_instance_is_dropped_and_the_next_run_is_fresh(fmu_dir):
+    """The controller refuses input_interpolation = 3 with fmi2Fatal: that instance
+    is dropped with no further call (FMI: none is allowed, not even free), none of
+    the run's instances is kept, and the next run's fresh instances give the rows of
+    instances made for it."""
+    system = load(SCENARIOS / "case2.toml", fmu_dir)
+    failing = Master(apply_overrides(system, stop_time=0.02,
+                                     values={"controller.input_interpolation": 3}))
+    result = failing.run()
+    assert result.error is not None and "returned fatal" in str(result.error)
+    controller = failing.slaves["controller"]
+    assert controller._fatal and controller._fmu is None
+    assert pool.idle() == 0
+    rows, slaves = _run(system, stop_time=0.02)
+    assert all(slaves[n] is not failing.slaves[n] for n in system.components)
+    fresh, _ = _run(system, reuse=False, stop_time=0.02)
+    _same_rows(rows, fresh)
