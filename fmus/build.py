@@ -267,7 +267,8 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             model, type(slave).description, list(slave.vars.values()), slave.declared,
             core_name))
         try:
-            FmuBuilder.build_FMU(staged, dest=fmu, project_files=[staged_core, staged_model],
+            FmuBuilder.build_FMU(staged, dest=fmu,
+                                 project_files=[staged_core, staged_model],
                                  documentation_folder=docs)
         finally:
             _forget(staged.stem, staged_model.stem, core_name)

@@ -200,7 +200,8 @@ def test_each_instantiation_of_our_fmus_leaves_no_class_behind(fmu_paths):
         gc.collect()
         entry = sys.modules[name.strip()]
         classes = [o for o in gc.get_objects() if isinstance(o, type)
-                   and o.__name__ == "Disturbance" and o.__module__.startswith(entry.__name__)]
+                   and o.__name__ == "Disturbance"
+                   and o.__module__.startswith(entry.__name__)]
         counts.append((len(classes), sys.getrefcount(entry.__dict__)))
     assert [c for c, _ in counts] == [1] * 5
     assert len({r for _, r in counts}) == 1, counts
