@@ -26,7 +26,7 @@ import time
 import traceback
 from pathlib import Path
 
-from .recording import write
+from .recording import ResultFile
 
 #: Modules that add sub-commands to this command line (``add_commands(sub)``) and may
 #: report a result of ``run`` (``report_run(...)``): imported by :func:`build_parser`
@@ -134,19 +134,20 @@ def _check_plot(plot, protect, *outputs):
         raise OutputError(f"--plot {plot}: is a folder, not a file")
 
 
-def _minimum_csv_bytes(system):
-    """The least the result CSV takes: its rows times its columns at 4 bytes each."""
-    from .scenario import _model_description
+def _minimum_csv_bytes(system, out):
+    """The least the result CSV takes: its rows times its columns at 4 bytes each
+    (a Parquet file is compressed: no least size)."""
+    from .scenario import _model_description, recorded
     from .timegrid import StepGrid
+    if Path(out).suffix.lower() == ".parquet":
+        return 0
     exp = system.experiment
-    rows = StepGrid.of(exp.start_time, exp.stop_time, exp.step).n_steps + 1
-    if system.record is not None:
-        columns = 1 + len(system.record)
-    else:
-        columns = 1 + sum(
-            sum(v.causality == "output" for v in _model_description(c.fmu, n).modelVariables)
-            for n, c in system.components.items())
-    return rows * columns * 4
+    n, every = StepGrid.of(exp.start_time, exp.stop_time, exp.step).n_steps, \
+        system.record_interval
+    rows = n // every + 1 + (n % every != 0)        # and the last point
+    outputs = {n: [v.name for v in _model_description(c.fmu, n).modelVariables
+                   if v.causality == "output"] for n, c in system.components.items()}
+    return rows * (1 + len(recorded(system, outputs))) * 4
 
 
 def _stop_on_signals():
@@ -160,6 +161,26 @@ def _stop_on_signals():
         stand_in.exit_status = None
         return nullcontext(stand_in)
     return handler()
+
+
+#: ``run`` keeps this much of a result's rows in memory for its report (metrics and
+#: figure), the first rows; every row goes to the result file as the run goes
+REPORT_BYTES = 16 * 1024 * 1024
+
+
+def _metadata(args, scenario, scenario_id, values, result):
+    """The JSON beside a result of ``run``."""
+    text = scenario.read_text(encoding="utf-8", errors="replace") \
+        if scenario.suffix == ".toml" else None
+    return {"scenario": scenario_id, "scenario_text": text, "variant": args.variant,
+            "overrides": dict(stop_time=args.stop_time, step=args.step,
+                              algorithm=args.algorithm, set=values),
+            "order": list(result.order), "wall_time_s": result.wall_time,
+            "recorded": "one row at the start time and one per communication point "
+                        "(every interval-th and the last, with [recording] interval), "
+                        "read after the exchange of that point",
+            "error": None if result.error is None else str(result.error),
+            "terminated": result.terminated}
 
 
 def cmd_run(args):
@@ -207,7 +228,7 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
                     for n, c in system.components.items()]
         protect += [(v.fmu, f"the FMU of variant {label}")
                     for label, v in system.variants.items() if v.fmu is not None]
-        check_output(out, protect, _minimum_csv_bytes(system))
+        check_output(out, protect, _minimum_csv_bytes(system, out))
         _check_plot(args.plot, protect, out)
         if default_output and not args.force:
             check_provenance(out, scenario_id)
@@ -215,34 +236,25 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
         return _fail(str(e))
     with _stop_on_signals() as stop:
         try:
-            result = Master(system, progress=_progress()).run()
+            with ResultFile(out) as sink:
+                result = Master(system, progress=_progress(), sinks=[sink],
+                                keep_bytes=REPORT_BYTES).run()
+                if sink.failure is not None:
+                    return _fail(f"{sink.failure} (the run stopped there)")
+                if not result.n_rows:
+                    reason = result.error or "the run stopped before its first row"
+                    return _fail(f"{reason} (no result written: the run has no rows)")
+                out, meta = sink.commit(_metadata(args, scenario, scenario_id, values,
+                                                  result),
+                                        replace_other=not default_output or args.force)
         except (ScenarioError, AlgebraicLoopError) as e:
             return _fail(str(e))
-        rows = result.rows
-        if rows is None or len(rows) == 0:
-            reason = result.error or "the run stopped before its first row"
-            return _fail(f"{reason} (no result written: the run has no rows)")
-        try:
-            text = scenario.read_text(encoding="utf-8", errors="replace") \
-                if scenario.suffix == ".toml" else None
-            out, meta = write(out, rows, {
-                "scenario": scenario_id,
-                "scenario_text": text,
-                "variant": args.variant,
-                "overrides": dict(stop_time=args.stop_time, step=args.step,
-                                  algorithm=args.algorithm, set=values),
-                "order": list(result.order), "wall_time_s": result.wall_time,
-                "recorded": "one row at the start time and one per communication "
-                            "point, read after the exchange of that point",
-                "error": None if result.error is None else str(result.error),
-                "terminated": result.terminated},
-                replace_other=not default_output or args.force)
         except WriteConflict as e:
             return _fail(str(e))
         except OutputError as e:
             return _fail(f"{e} (the run itself ended"
                          + (f" with: {result.error})" if result.error else " fine)"))
-        print(f"wrote {out} ({len(rows)} rows, {result.wall_time:.1f} s, order "
+        print(f"wrote {out} ({result.n_rows} rows, {result.wall_time:.1f} s, order "
               f"{' -> '.join(result.order)}) and {meta}")
     if result.error is not None:
         code = _fail(str(result.error))
@@ -256,6 +268,10 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
         changed.append("--step")
     if args.algorithm is not None:
         changed.append("--algorithm")
+    rows = result.rows
+    if len(rows) < result.n_rows:
+        print(f"note: what follows is of the first {len(rows)} rows (to t="
+              f"{rows['time'][-1]:.9g} s), those kept in memory; every row is in {out}")
     return _report(rows, name, args.plot, f"{name}"
                    + (f" [variant {args.variant}]" if args.variant else "")
                    + ": co-simulation", controller, _units(system), changed)
@@ -487,9 +503,11 @@ def build_parser(prog=None):
                      help="override the master algorithm")
     run.add_argument("--set", action="append", metavar="COMP.VAR=VALUE",
                      help="set a parameter or start value (repeatable)")
-    run.add_argument("--output-file", help="result CSV (default: results/<scenario>.csv, "
+    run.add_argument("--output-file", help="result CSV, or Parquet for a .parquet name "
+                                           "(default: results/<scenario>.csv, "
                                            "refused if a result of another scenario "
-                                           "file is there; see --force)")
+                                           "file is there; see --force); written as "
+                                           "the run goes")
     run.add_argument("--force", action="store_true",
                      help="replace the default output even if another scenario file "
                           "wrote it")

@@ -54,7 +54,11 @@ Recording (:mod:`orchestrator.recording`) sees one row at the start, after
 initialization and the exchange, and one per communication point, after the
 exchange of that point: outputs are read after every input of that point is set
 (with ``feedthrough = false``: every output, the recorded ones too, before any input
-is set, as libcosim's observer sees them).
+is set, as libcosim's observer sees them). With ``record_interval`` n only every
+n-th point is recorded, and the last (the stop time, or the point where an FMU's
+terminate request ended the run). The rows fill a bounded buffer that goes to the
+Master's ``sinks`` whenever it is full and at the end of the run, however it ended;
+the compiled loop is never handed more steps than the buffer has room for rows.
 """
 
 import ctypes
@@ -68,8 +72,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import stepper
-from .recording import Recorder
-from .scenario import fmi_value
+from .recording import OutputError, Recorder
+from .scenario import fmi_value, recorded
 from .slave import FMUError, claim_logger, slave as load_slave
 from .system import Connection, System
 from .timegrid import StepGrid
@@ -90,6 +94,9 @@ class RunResult:
     order: tuple              # the stepping and exchange order used
     wall_time: float
     terminated: str | None = None   # an FMU asked to end the run early: who, when, why
+    #: the rows recorded in all (``rows`` holds the first of them when the Master
+    #: keeps only ``keep_bytes`` of rows; every one went to its sinks)
+    n_rows: int | None = None
 
 
 def _output_dependencies(md):
@@ -671,8 +678,11 @@ class stop_on_signals:
 
 
 class Master:
-    """Runs one System. A :class:`~orchestrator.recording.Recorder` keeps the rows;
-    ``progress(k, n)`` is called every ``progress_every`` base steps and at the end.
+    """Runs one System. A :class:`~orchestrator.recording.Recorder` passes the rows
+    to ``sinks`` (e.g. a :class:`~orchestrator.recording.ResultFile`) a chunk at a
+    time and keeps the first ``keep_bytes`` of them (None: every row) for
+    ``RunResult.rows``; ``progress(k, n)`` is called every ``progress_every`` base
+    steps and at the end.
 
     Each base step runs a precompiled list of operations (set, step, get), derived
     once per pattern of due components from the exchange plan by following which
@@ -688,11 +698,14 @@ class Master:
     #: component's set before its next step, not at the exchange (False: at once)
     defer_sets = True
 
-    def __init__(self, system: System, progress=None, compiled_loop=True):
+    def __init__(self, system: System, progress=None, compiled_loop=True, sinks=(),
+                 keep_bytes=None):
         self.system = system
         self.compiled_loop = compiled_loop   # False: the Python loop, the reference
         self.loop_used = None
         self.progress = progress
+        self.sinks = tuple(sinks)            # where the rows go as the run goes
+        self.keep_bytes = keep_bytes         # of them kept for RunResult.rows (None: all)
         self.slaves = {}
         self.recorder = None
         self.time = None
@@ -719,7 +732,7 @@ class Master:
                               + (f": {detail}" if detail else ""))
             else:
                 error = e
-        except MasterError as e:
+        except (MasterError, OutputError) as e:
             error = e
         except KeyboardInterrupt:
             at = "" if self.time is None else f" at t={self.time:.9g} s"
@@ -728,9 +741,16 @@ class Master:
             _running.discard(self)
             for slave in self.slaves.values():
                 slave.free()
-        rows = self.recorder.result() if self.recorder else None
-        return RunResult(rows, error, order, wallclock.perf_counter() - started,
-                         terminated)
+        if self.recorder is None:
+            return RunResult(None, error, order, wallclock.perf_counter() - started,
+                             terminated, 0)
+        try:            # the rows of the last chunk, however the run ended
+            self.recorder.finish()
+        except OutputError as e:
+            error = error or e
+        return RunResult(self.recorder.result(), error, order,
+                         wallclock.perf_counter() - started, terminated,
+                         self.recorder.count)
 
     # -- setup -------------------------------------------------------------------
 
@@ -767,7 +787,7 @@ class Master:
         names = list(sys_.components)
         outputs = {n: [v.name for v in s.model_description.modelVariables
                        if v.causality == "output"] for n, s in self.slaves.items()}
-        record = sys_.record or tuple(f"{n}.{v}" for n in names for v in outputs[n])
+        record = recorded(sys_, outputs)
         record_index = [tuple(item.split(".", 1)) for item in record]
         planned_gets = {n: [] for n in names}                 # blocks in plan order
         for kind, name, variables in self.exchange:
@@ -890,9 +910,10 @@ class Master:
         self.reads_of = {n: {(n, v) for b in layout[n] for v in b} for n in names}
 
         self.record_slots = [self.slot[key] for key in record_index]
-        self.recorder = Recorder(("time",) + tuple(record), self.grid.n_steps + 1,
+        self.recorder = Recorder(("time",) + tuple(record),
                                  types=[np.float64] + [COLUMN_TYPE[kind] for kind, _
-                                                       in self.record_slots])
+                                                       in self.record_slots],
+                                 sinks=self.sinks, keep_bytes=self.keep_bytes)
         self.recorder.bind(self.record_slots, self.bus.arrays)
 
     # -- the schedule of one base step ---------------------------------------------
@@ -1072,6 +1093,7 @@ class Master:
         """The readable reference of the step loop (csrc/stepper.c is its twin)."""
         grid = self.grid
         sample, progress, every = self.recorder.sample, self.progress, self.progress_every
+        record_every, last = self.system.record_interval, grid.n_steps
         real = memoryview(self.bus.arrays["Real"])      # sum() of it: the fastest test
         for k in range(grid.n_steps):
             if self.stop_requested:
@@ -1088,7 +1110,8 @@ class Master:
             total = sum(real)
             if total - total != 0.0:            # a NaN or an inf somewhere (or overflow)
                 self._refuse_non_finite()
-            sample(self.time)
+            if (k + 1) % record_every == 0 or k + 1 == last:
+                sample(self.time)
             if progress and ((k + 1) % every == 0 or k + 1 == grid.n_steps):
                 progress(k + 1, grid.n_steps)
             current = advance(current)
@@ -1148,8 +1171,6 @@ class Master:
         """The step loop in C, a chunk of ``progress_every`` steps per call; back in
         Python between chunks (signals, progress) and at any status but fmi2OK."""
         grid, rec = self.grid, self.recorder
-        if len(rec.buffer) < rec.count + grid.n_steps:
-            rec.reserve(rec.count + grid.n_steps)
         real, integer = self.bus.arrays["Real"], self.bus.arrays["Integer"]
         columns = {"Real": ([], []), "Integer": ([], [])}
         for column, (kind, i) in enumerate(self.record_slots, start=1):
@@ -1166,18 +1187,19 @@ class Master:
             n_record_real=len(columns["Real"][0]),
             record_int=_c_longs(columns["Integer"][0], keep),
             record_int_column=_c_longs(columns["Integer"][1], keep),
-            n_record_int=len(columns["Integer"][0]))
+            n_record_int=len(columns["Integer"][0]),
+            record_every=self.system.record_interval, n_steps=grid.n_steps)
         current, k, op = c_int(0), ctypes.c_long(0), c_int(0)
-        row = ctypes.c_long(rec.count)
+        row = ctypes.c_long(rec.held)
         refs = [ctypes.byref(x) for x in (run, current, k, op, row)]
         n, every = grid.n_steps, self.progress_every
         while k.value < n:
             if self.stop_requested:
                 raise MasterError(f"{self.stop_requested} at t={grid.time(k.value):.9g} s")
-            end = min(n, (k.value // every + 1) * every)
-            status = library.stepper_run_steps(refs[0], schedules, refs[1], refs[2], end,
-                                               refs[3], refs[4])
-            rec.count = row.value
+            status = library.stepper_run_steps(refs[0], schedules, refs[1], refs[2],
+                                               self._chunk_end(k.value), refs[3], refs[4])
+            rec.added(row.value - rec.held)    # a full buffer goes to the sinks
+            row.value = rec.held
             self.time = grid.time(k.value)
             if status == stepper.NON_FINITE:      # C found one with isfinite()
                 self.time = grid.time(k.value + 1)
@@ -1199,6 +1221,14 @@ class Master:
                     slave.check(0, "an FMI call")
             if self.progress:
                 self.progress(k.value, n)
+
+    def _chunk_end(self, k):
+        """Where the C loop's call from base step ``k`` ends: at the next progress
+        point, or the last, or before it records more rows than the buffer has
+        room for (the room-th next multiple of the recording interval)."""
+        every, n = self.system.record_interval, self.grid.n_steps
+        return min(n, (k // self.progress_every + 1) * self.progress_every,
+                   (k // every + self.recorder.room) * every)
 
     def _compiled_status(self, status, op, k):
         """Report the FMI status the C loop stopped at, as the Python loop would:

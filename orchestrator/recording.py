@@ -1,20 +1,26 @@
 """Recording: what is kept of a run.
 
 A :class:`Recorder` is a master observer: it receives the column names, then one row
-at the start time and one per communication point (values read after the exchange of
-that point), and keeps them in memory, so that a run stopped by an error still has
-every row before it. :func:`write` saves a result as CSV (``fmpy.util.read_csv``
-reads it back) with a JSON file of metadata beside it.
+at the start time and one per recorded communication point (values read after the
+exchange of that point) into a bounded buffer (:data:`CHUNK_BYTES`), and hands each
+full buffer, a chunk, to its sinks as the run goes, so that memory does not grow
+with the run's length and a run stopped by an error still has every row before it.
+It keeps the first rows (all of them by default) for ``RunResult.rows``.
+:class:`ResultFile` is the sink that writes a result file: CSV (``fmpy.util.read_csv``
+reads it back) or Parquet, with a JSON file of metadata beside it; :func:`write`
+writes a whole result at once the same way.
 
 Writing never loses or mixes results: :func:`check_output` refuses, before a run,
 an output that is a folder, not a regular file, not writable, the CSV's own
 metadata file, or a file given in ``protect`` (the scenario, an FMU), or a result
 that is certain to exceed the process's file-size limit; :func:`check_provenance`
-refuses to replace a result another scenario wrote. :func:`write` writes each file
-to a temporary file in the same folder and renames it into place (a reader sees
-the old file or the new one, never a part), holding an exclusive lock on the
-folder (``fcntl.flock``) so that concurrent runs replace the pair CSV + JSON one
-after the other, with SIGINT and SIGTERM held back until both are in place.
+refuses to replace a result another scenario wrote. The rows go into a temporary
+file in the same folder, and when the run has ended (however it ended) it is
+renamed into place (a reader sees the old file or the new one, never a part),
+holding an exclusive lock on the folder (``fcntl.flock``) so that concurrent runs
+replace the pair result + JSON one after the other, with SIGINT and SIGTERM held
+back until both are in place. A process killed outright (SIGKILL) leaves its
+temporary file (``.<name>.<random>.tmp``) beside the output, the old result intact.
 """
 
 import contextlib
@@ -31,49 +37,71 @@ from pathlib import Path
 import numpy as np
 
 
+#: The recorder's buffer: at most this many bytes of rows (8 per value) before they
+#: go to the sinks, so that a run's memory does not grow with its length.
+CHUNK_BYTES = 4 * 1024 * 1024
+#: ... and at most this many rows (and at least the smaller number)
+CHUNK_ROWS = (16, 65536)
+
+
+def chunk_rows(n_columns):
+    """The rows of one chunk of a recording of ``n_columns`` columns."""
+    return max(CHUNK_ROWS[0], min(CHUNK_ROWS[1], CHUNK_BYTES // (8 * max(n_columns, 1))))
+
+
 class Recorder:
-    """Rows in one float64 array allocated for the whole run (Integer and Boolean
-    values are exact in a double), and String values in lists.
+    """Rows in a bounded float64 buffer (Integer and Boolean values are exact in a
+    double), String values in lists, passed on a chunk at a time.
 
     The master binds it to its bus (:meth:`bind`: where each column's value lives)
-    and calls :meth:`sample` once per communication point; :meth:`row` adds a row of
-    given values. :meth:`result` is a structured view of the rows so far (no copy
-    when every column is a float64; else typed columns: ``types``, one numpy type
-    per column, int32 for Integer and Enumeration, bool for Boolean, object for
-    String, as FMPy's results have them)."""
+    and calls :meth:`sample` once per recorded point; :meth:`row` adds a row of given
+    values. Once the buffer holds :func:`chunk_rows` rows, :meth:`flush` hands them,
+    as a structured array (``types``: one numpy type per column, int32 for Integer
+    and Enumeration, bool for Boolean, object for String, as FMPy's results have
+    them), to each sink (``sink.write(chunk)``; ``sink.begin(dtype)`` first) and
+    keeps a copy of the first ``keep_bytes`` of rows (None: every row) for
+    :meth:`result`. :meth:`finish` flushes the rest; ``count`` is the rows
+    recorded in all."""
 
-    def __init__(self, columns, capacity=0, types=None):
+    def __init__(self, columns, types=None, sinks=(), keep_bytes=None):
         self.columns = tuple(columns)
         self.types = tuple(types) if types is not None else \
             (np.float64,) * len(self.columns)
         if len(self.types) != len(self.columns):
             raise ValueError("one type per column")
-        self.buffer = np.empty((max(capacity, 1), len(self.columns)))
-        self.count = 0
+        self.dtype = np.dtype(list(zip(self.columns, self.types)))
+        self.buffer = np.empty((chunk_rows(len(self.columns)), len(self.columns)))
+        self.held = 0                   # rows in the buffer
+        self.flushed = 0                # rows handed on before them
+        self.keep = None if keep_bytes is None else \
+            keep_bytes // (8 * max(len(self.columns), 1))
+        # the rows kept: copies of the chunks (every row), or the first rows in one
+        # array of their bound (pages untouched until rows arrive: no memory before)
+        self.kept = [] if self.keep is None else [np.empty(self.keep, self.dtype)]
         self._sources = []
         self._strings = []              # (column, the bus's list, its slot)
         self.strings = {j: [] for j, t in enumerate(self.types) if t is object}
+        self.sinks = tuple(sinks)
+        for sink in self.sinks:
+            sink.begin(self.dtype)
         self.error = None
 
-    def _grow(self):
-        self.reserve(2 * len(self.buffer))
+    @property
+    def count(self):
+        return self.flushed + self.held
 
-    def reserve(self, rows):
-        """Room for ``rows`` rows in all (the rows so far are kept)."""
-        if rows > len(self.buffer):
-            bigger = np.empty((rows, len(self.columns)))
-            bigger[:self.count] = self.buffer[:self.count]
-            self.buffer = bigger
+    @property
+    def room(self):
+        """Rows the buffer takes before the next flush (at least 1)."""
+        return len(self.buffer) - self.held
 
     def row(self, values):
-        if self.count == len(self.buffer):
-            self._grow()
         numbers = [float("nan") if j in self.strings else v
                    for j, v in enumerate(values)]
-        self.buffer[self.count] = numbers
+        self.buffer[self.held] = numbers
         for j in self.strings:
             self.strings[j].append(values[j])
-        self.count += 1
+        self.added(1)
 
     def bind(self, slots, arrays):
         """Column j + 1 is ``arrays[kind][i]`` for slots[j] = (kind, i) (a String
@@ -100,37 +128,87 @@ class Recorder:
 
     def sample(self, time):
         """One row: the time and the bound values as they are now."""
-        if self.count == len(self.buffer):
-            self._grow()
-        row = self.buffer[self.count]
+        row = self.buffer[self.held]
         row[0] = time
         for array, index, columns in self._sources:
             row[columns] = array[index]
         for column, strings, i in self._strings:
             self.strings[column].append(strings[i])
-        self.count += 1
+        self.added(1)
+
+    def added(self, rows):
+        """``rows`` more rows are in the buffer (the compiled loop writes them there
+        itself); a full buffer is flushed."""
+        self.held += rows
+        if self.held == len(self.buffer):
+            self.flush()
 
     def stop(self, error):
         self.error = error
 
-    def result(self):
-        """The rows so far as a structured array, one field per column of its type
-        (a view of the buffer, no copy, when every column is a float64)."""
+    def _chunk(self):
+        """The buffer's rows as a structured array (a view, no copy, when every
+        column is a float64)."""
+        n = self.held
         if all(t is np.float64 for t in self.types):
-            dtype = np.dtype([(name, np.float64) for name in self.columns])
-            return np.ascontiguousarray(self.buffer[:self.count]).view(dtype).reshape(-1)
-        dtype = np.dtype(list(zip(self.columns, self.types)))
-        out = np.empty(self.count, dtype)
+            return self.buffer[:n].view(self.dtype).reshape(-1)
+        out = np.empty(n, self.dtype)
         for j, (name, t) in enumerate(zip(self.columns, self.types)):
             if t is object:
-                column = np.empty(self.count, object)
-                column[:] = self.strings[j][:self.count]
+                column = np.empty(n, object)
+                column[:] = self.strings[j][:n]
                 out[name] = column
             elif t is np.bool_:
-                out[name] = self.buffer[:self.count, j] != 0.0
+                out[name] = self.buffer[:n, j] != 0.0
             else:
-                out[name] = self.buffer[:self.count, j]
+                out[name] = self.buffer[:n, j]
         return out
+
+    def _wanted(self):
+        """How many of the buffer's rows are kept."""
+        if self.keep is None:
+            return self.held
+        return max(0, min(self.held, self.keep - self.flushed))
+
+    def flush(self):
+        """The buffer's rows to the sinks (and the kept rows); the buffer empty."""
+        if not self.held:
+            return
+        chunk = self._chunk()
+        for sink in self.sinks:
+            sink.write(chunk)
+        self._keep(chunk)
+        self.flushed += self.held
+        self.held = 0
+        for strings in self.strings.values():
+            strings.clear()
+
+    def finish(self):
+        """Flush what the buffer holds (at the end of a run, however it ended)."""
+        self.flush()
+
+    @property
+    def complete(self):
+        """True if :meth:`result` holds every row recorded."""
+        return self.keep is None or self.count <= self.keep
+
+    def _keep(self, chunk):
+        wanted = self._wanted()
+        if not wanted:
+            return
+        if self.keep is None:
+            self.kept.append(chunk[:wanted].copy())
+        else:
+            self.kept[0][self.flushed:self.flushed + wanted] = chunk[:wanted]
+
+    def result(self):
+        """The rows kept as a structured array, one field per column of its type
+        (call :meth:`finish` first: the rows still in the buffer are not in it)."""
+        if self.keep is not None:
+            return self.kept[0][:min(self.flushed, self.keep)]
+        if len(self.kept) > 1:      # one array from now on: not held twice
+            self.kept = [np.concatenate(self.kept)]
+        return self.kept[0] if self.kept else np.empty(0, self.dtype)
 
 
 def versions():
@@ -169,8 +247,10 @@ def _literals(column):
 #: Below this many values a table is written by _literals alone: importing pyarrow
 #: (0.1 s) would cost more than its formatter saves (about 0.7 us a float).
 _ARROW_FROM = 50_000
-#: Rows formatted at once by the Arrow path: its text is never held whole.
-_ARROW_ROWS = 4096
+#: Rows formatted at once by the Arrow path: its text is never held whole, and
+#: Arrow's memory pool keeps what a block took (46 columns: 17 MB at 1024 rows, 46
+#: MB at 4096, as fast).
+_ARROW_ROWS = 1024
 
 
 def _float_texts(column):
@@ -218,16 +298,87 @@ def _lines(result):
         yield "\n".join(rows) + "\n"
 
 
+def _header(names):
+    return ",".join(f'"{n}"' for n in names) + "\n"
+
+
+class _CsvFormat:
+    """Rows appended to a CSV file as :func:`write_csv` lays them out: the text of a
+    chunk does not depend on where the chunks begin (tests/test_recording.py)."""
+
+    def __init__(self, path, dtype):
+        self.file = open(path, "w")
+        self.file.write(_header(dtype.names))
+
+    def write(self, chunk):
+        self.file.writelines(_lines(chunk))
+
+    def close(self):
+        self.file.close()
+
+
+#: a result column's Arrow type, by its numpy kind (object: a String)
+_ARROW_TYPES = {"f": "float64", "i": "int32", "u": "int32", "b": "bool_", "O": "string"}
+
+
+class _ParquetFormat:
+    """Rows appended to a Parquet file, one row group per chunk, each column of its
+    type (float64, int32, bool, string)."""
+
+    def __init__(self, path, dtype):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        self.pa = pa
+        self.schema = pa.schema([(n, getattr(pa, _ARROW_TYPES[dtype[n].kind])())
+                                 for n in dtype.names])
+        self.writer = pq.ParquetWriter(path, self.schema)
+
+    def write(self, chunk):
+        pa = self.pa
+        columns = [pa.array(chunk[f.name].tolist() if f.type == pa.string()
+                            else chunk[f.name], f.type) for f in self.schema]
+        self.writer.write_table(pa.Table.from_arrays(columns, schema=self.schema))
+
+    def close(self):
+        self.writer.close()
+
+
 def write_csv(path, result):
     """A structured array as CSV in the layout of ``fmpy.util.write_csv`` (quoted
     header, one row per line), each value as :func:`_literals` writes it, without
     FMPy's per-element indexing. ``fmpy.util.read_csv`` reads it back when it has
     no String column (FMPy 0.3.32 reads every field as a number); :func:`read_csv`
     reads any of ours with each column's type."""
-    names = result.dtype.names
-    with open(path, "w") as f:
-        f.write(",".join(f'"{n}"' for n in names) + "\n")
-        f.writelines(_lines(result))
+    f = _CsvFormat(path, result.dtype)
+    try:
+        f.write(result)
+    finally:
+        f.close()
+
+
+def read_parquet(path):
+    """A result Parquet file of ours back as a structured array with each column's
+    type (as :func:`read_csv` gives a CSV's)."""
+    import pyarrow.parquet as pq
+    table = pq.read_table(path)
+    kinds = {"double": np.float64, "int32": np.int32, "bool": np.bool_,
+             "string": object, "large_string": object}
+    types = [kinds.get(str(f.type), np.float64) for f in table.schema]
+    out = np.empty(table.num_rows, np.dtype(list(zip(table.column_names, types))))
+    for name, t in zip(table.column_names, types):
+        values = table[name].to_numpy(zero_copy_only=False)
+        if t is object:
+            column = np.empty(len(values), object)
+            column[:] = list(values)
+            values = column
+        out[name] = values
+    return out
+
+
+def read_result(path):
+    """A result file of ours (.parquet or CSV) as a structured array."""
+    return read_parquet(path) if Path(path).suffix.lower() == ".parquet" \
+        else read_csv(path)
 
 
 _WHOLE = re.compile(r"[+-]?[0-9]+")
@@ -439,18 +590,23 @@ def _umask():
     return mask
 
 
+def _settle(path):
+    """A written file flushed to disk, with the permissions a new file gets."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.chmod(path, 0o666 & ~_umask())
+
+
 def _write_temporary(folder, name, fill):
     """A new file in ``folder`` filled by ``fill(path)``, flushed to disk; its path."""
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
     os.close(fd)
     try:
         fill(tmp)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.chmod(tmp, 0o666 & ~_umask())
+        _settle(tmp)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -467,71 +623,146 @@ def _conflict_path(csv):
 
 
 def column_types(result):
-    """{column: "Real" | "Integer" | "Boolean" | "String"} of a result, as the JSON
-    beside its CSV lists them (an Enumeration's values are Integers)."""
+    """{column: "Real" | "Integer" | "Boolean" | "String"} of a result (or of its
+    dtype), as the JSON beside its CSV lists them (an Enumeration's values are
+    Integers)."""
+    dtype = getattr(result, "dtype", result)
     kinds = {"f": "Real", "i": "Integer", "u": "Integer", "b": "Boolean"}
-    return {name: kinds.get(result.dtype[name].kind, "String")
-            for name in result.dtype.names}
+    return {name: kinds.get(dtype[name].kind, "String") for name in dtype.names}
 
 
-def write(path, result, metadata, replace_other=True):
-    """``path`` (CSV) and ``path`` with suffix .json; returns both paths.
-
-    Atomic per file (temporary file in the same folder, then os.replace), the pair
-    under an exclusive lock of the folder, SIGINT/SIGTERM held back meanwhile. With
-    ``replace_other=False`` a result there that another scenario (``metadata
-    ["scenario"]``) wrote is kept: this one goes to ``<stem>.<pid>-<n>.csv`` and
-    WriteConflict says so. A failure to write (a full disk, the file-size limit) is
-    an OutputError naming the file; what was there before is left as it was."""
-    csv, meta = output_paths(path)
+def _refuse_own_metadata(csv, meta):
     if csv.suffix.lower() == ".json" or _same(csv, meta):
         raise OutputError(f"{csv}: the CSV would be its own metadata file {meta.name}; "
                           "give a .csv name")
-    try:
-        csv.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise OutputError(f"{csv}: cannot make the folder {csv.parent}: "
-                          f"{e.strerror}") from None
-    text = json.dumps({**metadata, "columns": column_types(result),
-                       "versions": versions()}, indent=2, default=str)
-    conflict = None
-    with _signals_held():
+
+
+class ResultFile:
+    """A result written as the run goes (a sink of :class:`Recorder`): the rows go,
+    a chunk at a time, into a temporary file in the output's folder (CSV, or Parquet
+    for a ``.parquet`` path), and :meth:`commit` renames it into place with the JSON
+    beside it. Until then the file there is the old one; a run that stopped early is
+    committed as any other (its rows so far); :meth:`discard` (or leaving the
+    ``with`` block without a commit) removes the temporary file. A failure to write
+    (a full disk, the file-size limit) is an OutputError naming the file, kept in
+    :attr:`failure`, and nothing there is replaced."""
+
+    def __init__(self, path):
+        self.path, self.meta = output_paths(path)
+        _refuse_own_metadata(self.path, self.meta)
+        self.parquet = self.path.suffix.lower() == ".parquet"
+        self.dtype = self.format = self.failure = None
+        self.rows, self.done = 0, False
         try:
-            with _folder_lock(csv.parent, csv.name):
-                if not replace_other:
-                    try:
-                        check_provenance(csv, metadata.get("scenario"))
-                    except OutputError as e:
-                        conflict = str(e).split(";")[0]
-                        csv, meta = output_paths(_conflict_path(csv))
-                for p in (csv, meta):
-                    if p.is_dir():
-                        raise OutputError(f"{p}: is a folder, not a file")
-                tmp_csv = _write_temporary(csv.parent, csv.name,
-                                           lambda t: write_csv(t, result))
-                try:
-                    tmp_meta = _write_temporary(
-                        meta.parent, meta.name,
-                        lambda t: Path(t).write_text(text, encoding="utf-8"))
-                except BaseException:
-                    with contextlib.suppress(OSError):
-                        os.unlink(tmp_csv)
-                    raise
-                try:
-                    os.replace(tmp_csv, csv)
-                    os.replace(tmp_meta, meta)
-                except BaseException:
-                    for t in (tmp_csv, tmp_meta):
-                        with contextlib.suppress(OSError):
-                            os.unlink(t)
-                    raise
+            self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as e:
-            raise OutputError(f"{csv}: cannot write the result: "
-                              f"{e.strerror or e}; nothing there was replaced") from None
-    if conflict:
-        raise WriteConflict(f"{conflict}, written meanwhile; this run's result is in "
-                            f"{csv} and {meta}", (csv, meta))
-    return csv, meta
+            raise OutputError(f"{self.path}: cannot make the folder {self.path.parent}: "
+                              f"{e.strerror}") from None
+        try:
+            fd, self.tmp = tempfile.mkstemp(dir=self.path.parent,
+                                            prefix=f".{self.path.name}.", suffix=".tmp")
+            os.close(fd)
+        except OSError as e:
+            self._failed(e)
+
+    def _failed(self, e):
+        self.failure = OutputError(f"{self.path}: cannot write the result: "
+                                   f"{e.strerror or e}; nothing there was replaced")
+        raise self.failure from None
+
+    def begin(self, dtype):
+        self.dtype = dtype
+        try:
+            self.format = (_ParquetFormat if self.parquet else _CsvFormat)(self.tmp, dtype)
+        except OSError as e:
+            self._failed(e)
+
+    def write(self, chunk):
+        if self.failure:
+            raise self.failure
+        try:
+            self.format.write(chunk)
+        except OSError as e:
+            self._failed(e)
+        self.rows += len(chunk)
+
+    def _close(self):
+        if self.format is not None:
+            format, self.format = self.format, None
+            format.close()
+
+    def discard(self):
+        with contextlib.suppress(Exception):
+            self._close()
+        with contextlib.suppress(OSError):
+            os.unlink(self.tmp)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if not self.done:
+            self.discard()
+        return False
+
+    def commit(self, metadata, replace_other=True):
+        """The result and its JSON (``metadata`` with the columns' types and the
+        software versions) in place; returns both paths. Atomic per file, the pair
+        under an exclusive lock of the folder, SIGINT/SIGTERM held back meanwhile.
+        With ``replace_other=False`` a result there that another scenario
+        (``metadata["scenario"]``) wrote is kept: this one goes to
+        ``<stem>.<pid>-<n>.csv`` and WriteConflict says so."""
+        if self.failure:
+            raise self.failure
+        csv, meta = self.path, self.meta
+        text = json.dumps({**metadata, "columns": column_types(self.dtype),
+                           "versions": versions()}, indent=2, default=str)
+        conflict = None
+        with _signals_held():
+            try:
+                with _folder_lock(csv.parent, csv.name):
+                    if not replace_other:
+                        try:
+                            check_provenance(csv, metadata.get("scenario"))
+                        except OutputError as e:
+                            conflict = str(e).split(";")[0]
+                            csv, meta = output_paths(_conflict_path(csv))
+                    self._put_in_place(csv, meta, text)
+            except OSError as e:
+                raise OutputError(f"{csv}: cannot write the result: "
+                                  f"{e.strerror or e}; nothing there was replaced") from None
+        if conflict:
+            raise WriteConflict(f"{conflict}, written meanwhile; this run's result is in "
+                                f"{csv} and {meta}", (csv, meta))
+        return csv, meta
+
+    def _put_in_place(self, csv, meta, text):
+        for p in (csv, meta):
+            if p.is_dir():
+                raise OutputError(f"{p}: is a folder, not a file")
+        self._close()
+        _settle(self.tmp)
+        tmp_meta = _write_temporary(meta.parent, meta.name,
+                                    lambda t: Path(t).write_text(text, encoding="utf-8"))
+        try:
+            os.replace(self.tmp, csv)
+            self.done = True
+            os.replace(tmp_meta, meta)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp_meta)
+            raise
+
+
+def write(path, result, metadata, replace_other=True):
+    """``path`` (CSV, or Parquet for a .parquet name) and ``path`` with suffix .json
+    of a whole result at once, as :class:`ResultFile` writes a streamed one; returns
+    both paths. A failure to write is an OutputError naming the file; what was there
+    before is left as it was."""
+    with _signals_held(), ResultFile(path) as f:
+        f.begin(result.dtype)
+        f.write(result)
+        return f.commit(metadata, replace_other)
 
 
 def numeric(result):
@@ -546,7 +777,9 @@ def numeric(result):
 
 def unqualified(result):
     """The result with columns renamed from "component.variable" to "variable" (the
-    port names plots and metrics use); refuses names that would collide."""
+    port names plots and metrics use); refuses names that would collide. Without a
+    String column it is a view of the result's rows (no copy: a long run's report
+    holds them once), with a dtype of its own."""
     names = [n.partition(".")[2] or n for n in result.dtype.names]
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -562,4 +795,4 @@ def unqualified(result):
     renamed = np.dtype({"names": names, "formats": [d.fields[n][0] for n in d.names],
                         "offsets": [d.fields[n][1] for n in d.names],
                         "itemsize": d.itemsize})
-    return result.copy().view(renamed)
+    return result.view(renamed)

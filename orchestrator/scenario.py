@@ -25,7 +25,10 @@
                                        # component's inputs by name), as fmpy
                                        # simulate --input-file applies it
     [recording]
-    variables = ["plant.phi"]          # default: every output of every component
+    variables = ["plant.phi", "controller.u_*"]  # default: every output; a name, or a
+                                       # glob (fnmatch) over the outputs' names
+    interval = 10                      # a row every 10th base point and the last
+                                       # (default 1: every point)
     [variants.ASTSMC]                  # for comparisons (compare, reproduce)
     component = "controller"           # the component it replaces
     fmu = "ASTSMC.fmu"                 # another FMU: its parameters replace the base's
@@ -58,7 +61,7 @@ DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
 #: none but the default (a --fmu-dir of another folder wins)
 FMU_BUILDS = {"python": DEFAULT_FMU_DIR,
               "native": DEFAULT_FMU_DIR.parent / "fmus-native"}
-#: more base steps than this is refused (the rows are kept in memory)
+#: more base steps than this is refused (a row each: 1e9 rows is a 1 TB CSV)
 MAX_STEPS = 10**9
 INT32 = (-2**31, 2**31 - 1)
 
@@ -446,15 +449,16 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                                   _parameters(spec.get("parameters", {}), where))
 
     recording = _table(data.get("recording", {}), f"{source}:", "[recording]")
-    if set(recording) - {"variables"}:
+    if set(recording) - {"variables", "interval"}:
         raise ScenarioError(f"{source}: [recording] unknown keys "
-                            f"{sorted(set(recording) - {'variables'})}")
+                            f"{sorted(set(recording) - {'variables', 'interval'})}")
     record = recording.get("variables")
+    interval = recording.get("interval", 1)         # check() refuses a bad one
     system = System(name=name, components=components,
                     connections=connections, experiment=experiment,
                     record=(_strings(record, f"{source}: [recording]", "variables")
                             if record is not None else None), source=source,
-                    variants=variants, inputs=inputs)
+                    variants=variants, inputs=inputs, record_interval=interval)
     check(system, descriptions)
     for label in variants:
         check(system.with_variant(label))
@@ -733,6 +737,40 @@ def fmi_value(v, value):
     return value
 
 
+def _is_glob(item):
+    return any(c in item for c in "*?[")
+
+
+def recorded(system: System, outputs, variables=None):
+    """The "component.variable" columns ``system.record`` names (None: every output),
+    each glob (fnmatch over "component.variable") replaced by the outputs it
+    matches, in the order of the components and their outputs, each column once.
+    ``outputs`` is {component: [its outputs]}; ``variables`` ({component: {name:
+    variable}}), when given, is what an exact name must be one of. A glob that
+    matches no output is a ScenarioError naming the file and the glob."""
+    import fnmatch
+    src = system.source
+    every = [f"{n}.{v}" for n in system.components for v in outputs[n]]
+    if system.record is None:
+        return tuple(every)
+    columns = []
+    for item in system.record:
+        if not isinstance(item, str):
+            raise ScenarioError(f"{src}: [recording] {item!r} is not 'component.variable'")
+        if _is_glob(item):
+            matched = fnmatch.filter(every, item)
+            if not matched:
+                raise ScenarioError(f"{src}: [recording] variables: {item!r} matches "
+                                    "no output of any component")
+            columns += matched
+            continue
+        comp, var = _endpoint(item, f"{src}: [recording]")
+        if variables is not None and (comp not in variables or var not in variables[comp]):
+            raise ScenarioError(f"{src}: [recording] no variable {item!r}")
+        columns.append(item)
+    return tuple(dict.fromkeys(columns))
+
+
 def check(system: System, descriptions=None):
     """Raise ScenarioError for anything the master could not run."""
     src = system.source
@@ -803,9 +841,10 @@ def check(system: System, descriptions=None):
                                 f"twice ({targets[key]} and {c})")
         targets[key] = c
     _check_inputs(system, variables)
-    for item in system.record or ():
-        if not isinstance(item, str):
-            raise ScenarioError(f"{src}: [recording] {item!r} is not 'component.variable'")
-        comp, var = _endpoint(item, f"{src}: [recording]")
-        if comp not in variables or var not in variables[comp]:
-            raise ScenarioError(f"{src}: [recording] no variable {item!r}")
+    n = system.record_interval
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_STEPS:
+        raise ScenarioError(f"{src}: [recording] interval must be a whole number of "
+                            f"base points from 1 to {MAX_STEPS:.0e}, not {kind_of(n)}")
+    recorded(system, {n: [v.name for v in md.modelVariables
+                          if v.causality == "output"] for n, md in descriptions.items()},
+             variables)

@@ -242,6 +242,8 @@ def export(system: System, path) -> Path:
         etree.SubElement(master, _q("m", "Order"), component=name)
     for item in system.record or ():
         etree.SubElement(master, _q("m", "Record"), variable=item)
+    if system.record_interval != 1:
+        master.set("recordInterval", str(system.record_interval))
     tables = {}
     for table in system.inputs:
         resource = f"resources/inputs/{table.component}.csv"
@@ -462,6 +464,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
     master = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                        f"[@type='{ANNOTATION}']/m:Master", NS)
     algorithm, order, record, variants, feedthrough = "gauss-seidel", None, None, {}, True
+    interval = 1
     inputs = []
     if master is not None:
         where = f"{source}: annotation {ANNOTATION}"
@@ -469,6 +472,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
             step = _real(master.get("step"), where, "step")
         algorithm = master.get("algorithm", algorithm)
         feedthrough = _boolean(master.get("feedthrough", "true"), where, "feedthrough")
+        interval = _integer(master.get("recordInterval", "1"), where, "recordInterval")
         for m in master.findall("m:Component", NS):
             if m.get("name") not in components:
                 raise ScenarioError(f"{where}: m:Component names no component: "
@@ -515,7 +519,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                     experiment=Experiment(start, stop, step, algorithm, order,
                                           feedthrough),
                     record=record, source=source, variants=variants,
-                    inputs=tuple(inputs), workspace=workspace)
+                    inputs=tuple(inputs), workspace=workspace, record_interval=interval)
     check(system)
     for label in variants:
         check(system.with_variant(label))

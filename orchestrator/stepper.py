@@ -24,7 +24,7 @@ from pathlib import Path
 
 log = logging.getLogger("orchestrator")
 SOURCE = Path(__file__).resolve().parent / "csrc" / "stepper.c"
-ABI_VERSION = 3
+ABI_VERSION = 4
 (STEP, GET_REAL, GET_INT, SET_REAL, SET_INT, LOAD_REAL, LOAD_INT, STEP3, GET_REAL3,
  GET_INT3, SET_REAL3, SET_INT3) = range(12)
 NON_FINITE = -1
@@ -57,7 +57,7 @@ class Run(Structure):
                 ("record_real", POINTER(c_long)), ("record_real_column", POINTER(c_long)),
                 ("n_record_real", c_long),
                 ("record_int", POINTER(c_long)), ("record_int_column", POINTER(c_long)),
-                ("n_record_int", c_long)]
+                ("n_record_int", c_long), ("record_every", c_long), ("n_steps", c_long)]
 
 
 _loaded = []            # [library or None], once per process

@@ -84,10 +84,12 @@ class System:
     components: dict                   # name -> Component, in declaration order
     connections: list
     experiment: Experiment = field(default_factory=Experiment)
-    record: tuple | None = None        # "component.variable"; None: every output
+    record: tuple | None = None        # "component.variable" or fnmatch globs over
+                                       # outputs; None: every output
     source: str = "<python>"           # where the description came from, for messages
     variants: dict = field(default_factory=dict)   # label -> Variant
     inputs: tuple = ()                 # InputTable: unconnected inputs from tables
+    record_interval: int = 1           # a row every n-th base point (and the last)
     #: what the loader unpacked for this system (an SSP's private folder, see
     #: orchestrator.archive.PrivateFolder), shared by every copy made with replace();
     #: close() removes it. ``with ssp.load(path) as system:`` does so on every path.

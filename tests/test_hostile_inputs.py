@@ -535,22 +535,22 @@ def test_write_is_atomic_and_finishes_through_a_second_signal(tmp_path, monkeypa
     out = tmp_path / "r.csv"
     recording.write(out, r, {"n": 1})
     before = out.read_bytes(), out.with_suffix(".json").read_bytes()
-    original = recording.write_csv
+    original = recording._CsvFormat.write
 
-    def failing(path, result):
-        Path(path).write_text('"time","x"\n0.0,')
+    def failing(self, result):
+        self.file.write("0.0,")
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(recording, "write_csv", failing)
+    monkeypatch.setattr(recording._CsvFormat, "write", failing)
     with pytest.raises(recording.OutputError, match="r.csv: cannot write the result: "
                                                     "No space left"):
         recording.write(out, r, {"n": 2})
     assert (out.read_bytes(), out.with_suffix(".json").read_bytes()) == before
     assert sorted(os.listdir(tmp_path)) == ["r.csv", "r.json"]
 
-    def interrupted(path, result):
+    def interrupted(self, result):
         os.kill(os.getpid(), signal.SIGINT)     # held back until the pair is in place
-        original(path, result)
-    monkeypatch.setattr(recording, "write_csv", interrupted)
+        original(self, result)
+    monkeypatch.setattr(recording._CsvFormat, "write", interrupted)
     r["x"] = 7
     # Python's own SIGINT handler, whatever this process inherited: a shell starts a
     # background job (`pytest &`) with SIGINT ignored, and Python then keeps SIG_IGN

@@ -78,9 +78,11 @@ typedef struct {
     long n_record_real;
     const long *record_int, *record_int_column;
     long n_record_int;
+    long record_every;        /* a row after step k if k + 1 is a multiple of it */
+    long n_steps;             /* ... or the last point, k + 1 == n_steps */
 } stepper_run;
 
-int stepper_abi_version(void) { return 3; }
+int stepper_abi_version(void) { return 4; }
 
 static double grid_time(const stepper_run *r, long k)
 {
@@ -171,7 +173,9 @@ static int run_op(const stepper_run *r, const stepper_op *o, long k)
  * did not return fmi2OK (*op is then that call: fmi2Warning means it ran),
  * STEP_FLAGGED when an fmi3DoStep returned fmi3OK with a flag set (the step ran;
  * Python reads the flags), or NON_FINITE when a Real output is NaN or infinite after
- * the exchange of step *k (before its row). *row counts the rows recorded. */
+ * the exchange of step *k (before its row). *row counts the rows recorded (into
+ * r->rows, which Python sizes: it passes a k_end that records no more rows than
+ * the buffer has room for). */
 int stepper_run_steps(const stepper_run *r, const stepper_schedule *schedules,
                       int *current, long *k, long k_end, int *op, long *row)
 {
@@ -191,14 +195,16 @@ int stepper_run_steps(const stepper_run *r, const stepper_schedule *schedules,
                 if (!isfinite(r->real_bus[i]))
                     return NON_FINITE;
         }
-        t = grid_time(r, *k + 1);
-        out = r->rows + (*row) * r->n_columns;
-        out[0] = t;
-        for (i = 0; i < r->n_record_real; i++)
-            out[r->record_real_column[i]] = r->real_bus[r->record_real[i]];
-        for (i = 0; i < r->n_record_int; i++)
-            out[r->record_int_column[i]] = (double)r->int_bus[r->record_int[i]];
-        (*row)++;
+        if ((*k + 1) % r->record_every == 0 || *k + 1 == r->n_steps) {
+            t = grid_time(r, *k + 1);
+            out = r->rows + (*row) * r->n_columns;
+            out[0] = t;
+            for (i = 0; i < r->n_record_real; i++)
+                out[r->record_real_column[i]] = r->real_bus[r->record_real[i]];
+            for (i = 0; i < r->n_record_int; i++)
+                out[r->record_int_column[i]] = (double)r->int_bus[r->record_int[i]];
+            (*row)++;
+        }
         *op = 0;
         *current = s->next;
         (*k)++;
