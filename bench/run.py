@@ -61,6 +61,12 @@ M  a campaign (studies.campaign.run_campaign) of 200 runs of the robustness scen
 E  peak resident memory (ru_maxrss from os.wait4) of A's cold subprocess against the
    size of what it recorded (rows x columns x 8 bytes of the result CSV, read back):
    peak / (3 x data + 200 MB), target <= 1.
+R  streaming recording: peak resident memory (ru_maxrss from os.wait4) of a fresh
+   ``python -m orchestrator run scenarios/case2.toml --stop-time T --output-file
+   <tmp>`` for T = 60, 600 and 6000 s (60 001 to 6 000 001 rows; 6000 s is skipped
+   by ``--quick``): each below 160 MB, and the longest run's peak over the 60 s
+   run's (target <= 1.1: memory does not grow with the run's length). The rows read
+   back from the CSV are counted (n/a if any is missing). Wall times in the JSON.
 N  Case 2 with the native FMUs (fmus/native.py, built here into the run's temporary
    folder with ``build_all(..., native_dir=...)``): warm real-time factor through our
    master (``orchestrator.api.run`` with that FMU folder, after a short warm-up run;
@@ -84,7 +90,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMN"
+FIGURES = "ABCDEMNR"
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
                   for c in ("plant", "controller", "disturbance", "reference")}
@@ -198,16 +204,12 @@ def warm_case2(s: Settings, values=None):
     return wall, result
 
 
-def cold_case2(s: Settings):
-    """A fresh ``python -m orchestrator run`` of Case 2: wall time, peak RSS (bytes)
-    and the recorded result's size (bytes); cached, E reads the same run."""
-    if "cold" in s.cache:
-        return s.cache["cold"]
-    from fmpy.util import read_csv
-    out = s.tmp / "cold" / "case2.csv"
+def fresh_case2(out, stop_time):
+    """``python -m orchestrator run`` of Case 2 over ``stop_time`` in a fresh
+    process writing ``out``: (wall s, peak RSS in bytes, the command), or raise."""
     out.parent.mkdir(parents=True, exist_ok=True)
     command = [sys.executable, "-m", "orchestrator", "run", str(CASE2), "--output-file",
-               str(out), "--stop-time", repr(s.stop_time)]
+               str(out), "--stop-time", repr(stop_time)]
     with open(out.parent / "stdout.txt", "w") as so, open(out.parent / "stderr.txt",
                                                           "w") as se:
         start = time.perf_counter()
@@ -218,10 +220,21 @@ def cold_case2(s: Settings):
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(command[1:4])} exited {proc.returncode}: "
                            + (out.parent / "stderr.txt").read_text().strip()[-300:])
-    log(f"Case 2 in a fresh process: {wall:.1f} s, peak RSS "
+    log(f"Case 2 over {stop_time:g} s in a fresh process: {wall:.1f} s, peak RSS "
         f"{usage.ru_maxrss / 1024:.0f} MB")
+    return wall, usage.ru_maxrss * 1024, command
+
+
+def cold_case2(s: Settings):
+    """A fresh ``python -m orchestrator run`` of Case 2: wall time, peak RSS (bytes)
+    and the recorded result's size (bytes); cached, E reads the same run."""
+    if "cold" in s.cache:
+        return s.cache["cold"]
+    from fmpy.util import read_csv
+    out = s.tmp / "cold" / "case2.csv"
+    wall, peak, command = fresh_case2(out, s.stop_time)
     rows = read_csv(str(out))
-    cold = {"wall_s": wall, "peak_rss_bytes": usage.ru_maxrss * 1024,
+    cold = {"wall_s": wall, "peak_rss_bytes": peak,
             "rows": len(rows), "columns": len(rows.dtype.names),
             "data_bytes": len(rows) * len(rows.dtype.names) * 8,
             "command": " ".join(command)}
@@ -547,6 +560,47 @@ def figure_e(s: Settings):
                 peak / (3 * data + 200 * MB), "x", ("<=", 1.0))]
 
 
+# -- R: peak memory against the run's length (streaming recording) ----------------------
+
+RUN_LENGTHS = (60.0, 600.0, 6000.0)      # s of Case 2; --quick: without the last
+
+
+def _rows_in(path):
+    """The data rows of a result CSV, counted without holding them."""
+    with open(path, "rb") as f:
+        return sum(block.count(b"\n") for block in iter(lambda: f.read(1 << 20), b"")) - 1
+
+
+def figure_r(s: Settings):
+    rows, peaks = [], {}
+    lengths = RUN_LENGTHS[:-1] if s.quick else RUN_LENGTHS
+    for stop_time in lengths:
+        id_, what = f"R.{stop_time:g}", f"Case 2 over {stop_time:g} s (fresh process), peak RSS"
+        out = s.tmp / "r" / f"case2-{stop_time:g}.csv"
+        try:
+            wall, peak, _ = fresh_case2(out, stop_time)
+            n = _rows_in(out)
+            expected = round(stop_time * 1000) + 1
+            out.unlink()
+            if n != expected:
+                raise RuntimeError(f"{n} rows in the CSV, not {expected}")
+        except Exception as e:  # noqa: BLE001
+            rows.append(na(id_, what, "MB", f"{type(e).__name__}: {e}", ("<", 160)))
+            continue
+        peaks[stop_time] = peak
+        s.details.setdefault("R", {})[f"{stop_time:g}"] = {
+            "wall_s": wall, "peak_rss_bytes": peak, "rows": n}
+        rows.append(Row(id_, what, peak / MB, "MB", ("<", 160)))
+    what = f"peak RSS of the longest run / of the {lengths[0]:g} s run"
+    if len(peaks) >= 2 and lengths[0] in peaks:
+        longest = max(peaks)
+        rows.append(Row("R.ratio", f"{what} ({longest:g} s)",
+                        peaks[longest] / peaks[lengths[0]], "x", ("<=", 1.1)))
+    else:
+        rows.append(na("R.ratio", what, "x", "fewer than two runs measured", ("<=", 1.1)))
+    return rows
+
+
 # -- M: campaign throughput on 1 and 2 local workers -------------------------------------
 
 CAMPAIGN = """
@@ -704,7 +758,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -716,7 +770,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -729,7 +783,7 @@ def main(argv=None):
         if path not in sys.path:
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
-               "M": figure_m, "N": figure_n}
+               "M": figure_m, "N": figure_n, "R": figure_r}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]
