@@ -237,10 +237,12 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
     with _stop_on_signals() as stop:
         try:
             with ResultFile(out) as sink:
-                result = Master(system, progress=_progress(), sinks=[sink],
-                                keep_bytes=REPORT_BYTES).run()
-                if sink.failure is not None:
-                    return _fail(f"{sink.failure} (the run stopped there)")
+                master = Master(system, progress=_progress(), sinks=[sink],
+                                keep_bytes=REPORT_BYTES)
+                result = master.run()
+                if sink.failure is not None:        # the run stopped where it failed
+                    return _fail(f"{sink.failure} (the run stopped at t="
+                                 f"{master.time:.9g} s)")
                 if not result.n_rows:
                     reason = result.error or "the run stopped before its first row"
                     return _fail(f"{reason} (no result written: the run has no rows)")

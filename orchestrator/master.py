@@ -1198,9 +1198,9 @@ class Master:
                 raise MasterError(f"{self.stop_requested} at t={grid.time(k.value):.9g} s")
             status = library.stepper_run_steps(refs[0], schedules, refs[1], refs[2],
                                                self._chunk_end(k.value), refs[3], refs[4])
+            self.time = grid.time(k.value)
             rec.added(row.value - rec.held)    # a full buffer goes to the sinks
             row.value = rec.held
-            self.time = grid.time(k.value)
             if status == stepper.NON_FINITE:      # C found one with isfinite()
                 self.time = grid.time(k.value + 1)
                 self._refuse_non_finite()

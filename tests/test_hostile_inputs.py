@@ -482,6 +482,25 @@ def test_a_file_size_limit_is_refused_up_front_and_a_failed_write_keeps_the_old(
     assert (workdir / "results" / "a.csv").read_text() == "old"
 
 
+def test_a_write_failing_mid_run_stops_the_run_and_keeps_the_old_file(tmp_path,
+                                                                     fmu_dir):
+    """Case 2 over 30 s: 30001 rows of 46 columns, at least 5.5 MB, under an 8 MB
+    limit; the first chunk's text (11397 rows, about 10 MB) passes it as it is
+    streamed: the run stops at that chunk's last point, the old file stays, no
+    temporary file is left."""
+    from orchestrator.recording import chunk_rows
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "a.csv").write_text("old")
+    p = cli("run", SCENARIOS / "case2.toml", "--fmu-dir", fmu_dir, "--stop-time", "30",
+            "--output-file", "results/a.csv", cwd=tmp_path, preexec=_fsize_limit(8 << 20))
+    t = (chunk_rows(46) - 1) / 1000
+    line = one_line(p, "results/a.csv: cannot write the result: File too large; "
+                       f"nothing there was replaced (the run stopped at t={t:.9g} s)")
+    assert line.endswith(f"(the run stopped at t={t:.9g} s)"), line
+    assert sorted(os.listdir(tmp_path / "results")) == ["a.csv"]
+    assert (tmp_path / "results" / "a.csv").read_text() == "old"
+
+
 def test_another_scenario_with_the_same_stem_does_not_replace_the_result(workdir):
     assert cli("run", "a.toml", cwd=workdir).returncode == 0
     first = (workdir / "results" / "a.csv").read_bytes()

@@ -30,7 +30,7 @@ def small_chunks(monkeypatch):
     """Chunks of 16 rows (the least): a short run flushes many, and one chunk's text
     takes the small path of the CSV writer while the whole table takes Arrow's."""
     monkeypatch.setattr(recording, "CHUNK_BYTES", 0)
-    assert recording.chunk_rows(47) == 16
+    assert recording.chunk_rows(46) == 16
 
 
 def _case2(fmu_dir, stop_time, **changes):
@@ -70,7 +70,7 @@ def test_streamed_rows_are_the_bytes_of_the_whole_table(fmu_dir, tmp_path, small
 def test_the_chunk_buffer_is_bounded_whatever_the_run_length(fmu_dir, tmp_path):
     """The buffer the compiled loop fills is at most CHUNK_BYTES (and CHUNK_ROWS
     rows), allocated once: its size does not depend on the run's length."""
-    for columns in (2, 47, 10_000):
+    for columns in (2, 46, 10_000):
         rows = recording.chunk_rows(columns)
         assert recording.CHUNK_ROWS[0] <= rows <= recording.CHUNK_ROWS[1]
         assert rows * columns * 8 <= max(recording.CHUNK_BYTES,
