@@ -73,8 +73,13 @@ def load_system(path, fmu_dir=DEFAULT_FMU_DIR, step=None) -> System:
 
 
 def run(scenario, fmu_dir=DEFAULT_FMU_DIR, progress=None, stop_time=None, step=None,
-        algorithm=None, values=None, feedthrough=None) -> RunResult:
+        algorithm=None, values=None, feedthrough=None, sinks=(),
+        keep_bytes=None) -> RunResult:
     """Run a scenario (.toml), an SSP (.ssp, .ssd) or a System, with overrides.
+
+    ``RunResult.rows`` holds every row (``keep_bytes``: only the first so many
+    bytes of them); ``sinks`` (e.g. :class:`orchestrator.recording.ResultFile`) see
+    every row as the run goes, a chunk at a time (:class:`~orchestrator.master.Master`).
 
     Raises ScenarioError (or AlgebraicLoopError) for a system that cannot run; an FMU
     failing during the run is reported in ``RunResult.error`` with the rows so far.
@@ -83,7 +88,7 @@ def run(scenario, fmu_dir=DEFAULT_FMU_DIR, progress=None, stop_time=None, step=N
     if isinstance(scenario, System):
         system = apply_overrides(scenario, stop_time, step, algorithm, values,
                                  feedthrough)
-        return Master(system, progress=progress).run()
+        return Master(system, progress=progress, sinks=sinks, keep_bytes=keep_bytes).run()
     with load_system(scenario, fmu_dir, step) as loaded:
         system = apply_overrides(loaded, stop_time, step, algorithm, values, feedthrough)
-        return Master(system, progress=progress).run()
+        return Master(system, progress=progress, sinks=sinks, keep_bytes=keep_bytes).run()

@@ -505,11 +505,9 @@ def build_parser(prog=None):
                      help="override the master algorithm")
     run.add_argument("--set", action="append", metavar="COMP.VAR=VALUE",
                      help="set a parameter or start value (repeatable)")
-    run.add_argument("--output-file", help="result CSV, or Parquet for a .parquet name "
-                                           "(default: results/<scenario>.csv, "
-                                           "refused if a result of another scenario "
-                                           "file is there; see --force); written as "
-                                           "the run goes")
+    run.add_argument("--output-file", help="result CSV, or .parquet (default: results/"
+                                           "<scenario>.csv, refused if another scenario "
+                                           "file's result is there; see --force)")
     run.add_argument("--force", action="store_true",
                      help="replace the default output even if another scenario file "
                           "wrote it")

@@ -144,3 +144,97 @@ def control_metrics(result, start=None, stop=None, band=0.01):
             per["effort"].append(np.trapezoid(u ** 2, t))
             per["chattering"].append(np.sum(np.abs(np.diff(u))) / duration)
     return _summary(per)
+
+
+class StreamedControlMetrics:
+    """:func:`control_metrics` of a result seen a chunk at a time, without holding
+    its rows: a sink of the master's recorder (``Master(system, sinks=[m],
+    keep_bytes=0)``, then ``m.result()``). Columns may be the ports ("phi") or
+    "component.variable". The same figures as control_metrics over the same rows,
+    summed in another order (EV merged per chunk, Chan et al.): 1.1e-15 apart at
+    most, relative, on Case 2 (tests/test_streaming.py holds them to 1e-13)."""
+
+    def __init__(self, start=None, stop=None, band=0.01):
+        self.start, self.stop, self.band = start, stop, band
+        self.first = self.last = None           # time of the first, last row in window
+        self.axes = {}
+
+    def begin(self, dtype):
+        ports = {}
+        for name in dtype.names:
+            port = name.partition(".")[2] or name
+            if port in ports:
+                raise ValueError(f"variables {[port]} exist in several components")
+            ports[port] = name
+        self.column = ports
+        self.torques = all(f"u_{ax}" in ports for ax in AXES)
+        self.axes = {ax: dict(n=0, mean=0.0, m2=0.0, e2=0.0, abs=0.0, ise=0.0, iae=0.0,
+                              peak=0.0, settling=None, pending=False, e=None, u=None,
+                              effort=0.0, tv=0.0) for ax in AXES}
+
+    def write(self, chunk):
+        t = chunk[self.column["time"]]
+        rows = np.ones(len(t), bool)
+        if self.start is not None:
+            rows &= t >= self.start - 1e-12
+        if self.stop is not None:
+            rows &= t <= self.stop + 1e-12
+        t = t[rows]
+        if not len(t):
+            return
+        previous = self.last
+        self.first = t[0] if self.first is None else self.first
+        self.last = t[-1]
+        for ax, s in self.axes.items():
+            e = (chunk[self.column[ax]] - chunk[self.column[f"{ax}_ref"]])[rows]
+            u = chunk[self.column[f"u_{ax}"]][rows] if self.torques else None
+            self._add(s, t, e, u, previous)
+
+    def _add(self, s, t, e, u, previous):
+        """One chunk of an axis: sums, the variance merged, the trapezoids from the
+        row before the chunk on, the settling time and the torque's variation."""
+        n, mean = len(e), float(np.mean(e))
+        m2 = float(np.sum((e - mean) ** 2))
+        total = s["n"] + n
+        delta = mean - s["mean"]
+        s["m2"] += m2 + delta ** 2 * s["n"] * n / total
+        s["mean"] += delta * n / total
+        s["n"] = total
+        s["e2"] += float(np.sum(e ** 2))
+        s["abs"] += float(np.sum(np.abs(e)))
+        tt, ee = (t, e) if s["e"] is None else (np.r_[previous, t], np.r_[s["e"], e])
+        s["ise"] += float(np.trapezoid(ee ** 2, tt))
+        s["iae"] += float(np.trapezoid(np.abs(ee), tt))
+        s["peak"] = max(s["peak"], float(np.max(np.abs(e))))
+        outside = np.nonzero(np.abs(e) > self.band)[0]
+        if s["pending"] or (s["settling"] is None and not len(outside)):
+            s["settling"], s["pending"] = float(t[0]), False
+        if len(outside):
+            after = outside[-1] + 1
+            s["settling"], s["pending"] = (float(t[after]), False) if after < n \
+                else (None, True)
+        if u is not None:
+            uu = u if s["u"] is None else np.r_[s["u"], u]
+            s["effort"] += float(np.trapezoid(uu ** 2, tt))
+            s["tv"] += float(np.sum(np.abs(np.diff(uu))))
+            s["u"] = u[-1:]
+        s["e"] = e[-1:]
+
+    def result(self):
+        """{metric: (per-axis tuple, mean)} as :func:`control_metrics` gives it."""
+        per = {k: [] for k in ("MSE", "EV", "ISE_sum", "IAE_sum", "ISE", "IAE", "peak",
+                               "settling", "effort", "chattering")}
+        duration = self.last - self.first
+        for s in self.axes.values():
+            per["MSE"].append(s["e2"] / s["n"])
+            per["EV"].append(s["m2"] / s["n"])
+            per["ISE_sum"].append(s["e2"])
+            per["IAE_sum"].append(s["abs"])
+            per["ISE"].append(s["ise"])
+            per["IAE"].append(s["iae"])
+            per["peak"].append(s["peak"])
+            per["settling"].append(np.nan if s["pending"] else s["settling"])
+            if self.torques:
+                per["effort"].append(s["effort"])
+                per["chattering"].append(s["tv"] / duration)
+        return _summary(per)

@@ -275,3 +275,23 @@ def test_a_glob_matches_the_variant_s_own_outputs(fmu_dir, tmp_path):
         stop_time=0.01)).run().rows
     assert rows.dtype.names == ("time", *(f"controller.u_{a}" for a in AXES),
                                 *(f"controller.rate_error_integral_{a}" for a in AXES))
+
+
+def test_streamed_control_metrics_are_those_of_the_rows(fmu_dir, small_chunks):
+    """studies.metrics.StreamedControlMetrics as a sink of a run that keeps no row
+    (chunks of 16), against control_metrics over the rows of the same run kept in
+    memory, over the whole run and over a window starting and ending mid-chunk."""
+    from orchestrator.api import run
+    from orchestrator.recording import unqualified
+    from studies.metrics import StreamedControlMetrics, control_metrics
+    rows = unqualified(run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=1.5).rows)
+    for window in (dict(), dict(start=0.3005, stop=1.2)):
+        streamed = StreamedControlMetrics(**window, band=0.05)
+        result = run(SCENARIOS / "case2.toml", fmu_dir=fmu_dir, stop_time=1.5,
+                     sinks=[streamed], keep_bytes=0)
+        assert len(result.rows) == 0 and result.n_rows == 1501
+        expected, got = control_metrics(rows, **window, band=0.05), streamed.result()
+        assert list(got) == list(expected)
+        for name, (per_axis, mean) in expected.items():
+            np.testing.assert_allclose(got[name][0], per_axis, rtol=1e-13, err_msg=name)
+            np.testing.assert_allclose(got[name][1], mean, rtol=1e-13, err_msg=name)
