@@ -295,3 +295,11 @@ def test_streamed_control_metrics_are_those_of_the_rows(fmu_dir, small_chunks):
         for name, (per_axis, mean) in expected.items():
             np.testing.assert_allclose(got[name][0], per_axis, rtol=1e-13, err_msg=name)
             np.testing.assert_allclose(got[name][1], mean, rtol=1e-13, err_msg=name)
+
+
+def test_an_ssp_export_carries_the_interval_and_the_globs(fmu_dir, tmp_path):
+    from orchestrator import ssp
+    system = load(_scenario_with(tmp_path, 'interval = 7\nvariables = ["plant.*"]'),
+                  fmu_dir)
+    with ssp.load(ssp.export(system, tmp_path / "s.ssp")) as back:
+        assert back.record_interval == 7 and back.record == ("plant.*",)
