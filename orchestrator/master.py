@@ -55,8 +55,9 @@ initialization and the exchange, and one per communication point, after the
 exchange of that point: outputs are read after every input of that point is set
 (with ``feedthrough = false``: every output, the recorded ones too, before any input
 is set, as libcosim's observer sees them). With ``record_interval`` n only every
-n-th point is recorded, and the last (the stop time, or the point where an FMU's
-terminate request ended the run). The rows fill a bounded buffer that goes to the
+n-th point is recorded, and the last (the stop time, or the point reached by an FMU
+that completed its step and asked to terminate; a run stopped by an error ends at
+its last n-th point: the values of the points after it are gone). The rows fill a bounded buffer that goes to the
 Master's ``sinks`` whenever it is full and at the end of the run, however it ended;
 the compiled loop is never handed more steps than the buffer has room for rows.
 """
