@@ -607,6 +607,25 @@ def test_a_file_size_limit_is_refused_up_front_and_a_failed_write_keeps_the_old(
     assert (workdir / "results" / "a.csv").read_text() == "old"
 
 
+def test_a_write_failing_mid_run_stops_the_run_and_keeps_the_old_file(tmp_path,
+                                                                     fmu_dir):
+    """Case 2 over 30 s: 30001 rows of 46 columns, at least 5.5 MB, under an 8 MB
+    limit; the first chunk's text (11397 rows, about 10 MB) passes it as it is
+    streamed: the run stops at that chunk's last point, the old file stays, no
+    temporary file is left."""
+    from orchestrator.recording import chunk_rows
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "a.csv").write_text("old")
+    p = cli("run", SCENARIOS / "case2.toml", "--fmu-dir", fmu_dir, "--stop-time", "30",
+            "--output-file", "results/a.csv", cwd=tmp_path, preexec=_fsize_limit(8 << 20))
+    t = (chunk_rows(46) - 1) / 1000
+    line = one_line(p, "results/a.csv: cannot write the result: File too large; "
+                       f"nothing there was replaced (the run stopped at t={t:.9g} s)")
+    assert line.endswith(f"(the run stopped at t={t:.9g} s)"), line
+    assert sorted(os.listdir(tmp_path / "results")) == ["a.csv"]
+    assert (tmp_path / "results" / "a.csv").read_text() == "old"
+
+
 def test_another_scenario_with_the_same_stem_does_not_replace_the_result(workdir):
     assert cli("run", "a.toml", cwd=workdir).returncode == 0
     first = (workdir / "results" / "a.csv").read_bytes()
@@ -660,22 +679,22 @@ def test_write_is_atomic_and_finishes_through_a_second_signal(tmp_path, monkeypa
     out = tmp_path / "r.csv"
     recording.write(out, r, {"n": 1})
     before = out.read_bytes(), out.with_suffix(".json").read_bytes()
-    original = recording.write_csv
+    original = recording._CsvFormat.write
 
-    def failing(path, result):
-        Path(path).write_text('"time","x"\n0.0,')
+    def failing(self, result):
+        self.file.write("0.0,")
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(recording, "write_csv", failing)
+    monkeypatch.setattr(recording._CsvFormat, "write", failing)
     with pytest.raises(recording.OutputError, match="r.csv: cannot write the result: "
                                                     "No space left"):
         recording.write(out, r, {"n": 2})
     assert (out.read_bytes(), out.with_suffix(".json").read_bytes()) == before
     assert sorted(os.listdir(tmp_path)) == ["r.csv", "r.json"]
 
-    def interrupted(path, result):
+    def interrupted(self, result):
         os.kill(os.getpid(), signal.SIGINT)     # held back until the pair is in place
-        original(path, result)
-    monkeypatch.setattr(recording, "write_csv", interrupted)
+        original(self, result)
+    monkeypatch.setattr(recording._CsvFormat, "write", interrupted)
     r["x"] = 7
     # Python's own SIGINT handler, whatever this process inherited: a shell starts a
     # background job (`pytest &`) with SIGINT ignored, and Python then keeps SIG_IGN
