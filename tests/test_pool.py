@@ -185,8 +185,8 @@ def test_fmi3_and_typed_fmi2_instances_reset_to_fresh_ones_rows(typed):
 def test_each_instantiation_of_our_fmus_leaves_no_class_behind(fmu_paths):
     """pythonfmu 0.7.0 runs the FMU's entry script again at each instantiation and
     keeps what it defines; ours defines no class (fmus/build.py ENTRY): five fresh
-    instances of the Disturbance FMU leave one Disturbance class (the imported one),
-    and the entry module's namespace keeps its reference count (the binary releases
+    instances of the Disturbance FMU leave no more Disturbance classes than one (the
+    imported one), and the entry module's namespace keeps its reference count (the binary releases
     one reference per instantiation, which the script takes again)."""
     import gc
     import sys
@@ -203,8 +203,9 @@ def test_each_instantiation_of_our_fmus_leaves_no_class_behind(fmu_paths):
                    and o.__name__ == "Disturbance"
                    and o.__module__.startswith(entry.__name__)]
         counts.append((len(classes), sys.getrefcount(entry.__dict__)))
-    assert [c for c, _ in counts] == [1] * 5
-    assert len({r for _, r in counts}) == 1, counts
+    # as many classes after the fifth as after the first (one, or more if this
+    # process met the same FMU before, from another build), none more per instance
+    assert len(set(counts)) == 1 and counts[0][0] >= 1, counts
 
 
 def test_after_fatal_the_instance_is_dropped_and_the_next_run_is_fresh(fmu_dir):
