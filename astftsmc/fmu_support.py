@@ -21,7 +21,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Real, String
 
-from . import compiled
+from . import compiled, pythonfmu_exit
 from .step_kernels import KERNELS, PYTHON
 
 #: Units used by the ports, as exponents of SI base units and a factor (FMI 2.0
@@ -51,6 +51,7 @@ class DeclaredSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        pythonfmu_exit.guard(self.resources, self.modelName)
         self.declared = {}
         self.kernels = PYTHON     # until exit_initialization_mode chooses
         self._vector_index = {}   # value reference -> index into output_vector()
