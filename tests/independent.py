@@ -158,28 +158,6 @@ def memoized(function):
     return remembered
 
 
-# -- a host process that aborts while unloading pythonfmu ------------------------------
-
-#: What glibc prints when a process aborts in its teardown: seen after `fmpy simulate`
-#: wrote its whole result, while the process unloads pythonfmu 0.7.0's binary (README,
-#: "Other FMI tools"); it comes and goes with the machine's load.
-TEARDOWN_ABORT = "corrupted double-linked list"
-
-
-def run_host(cmd, **kwargs):
-    """subprocess.run(cmd) of an FMI host; an abort in its teardown, after it exited
-    its main function, counts as exit 0 with a warning (the result files are checked
-    by the caller as always). Any other failure stays a failure."""
-    import subprocess
-    import warnings
-    proc = subprocess.run(cmd, capture_output=True, text=True, **kwargs)
-    if proc.returncode == -6 and proc.stderr.strip().endswith(TEARDOWN_ABORT):
-        warnings.warn(f"{cmd[:4]}: aborted in its teardown ({TEARDOWN_ABORT}) after "
-                      "finishing; its result is checked as usual")
-        proc.returncode = 0
-    return proc
-
-
 # -- libcosim (the Open Simulation Platform) on an SSP ---------------------------------
 
 def libcosim_record(ssp_path, variables, steps):

@@ -24,6 +24,7 @@ inputs the FMUs see are the table values.
 """
 
 import math
+import subprocess
 import sys
 
 import numpy as np
@@ -32,8 +33,7 @@ from fmpy import read_model_description
 from fmpy.util import read_csv
 
 from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
-                         memoized, psi_matrix, refusal, run, run_host, sig,
-                         substep_count)
+                         memoized, psi_matrix, refusal, run, sig, substep_count)
 
 AXES = ("phi", "theta", "psi")
 PLANT_INPUTS = tuple(f"u_{a}" for a in AXES) + tuple(f"d1_{a}" for a in AXES) \
@@ -999,7 +999,7 @@ def test_fmpy_command_line_matches_api(model, fmu_paths, tmp_path):
         cmd += ["--start-values"]
         for name, value in start.items():
             cmd += [name, str(value).lower() if isinstance(value, bool) else repr(value)]
-    proc = run_host(cmd, timeout=120)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Warning" not in proc.stdout, proc.stdout   # e.g. 'missing input'
 

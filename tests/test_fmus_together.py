@@ -19,7 +19,7 @@ from astftsmc.reference_sim import simulate
 from fmus.build import FMUS, build_fmu, core_package_name
 from orchestrator.slave import FMUError, Slave
 
-from independent import refusal, run_host, same_instant_reactions
+from independent import refusal, same_instant_reactions
 
 AXES = ("phi", "theta", "psi")
 
@@ -252,9 +252,10 @@ def test_every_other_fmu_runs_under_the_fmpy_command_line(fmu_paths, model, inpu
     """(The first four FMUs: tests/test_fmu_standalone.py.)"""
     from fmpy.util import read_csv
     out = tmp_path / "out.csv"
-    p = run_host([sys.executable, "-m", "fmpy", "simulate", str(fmu_paths[model]),
-                  "--input-file", str(INPUTS / inputs), "--stop-time", "0.2",
-                  "--output-interval", "0.01", "--output-file", str(out)])
+    p = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_paths[model]),
+                        "--input-file", str(INPUTS / inputs), "--stop-time", "0.2",
+                        "--output-interval", "0.01", "--output-file", str(out)],
+                       capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout + p.stderr
     rows = read_csv(str(out))
     assert len(rows) == 21 and all(np.all(np.isfinite(rows[n])) for n in rows.dtype.names)
