@@ -11,9 +11,10 @@ depends on the heap at exit, which the environment's and command line's contents
 shift (none of 60 aborted with PYTHONHASHSEED set). So each run here also carries
 tests/exit_probe/sitecustomize.py, which checks the cause itself, after every other
 Python exit handler of the host: every loaded pythonfmu library has emptied that
-pointer. Without the reset the probe failed each of 4 runs of this test of 4 (exit 98)
-and the FMPy run of a 12-line pythonfmu FMU with no code of ours (README), so one
-run per FMU would fail the old code; a second exercises the unlikely abort too.
+pointer. Without the reset the probe failed (exit 98) 36 of 36 runs of each FMU from a
+shell and the first run of each case here, as it does for a 12-line pythonfmu FMU with
+no code of ours (README): one run per FMU fails the old code; the second run is there
+for the abort itself, rare here.
 """
 
 import os
