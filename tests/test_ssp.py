@@ -210,15 +210,13 @@ def test_export_ssp_command(tmp_path, fmu_dir):
     ssp.validate(ssd_root(out))
 
 
+# a plain exit: our FMUs reset pythonfmu's state before the C exit handlers, which
+# otherwise used it after free ("corrupted double-linked list"; astftsmc/pythonfmu_exit.py)
 SIMULATE = """
-import os, sys
+import sys
 from fmpy import simulate_fmu
 from fmpy.util import write_csv
 write_csv(sys.argv[2], simulate_fmu(sys.argv[1], stop_time=0.3, output_interval=1e-3))
-sys.stdout.flush()
-# the container's teardown of pythonfmu FMUs corrupts the heap at exit
-# ("corrupted double-linked list"); the result is written before it
-os._exit(0)
 """
 
 
