@@ -12,13 +12,15 @@ decrements the use count inside the freed block (valgrind: "Invalid read of size
 whose chunks are doubly linked, the decrement corrupts the link and a later malloc
 aborts: "corrupted double-linked list", exit 134, after the host wrote its result.
 
-In a Python host the cure is to reset the pointer ourselves while the host's
-interpreter finalizes: its atexit handlers run before any C exit handler, the reset
-frees the state the right way, and the two later resets find the pointer empty. In a
-host that has no interpreter of its own, pythonfmu's PyState thread started one and
-finalizes it from inside that very reset; calling it from there would destroy the
-state twice, so nothing is done there (``sys.orig_argv`` is empty in an interpreter
-started with Py_Initialize, and holds the command line of a ``python`` process).
+The cure is to reset the pointer ourselves from an atexit handler of the interpreter
+the FMUs run in: the handler runs before the library's destructor in either host.
+In a Python host the interpreter finalizes before any C exit handler: the reset frees
+the state the right way and both later resets find the pointer empty. In a host with
+no interpreter of its own, pythonfmu's PyState thread started one and finalizes it
+from inside the C++ exit handler's release of the state; the handler's reset then
+meets a use count already at zero (it only decrements it further) and empties the
+pointer, so the destructor at _dl_fini finds it empty too (valgrind: a C host then
+shows no use after free, instead of the one above).
 """
 
 import atexit
@@ -31,11 +33,11 @@ _GUARDED = {}   # export library path -> its ctypes handle (or None: nothing to 
 
 
 def guard(resources, model_identifier):
-    """Register, once per export library, the reset of pythonfmu's state at the host
-    interpreter's exit, for the FMU whose ``resources`` folder and model identifier
-    are given. Does nothing outside Linux, in an interpreter pythonfmu started, or when
-    the FMU's library is not loaded in this process (the slave made by the build)."""
-    if not (sys.platform.startswith("linux") and sys.orig_argv and resources):
+    """Register, once per export library, the reset of pythonfmu's state at the exit
+    of the interpreter the FMU runs in, for the FMU whose ``resources`` folder and
+    model identifier are given. Does nothing outside Linux or when the FMU's library is not loaded in
+    this process (the slave made by the build)."""
+    if not (sys.platform.startswith("linux") and resources):
         return
     path = str(Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so")
     if path in _GUARDED:
