@@ -31,3 +31,10 @@ def program(*names):
         if path:
             return path
     _missing(f"none of {', '.join(names)} is on PATH")
+
+
+def file(path, what):
+    """``path`` if it is a file, else skip (fail under CI); ``what`` names it."""
+    if path and os.path.isfile(path):
+        return path
+    _missing(f"{what} ({path}) is not there")

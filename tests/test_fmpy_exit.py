@@ -21,10 +21,15 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
+import zipfile
 from pathlib import Path
 
 import pytest
+from fmpy import read_model_description
 from fmpy.util import read_csv
+
+import needs
 
 PROBE = Path(__file__).resolve().parent / "exit_probe"
 RUNS = 2
@@ -55,3 +60,41 @@ def test_fmpy_simulate_exits_cleanly_with_pythonfmu_state_reset(model, rows, fmu
         assert "exit probe: checked 1 pythonfmu libraries" in proc.stderr, proc.stderr
         result = read_csv(str(out))
         assert len(result) == rows and result["time"][-1] == 1.0, run
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"),
+                    reason="the defect and the probe are Linux (ELF exit order) ones")
+def test_a_c_host_without_an_interpreter_finds_pythonfmus_state_reset(fmu_paths,
+                                                                     tmp_path):
+    """tests/exit_probe/host.c: a C host that loads libpython and the plant, in which
+    pythonfmu starts the interpreter and finalizes it from its C++ exit handler: the
+    FMU's reset, run from there, leaves the state empty for the destructor at
+    _dl_fini (without the reset: exit 98 in 6 runs of 6; valgrind showed the use
+    after free). One run: the check is deterministic."""
+    sys.path.insert(0, str(PROBE))
+    try:
+        from pythonfmu_state import EXPORT, SYMBOL, symbol_offset
+    finally:
+        sys.path.remove(str(PROBE))
+    cc = needs.program("cc", "gcc")
+    libpython = needs.file(os.path.join(sysconfig.get_config_var("LIBDIR") or "",
+                                        sysconfig.get_config_var("LDLIBRARY") or ""),
+                           "a shared libpython")
+    offset = symbol_offset(EXPORT, SYMBOL)
+    assert offset is not None, f"{EXPORT} has no symbol {SYMBOL.decode()}"
+    host = tmp_path / "host"
+    subprocess.run([cc, "-std=c99", "-O1", str(PROBE / "host.c"), "-o", str(host),
+                    "-ldl"], check=True, capture_output=True, timeout=120)
+    fmu = tmp_path / "plant"
+    with zipfile.ZipFile(fmu_paths["QuadrotorAttitude"]) as z:
+        z.extractall(fmu)
+    assert (fmu / "binaries" / "linux64" / "QuadrotorAttitude.so").read_bytes() \
+        == Path(EXPORT).read_bytes()              # the offset is the FMU's too
+    guid = read_model_description(str(fmu_paths["QuadrotorAttitude"])).guid
+    proc = subprocess.run([str(host), libpython,
+                           str(fmu / "binaries" / "linux64" / "QuadrotorAttitude.so"),
+                           guid, (fmu / "resources").as_uri(), hex(offset)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, (proc.returncode, proc.stdout[-400:], proc.stderr)
+    assert "status 0" in proc.stdout
+    assert "host probe: pythonfmu's PyState is empty" in proc.stderr
