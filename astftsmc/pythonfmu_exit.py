@@ -35,11 +35,12 @@ _GUARDED = {}   # export library path -> its ctypes handle (or None: nothing to 
 def guard(resources, model_identifier):
     """Register, once per export library, the reset of pythonfmu's state at the exit
     of the interpreter the FMU runs in, for the FMU whose ``resources`` folder and
-    model identifier are given. Does nothing outside Linux or when the FMU's library is not loaded in
-    this process (the slave made by the build)."""
+    model identifier are given. Does nothing outside Linux or when the FMU's library
+    is not loaded in this process (the slave made by the build)."""
     if not (sys.platform.startswith("linux") and resources):
         return
-    path = str(Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so")
+    path = str(Path(resources).parent / "binaries" / "linux64"
+               / f"{model_identifier}.so")
     if path in _GUARDED:
         return
     _GUARDED[path] = None

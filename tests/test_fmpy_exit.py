@@ -37,8 +37,8 @@ RUNS = 2
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"),
                     reason="the defect and the probe are Linux (ELF exit order) ones")
-@pytest.mark.parametrize("model, rows", [("QuadrotorAttitude", 1001), ("ASTFTSMC", 1001)])
-def test_fmpy_simulate_exits_cleanly_with_pythonfmu_state_reset(model, rows, fmu_paths,
+@pytest.mark.parametrize("model", ["QuadrotorAttitude", "ASTFTSMC"])
+def test_fmpy_simulate_exits_cleanly_with_pythonfmu_state_reset(model, fmu_paths,
                                                                 tmp_path):
     """The README's command from a folder of its own, RUNS times: exit 0, the probe's
     check of the one pythonfmu library, and the whole result each time."""
@@ -59,7 +59,7 @@ def test_fmpy_simulate_exits_cleanly_with_pythonfmu_state_reset(model, rows, fmu
         assert proc.returncode == 0, (run, proc.returncode, proc.stderr[-400:])
         assert "exit probe: checked 1 pythonfmu libraries" in proc.stderr, proc.stderr
         result = read_csv(str(out))
-        assert len(result) == rows and result["time"][-1] == 1.0, run
+        assert len(result) == 1001 and result["time"][-1] == 1.0, run   # 1 ms steps
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"),
