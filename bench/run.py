@@ -98,7 +98,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMNR"
+FIGURES = "ABCDEMNRS"
 RSS_RUNS = (100, 1000, 2000)       # R: RSS read after this many runs
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
@@ -854,7 +854,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R,S)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -866,7 +866,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R, S)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
