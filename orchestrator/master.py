@@ -754,7 +754,7 @@ class Master:
             return RunResult(None, error, order, wallclock.perf_counter() - started,
                              terminated, 0)
         try:            # the rows of the last chunk, however the run ended
-            self.recorder.finish()
+            self.recorder.flush()
         except OutputError as e:
             error = error or e
         return RunResult(self.recorder.result(), error, order,

@@ -63,7 +63,7 @@ class Recorder:
     and Enumeration, bool for Boolean, object for String, as FMPy's results have
     them), to each sink (``sink.write(chunk)``; ``sink.begin(dtype)`` first) and
     keeps a copy of the first ``keep_bytes`` of rows (None: every row) for
-    :meth:`result`. :meth:`finish` flushes the rest; ``count`` is the rows
+    :meth:`result`. :meth:`flush` at the end passes on the rest; ``count`` is the rows
     recorded in all."""
 
     def __init__(self, columns, types=None, sinks=(), keep_bytes=None):
@@ -186,15 +186,6 @@ class Recorder:
         for strings in self.strings.values():
             strings.clear()
 
-    def finish(self):
-        """Flush what the buffer holds (at the end of a run, however it ended)."""
-        self.flush()
-
-    @property
-    def complete(self):
-        """True if :meth:`result` holds every row recorded."""
-        return self.keep is None or self.count <= self.keep
-
     def _keep(self, chunk):
         wanted = self._wanted()
         if not wanted:
@@ -206,7 +197,7 @@ class Recorder:
 
     def result(self):
         """The rows kept as a structured array, one field per column of its type
-        (call :meth:`finish` first: the rows still in the buffer are not in it)."""
+        (call :meth:`flush` first: the rows still in the buffer are not in it)."""
         if self.keep is not None:
             return self.kept[0][:min(self.flushed, self.keep)]
         if len(self.kept) > 1:      # one array from now on: not held twice
@@ -376,12 +367,6 @@ def read_parquet(path):
             values = column
         out[name] = values
     return out
-
-
-def read_result(path):
-    """A result file of ours (.parquet or CSV) as a structured array."""
-    return read_parquet(path) if Path(path).suffix.lower() == ".parquet" \
-        else read_csv(path)
 
 
 _WHOLE = re.compile(r"[+-]?[0-9]+")
@@ -641,6 +626,12 @@ def _refuse_own_metadata(csv, meta):
                           "give a .csv name")
 
 
+def _write_failure(path, e):
+    """The OutputError of a result that could not be written (``e``, an OSError)."""
+    return OutputError(f"{path}: cannot write the result: {e.strerror or e}; nothing "
+                       f"there was replaced")
+
+
 class ResultFile:
     """A result written as the run goes (a sink of :class:`Recorder`): the rows go,
     a chunk at a time, into a temporary file in the output's folder (CSV, or Parquet
@@ -656,7 +647,7 @@ class ResultFile:
         _refuse_own_metadata(self.path, self.meta)
         self.parquet = self.path.suffix.lower() == ".parquet"
         self.dtype = self.format = self.failure = None
-        self.rows, self.done = 0, False
+        self.done = False
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as e:
@@ -671,8 +662,7 @@ class ResultFile:
             self._failed(e)
 
     def _failed(self, e):
-        self.failure = OutputError(f"{self.path}: cannot write the result: "
-                                   f"{e.strerror or e}; nothing there was replaced")
+        self.failure = _write_failure(self.path, e)
         raise self.failure from None
 
     def begin(self, dtype):
@@ -689,7 +679,6 @@ class ResultFile:
             self.format.write(chunk)
         except OSError as e:
             self._failed(e)
-        self.rows += len(chunk)
 
     def _close(self):
         if self.format is not None:
@@ -734,8 +723,7 @@ class ResultFile:
                             csv, meta = output_paths(_conflict_path(csv))
                     self._put_in_place(csv, meta, text)
             except OSError as e:
-                raise OutputError(f"{csv}: cannot write the result: "
-                                  f"{e.strerror or e}; nothing there was replaced") from None
+                raise _write_failure(csv, e) from None
         if conflict:
             raise WriteConflict(f"{conflict}, written meanwhile; this run's result is in "
                                 f"{csv} and {meta}", (csv, meta))
