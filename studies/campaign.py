@@ -718,13 +718,11 @@ def _batches(items, size):
 
 def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, announce):
     from .dask_runs import BatchRunner, NoWorkers
-    from .study import _dashboard
+    from .study import _announce_dashboard
     variants = [v or None for v in sorted({v or "" for v in campaign.variants.values()})]
 
     def start(client):          # imports and the scenario on every worker, first
-        link = _dashboard(client)
-        if link:
-            announce(f"Dask dashboard: {link}")
+        _announce_dashboard(client, announce)
         try:
             client.run(warm, str(campaign.scenario), str(campaign.fmu_dir), variants)
         except Exception as e:  # noqa: BLE001 - a worker without our code or files
