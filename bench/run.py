@@ -213,25 +213,38 @@ def warm_case2(s: Settings, values=None):
     return wall, result
 
 
+#: Runs argv[3:] with stdout to argv[1] and stderr to argv[2], and prints its wall
+#: time, exit status and ru_maxrss. Linux keeps a process's peak RSS across exec, and
+#: a child forked from this benchmark would start with the benchmark's (167 MB after
+#: figure R, against 126 MB of the run itself): forked from this small process, the
+#: run's peak is its own.
+_PEAK_OF = """
+import os, subprocess, sys, time
+with open(sys.argv[1], "w") as so, open(sys.argv[2], "w") as se:
+    start = time.perf_counter()
+    proc = subprocess.Popen(sys.argv[3:], stdout=so, stderr=se)
+    _, status, usage = os.wait4(proc.pid, 0)
+    print(time.perf_counter() - start, os.waitstatus_to_exitcode(status), usage.ru_maxrss)
+"""
+
+
 def fresh_case2(out, stop_time):
     """``python -m orchestrator run`` of Case 2 over ``stop_time`` in a fresh
     process writing ``out``: (wall s, peak RSS in bytes, the command), or raise."""
     out.parent.mkdir(parents=True, exist_ok=True)
     command = [sys.executable, "-m", "orchestrator", "run", str(CASE2), "--output-file",
                str(out), "--stop-time", repr(stop_time)]
-    with open(out.parent / "stdout.txt", "w") as so, open(out.parent / "stderr.txt",
-                                                          "w") as se:
-        start = time.perf_counter()
-        proc = subprocess.Popen(command, cwd=REPO, stdout=so, stderr=se)
-        _, status, usage = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - start
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(command[1:4])} exited {proc.returncode}: "
+    measured = subprocess.run([sys.executable, "-c", _PEAK_OF, out.parent / "stdout.txt",
+                               out.parent / "stderr.txt", *command], cwd=REPO,
+                              capture_output=True, text=True, check=True)
+    wall, code, maxrss = measured.stdout.split()
+    wall, maxrss = float(wall), int(maxrss)
+    if int(code) != 0:
+        raise RuntimeError(f"{' '.join(command[1:4])} exited {code}: "
                            + (out.parent / "stderr.txt").read_text().strip()[-300:])
     log(f"Case 2 over {stop_time:g} s in a fresh process: {wall:.1f} s, peak RSS "
-        f"{usage.ru_maxrss / 1024:.0f} MB")
-    return wall, usage.ru_maxrss * 1024, command
+        f"{maxrss / 1024:.0f} MB")
+    return wall, maxrss * 1024, command
 
 
 def cold_case2(s: Settings):
