@@ -145,9 +145,8 @@ def _minimum_csv_bytes(system, out):
     n, every = StepGrid.of(exp.start_time, exp.stop_time, exp.step).n_steps, \
         system.record_interval
     rows = n // every + 1 + (n % every != 0)        # and the last point
-    outputs = {n: [v.name for v in _model_description(c.fmu, n).modelVariables
-                   if v.causality == "output"] for n, c in system.components.items()}
-    return rows * (1 + len(recorded(system, outputs))) * 4
+    descriptions = {n: _model_description(c.fmu, n) for n, c in system.components.items()}
+    return rows * (1 + len(recorded(system, descriptions))) * 4
 
 
 def _stop_on_signals():

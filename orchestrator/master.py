@@ -795,9 +795,7 @@ class Master:
         """Lay out the bus and resolve every port to value references once."""
         sys_ = self.system
         names = list(sys_.components)
-        outputs = {n: [v.name for v in s.model_description.modelVariables
-                       if v.causality == "output"] for n, s in self.slaves.items()}
-        record = recorded(sys_, outputs)
+        record = recorded(sys_, {n: s.model_description for n, s in self.slaves.items()})
         record_index = [tuple(item.split(".", 1)) for item in record]
         planned_gets = {n: [] for n in names}                 # blocks in plan order
         for kind, name, variables in self.exchange:

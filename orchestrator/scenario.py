@@ -756,16 +756,18 @@ def _is_glob(item):
     return any(c in item for c in "*?[")
 
 
-def recorded(system: System, outputs, variables=None):
+def recorded(system: System, descriptions, variables=None):
     """The "component.variable" columns ``system.record`` names (None: every output),
     each glob (fnmatch over "component.variable") replaced by the outputs it
     matches, in the order of the components and their outputs, each column once.
-    ``outputs`` is {component: [its outputs]}; ``variables`` ({component: {name:
-    variable}}), when given, is what an exact name must be one of. A glob that
-    matches no output is a ScenarioError naming the file and the glob."""
+    ``descriptions`` is {component: its model description}; ``variables``
+    ({component: {name: variable}}), when given, is what an exact name must be one
+    of. A glob that matches no output is a ScenarioError naming the file and the
+    glob."""
     import fnmatch
     src = system.source
-    every = [f"{n}.{v}" for n in system.components for v in outputs[n]]
+    every = [f"{n}.{v.name}" for n in system.components
+             for v in descriptions[n].modelVariables if v.causality == "output"]
     if system.record is None:
         return tuple(every)
     columns = []
@@ -861,6 +863,4 @@ def check(system: System, descriptions=None):
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_STEPS:
         raise ScenarioError(f"{src}: [recording] interval must be a whole number of "
                             f"base points from 1 to {MAX_STEPS:.0e}, not {kind_of(n)}")
-    recorded(system, {n: [v.name for v in md.modelVariables
-                          if v.causality == "output"] for n, md in descriptions.items()},
-             variables)
+    recorded(system, descriptions, variables)
