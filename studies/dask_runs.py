@@ -29,6 +29,11 @@ NO_WORKER_GRACE = 60.0
 POLL = 1.0
 #: How often a local cluster whose workers are all gone is started again.
 CLUSTER_RESTARTS = 2
+#: Batches submitted at a time per worker thread: enough that a worker never waits
+#: for this loop to hand it the next (bench M, 2 workers: 17.6 % of a run's time
+#: went to scheduling at 2 per thread, 4.4 % at 20, 5.4 % at 100), and few enough
+#: that a campaign of any length holds only these in memory.
+IN_FLIGHT_PER_THREAD = 20
 #: A suspect in a process of its own is lost when its worker died this often
 #: under it (which the run itself cannot have caused).
 SUSPECT_DEATHS = 3
@@ -186,7 +191,7 @@ class BatchRunner:
                  timeout=None):
         self.workers, self.function, self.emit = workers, function, emit
         self.lost, self.failed, self.announce = lost, failed, announce
-        self.window = window or 2 * max(1, workers.threads()) + 2
+        self.window = window or IN_FLIGHT_PER_THREAD * max(1, workers.threads()) + 2
         self.timeout = timeout        # s a suspect may run in its own process
         self.pending = {}             # future -> (its batch, deaths of its workers)
         self.since = None             # when the cluster was first seen without worker

@@ -401,10 +401,11 @@ def test_a_campaign_whose_workers_are_all_gone_records_its_runs_lost_and_says_so
         probe_fmu, fmu_dir, tmp_path, monkeypatch):
     """One `dask worker --no-nanny`: run 0 ends it and nothing starts another. The
     campaign does not wait for ever: after the grace without a worker, the runs it
-    had submitted (a window of 2 x 1 thread + 2) are rows marked lost, the others
-    were never started, and the error says both counts."""
+    had submitted (a window made 2 x 1 thread + 2 here) are rows marked lost, the
+    others were never started, and the error says both counts."""
     from studies import dask_runs
     monkeypatch.setattr(dask_runs, "NO_WORKER_GRACE", 2.0)
+    monkeypatch.setattr(dask_runs, "IN_FLIGHT_PER_THREAD", 2)
     monkeypatch.setattr(campaign_module, "MAX_BATCH", 1)
     path = _probe_campaign(tmp_path, probe_fmu, [5] + [0] * 5)
     out = tmp_path / "out"
