@@ -2,8 +2,14 @@
 every process of the run shares (pytest-xdist's workers), so the tests exercise the
 build itself and never a stale build/fmus/."""
 
+import os
 import subprocess
 import sys
+
+# drone-models and drone-controllers refuse to import once scipy was imported without
+# it, and every pythonfmu FMU of the process shares this interpreter: set before any
+# import that may load scipy (the workers and the processes the tests start inherit it)
+os.environ.setdefault("SCIPY_ARRAY_API", "1")
 from pathlib import Path
 
 import numpy as np
