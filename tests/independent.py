@@ -3,19 +3,69 @@ FMPy's communication grid and input tables, a plain RK4 with held inputs, and th
 Euler-angle kinematics written with numpy from the spec (not from astftsmc); and the
 command line run as a user runs it."""
 
+import contextlib
+import io
 import math
+import os
+import signal
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 from fmpy import simulate_fmu
 
 
-def orchestrator_cli(*args, **kwargs):
-    """``python -m orchestrator ARGS`` in a process of its own, its output captured as
-    text; ``kwargs`` go to subprocess.run (cwd, env, preexec_fn, timeout)."""
-    return subprocess.run([sys.executable, "-m", "orchestrator", *map(str, args)],
-                          capture_output=True, text=True, **kwargs)
+def orchestrator_cli(*args, process=False, cwd=None, env=None, **kwargs):
+    """``python -m orchestrator ARGS``, its exit status and output captured as text
+    (a subprocess.CompletedProcess). Run in this process by ``orchestrator.cli.main``
+    unless ``process`` or ``kwargs`` (preexec_fn ...) ask for a process of its own:
+    what most tests check of a command (its status, lines and files) is main()'s, and
+    each Python start costs 0.3-0.6 s of CPU. A process proves something only for
+    signals, resource limits, what is left at the interpreter's exit, and a package
+    imported from elsewhere."""
+    argv = [str(a) for a in args]
+    if process or kwargs:
+        return subprocess.run([sys.executable, "-m", "orchestrator", *argv], cwd=cwd,
+                              env=env, capture_output=True, text=True, **kwargs)
+    from orchestrator.cli import main
+    with _as_a_command(cwd, env) as (out, err):
+        try:
+            code = main(argv)
+        except SystemExit as e:         # argparse's usage errors, --help, --version
+            code = e.code if isinstance(e.code, int) else 0 if e.code is None else 1
+            if isinstance(e.code, str):
+                print(e.code, file=sys.stderr)
+    return subprocess.CompletedProcess(["python", "-m", "orchestrator", *argv], code,
+                                       out.getvalue(), err.getvalue())
+
+
+_SIGNALS = [s for s in ("SIGINT", "SIGTERM", "SIGPIPE") if hasattr(signal, s)]
+
+
+@contextlib.contextmanager
+def _as_a_command(cwd, env):
+    """A command's own working folder, environment (with $TMPDIR read anew), standard
+    streams and signal handlers, and this process's back afterwards."""
+    saved = (os.getcwd(), dict(os.environ), tempfile.tempdir,
+             {s: signal.getsignal(getattr(signal, s)) for s in _SIGNALS})
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        if env is not None:
+            os.environ.clear()
+            os.environ.update(env)
+        tempfile.tempdir = None
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            yield out, err
+    finally:
+        os.chdir(saved[0])
+        os.environ.clear()
+        os.environ.update(saved[1])
+        tempfile.tempdir = saved[2]
+        for name, handler in saved[3].items():
+            signal.signal(getattr(signal, name), handler)
 
 
 def comm_grid(stop_time, h):

@@ -69,10 +69,12 @@ def under(paths, folder):
 
 
 def cli(*args, cwd=None, tmpdir=None, preexec=None):
-    env = dict(os.environ)
-    if tmpdir is not None:
-        env["TMPDIR"] = str(tmpdir)
-    return orchestrator_cli(*args, cwd=cwd, env=env, preexec_fn=preexec)
+    """The command line; in a process of its own where the test looks at what that
+    process leaves in its $TMPDIR (removed at its exit), or sets its limits."""
+    if tmpdir is None and preexec is None:
+        return orchestrator_cli(*args, cwd=cwd)
+    env = dict(os.environ, TMPDIR=str(tmpdir)) if tmpdir is not None else None
+    return orchestrator_cli(*args, process=True, cwd=cwd, env=env, preexec_fn=preexec)
 
 
 def one_line(p, *words, code=1):
