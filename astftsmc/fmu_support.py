@@ -38,6 +38,19 @@ UNITS = {
     "deg": {"rad": 1, "factor": 0.017453292519943295},
     "deg/s": {"rad": 1, "s": -1, "factor": 0.017453292519943295},
     "mN.m": {"kg": 1, "m": 2, "s": -2, "factor": 0.001},
+    # the vehicle's guidance and mixing (Trajectory, PositionLoop, Mixer)
+    "1": {},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "m/s3": {"m": 1, "s": -3},
+    "m/s4": {"m": 1, "s": -4},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "kg": {"kg": 1},
+    "Hz": {"s": -1},
+    "1/s2": {"s": -2},
+    "N/(rad/s)2": {"kg": 1, "m": 1, "rad": -2},
+    "N.m/(rad/s)2": {"kg": 1, "m": 2, "rad": -2},
 }
 
 
