@@ -1,0 +1,357 @@
+"""The vehicle's guidance and mixing (issue 20 items 2-4): the Mixer, Trajectory and
+PositionLoop FMUs and their equations, against independent truth: RotorPy 3.0.0's
+allocation matrix, trajectories and SE3 controller, a linear program (scipy's HiGHS)
+for the mixer's priorities, closed-form filter responses and finite differences.
+
+Tolerances are measured figures with a stated margin (each constant says which)."""
+
+import os
+
+os.environ.setdefault("SCIPY_ARRAY_API", "1")   # before scipy: rotorpy's neighbours
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from astftsmc import flatness, trajectories
+from astftsmc.mixer import Mixer
+
+from independent import comm_grid, input_table, refusal, run
+
+HB = dict(mass=0.5, k_eta=5.57e-06, k_m=1.36e-07, w_min=0.0, w_max=1500.0)
+ROTOR_XY = 0.17 * 0.70710678118 * np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]])
+DIRECTIONS = (1, -1, 1, -1)
+
+
+def hummingbird_mixer(w_min=HB["w_min"]):
+    return Mixer(list(ROTOR_XY[:, 0]), list(ROTOR_XY[:, 1]), DIRECTIONS, HB["k_eta"],
+                 HB["k_m"], w_min, HB["w_max"])
+
+
+def rotorpy_wrench_matrix():
+    """(T, tau) = W w^2 from RotorPy's own Multirotor.f_to_TM (per rotor thrust to
+    thrust and moments) times k_eta: the truth the mixer inverts."""
+    from rotorpy.vehicles.hummingbird_params import quad_params
+    from rotorpy.vehicles.multirotor import Multirotor
+    vehicle = Multirotor(quad_params)
+    return vehicle.f_to_TM * quad_params["k_eta"]
+
+
+W = None
+
+
+def wrench(speeds):
+    global W
+    if W is None:
+        W = rotorpy_wrench_matrix()
+    return W @ np.square(speeds)
+
+
+# -- Mixer --------------------------------------------------------------------------
+
+#: measured: 4.1e-16 of the largest command on the wrench, 7e-15 of w_max on the speeds
+#: (the squared speeds carry the rounding of the largest; margin 10x)
+ROUND_TRIP = 1e-14
+
+
+def test_mixer_inverts_rotorpys_allocation_exactly_when_unsaturated():
+    """Rotor speeds inside the limits -> RotorPy's wrench -> the mixer: the same
+    speeds back, saturation 0 (1000 random speed sets)."""
+    mixer = hummingbird_mixer()
+    rng = np.random.default_rng(20)
+    worst_speed = worst_wrench = 0.0
+    for speeds in rng.uniform(50.0, 1490.0, (1000, 4)):
+        command = wrench(speeds)
+        got, saturation, delivered = mixer.allocate(*command)
+        assert saturation == 0.0
+        worst_speed = max(worst_speed, np.max(np.abs(np.array(got) - speeds))
+                          / HB["w_max"])
+        worst_wrench = max(worst_wrench, np.max(np.abs(wrench(got) - command)
+                                                / np.abs(command).max()))
+        np.testing.assert_array_equal(delivered, command)
+    print(f"\nround trip: speeds {worst_speed:.2e} of w_max, wrench {worst_wrench:.2e} "
+          "of the largest command")
+    assert worst_speed < 10 * ROUND_TRIP and worst_wrench < ROUND_TRIP
+
+
+def lexicographic_reference(command, w_min=HB["w_min"], w_max=HB["w_max"]):
+    """What the priority rule must deliver, by linear programs over s = w^2 in the
+    box (scipy HiGHS, nothing of the mixer): the largest k_rp with k_rp (tau_x,
+    tau_y) reachable at some thrust and yaw; then, with that, the largest k_yaw; then
+    the reachable thrust nearest the command."""
+    from scipy.optimize import linprog
+    W_ = rotorpy_wrench_matrix()
+    T, tx, ty, tz = command
+    bounds = [(0, 1)] + [(w_min ** 2, w_max ** 2)] * 4
+
+    def best(c, rows, rhs_k, rhs):
+        # variables (k, s): rows @ s - k rhs_k = rhs
+        A = np.hstack([-np.array(rhs_k)[:, None], rows])
+        r = linprog(c, A_eq=A, b_eq=rhs, bounds=bounds, method="highs")
+        assert r.status == 0, r.message
+        return r
+    k_rp = -best([-1, 0, 0, 0, 0], W_[1:3], [tx, ty], [0, 0]).fun
+    k_rp = max(0.0, k_rp - 1e-12)      # the LP's optimum sits on the boundary
+    k_yaw = -best([-1, 0, 0, 0, 0], W_[1:4], [0, 0, tz],
+                  [k_rp * tx, k_rp * ty, 0]).fun
+    k_yaw = max(0.0, k_yaw - 1e-12)
+    fixed = [k_rp * tx, k_rp * ty, k_yaw * tz]
+    lo = best([0] + list(W_[0]), W_[1:4], [0, 0, 0], fixed).fun
+    hi = -best([0] + list(-W_[0]), W_[1:4], [0, 0, 0], fixed).fun
+    return np.array([min(max(T, lo), hi), *fixed]), k_rp, k_yaw
+
+
+#: measured against HiGHS: 2.2e-11 of the largest command (or of 1) over 600 random
+#: commands (the LPs' tolerance); margin 45x
+LP_TOL = 1e-9
+
+HOVER_T = HB["mass"] * 9.81
+PRIORITY_CASES = {
+    # name: (command, the channels kept exactly, those that give way); a yaw beyond
+    # what the hover thrust allows raises the thrust (yaw before thrust)
+    "thrust gives way to yaw": ((HOVER_T, 0.0, 0.0, 0.3), "roll pitch yaw", "T"),
+    "yaw and thrust give way": ((HOVER_T, 0.02, -0.01, 0.8), "roll pitch", "yaw T"),
+    "thrust gives way above": ((60.0, 0.1, 0.05, 0.01), "roll pitch yaw", "T"),
+    "thrust gives way below": ((0.2, 0.2, 0.0, 0.0), "roll pitch yaw", "T"),
+    "roll and pitch scaled": ((HOVER_T, 3.0, 2.0, 0.05), "", "roll pitch T"),
+}
+
+
+@pytest.mark.parametrize("case", PRIORITY_CASES)
+def test_mixer_priorities_with_numbers(case):
+    """Each priority case: the delivered wrench (RotorPy's matrix on the mixer's
+    speeds) equals the linear programs' lexicographic optimum; the kept channels
+    equal the command, those that give way do not, saturation is positive."""
+    command, kept, gives = PRIORITY_CASES[case]
+    speeds, saturation, _ = hummingbird_mixer().allocate(*command)
+    got = wrench(speeds)
+    ref, k_rp, k_yaw = lexicographic_reference(command)
+    scale = max(np.abs(command))
+    names = ("T", "roll", "pitch", "yaw")
+    print(f"\n{case}: command {command} delivered {got} (k_rp {k_rp:.6f}, "
+          f"k_yaw {k_yaw:.6f}), saturation {saturation:.4f}")
+    np.testing.assert_allclose(got, ref, rtol=0, atol=LP_TOL * scale)
+    for i, n in enumerate(names):
+        if n in kept.split():
+            assert abs(got[i] - command[i]) <= ROUND_TRIP * scale, n
+        if n in gives.split():
+            assert abs(got[i] - command[i]) > 1e-4 * scale, n
+    assert 0.0 < saturation <= 1.0
+    assert all(HB["w_min"] <= w <= HB["w_max"] for w in speeds)
+    if case == "roll and pitch scaled":          # the direction of roll/pitch is kept
+        assert got[1] / got[2] == pytest.approx(command[1] / command[2], rel=1e-12)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.tuples(st.floats(-5.0, 40.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
+                 st.floats(-0.3, 0.3)), st.sampled_from([0.0, 200.0]))
+def test_mixer_meets_the_linear_programs_optimum(command, w_min):
+    """Any command, with and without a lowest rotor speed: the lexicographic optimum."""
+    speeds, _, _ = hummingbird_mixer(w_min).allocate(*command)
+    ref, _, _ = lexicographic_reference(command, w_min)
+    np.testing.assert_allclose(wrench(speeds), ref, rtol=0,
+                               atol=LP_TOL * max(1.0, *np.abs(command)))
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.tuples(finite_or_not, finite_or_not, finite_or_not, finite_or_not),
+       st.sampled_from([0.0, 200.0]))
+def test_mixer_never_gives_nan_or_speeds_out_of_limits(command, w_min):
+    speeds, saturation, delivered = hummingbird_mixer(w_min).allocate(*command)
+    assert all(w_min <= w <= HB["w_max"] for w in speeds), speeds
+    assert 0.0 <= saturation <= 1.0
+    assert all(np.isfinite(delivered))
+    if not all(np.isfinite(command)):
+        assert saturation == 1.0
+
+
+def test_mixer_fmu_delivers_the_command_and_reports_saturation(fmu_paths):
+    """The FMU under FMPy: a table of unsaturated and saturating commands; RotorPy's
+    matrix on its speeds gives the command back (or the priority optimum) and the
+    saturation output is 0 exactly when nothing gave way."""
+    commands = np.array([(HOVER_T, 0.0, 0.0, 0.0), (HOVER_T, 0.01, -0.02, 0.003),
+                         *(c for c, _, _ in PRIORITY_CASES.values())])
+    t = np.arange(len(commands) + 1) * 0.01
+    table = input_table(t, dict(zip(("thrust", "u_phi", "u_theta", "u_psi"),
+                                    np.vstack([commands, commands[-1:]]).T)))
+    r = run(fmu_paths["Mixer"], t[-1], 0.01, table)
+    # FMPy records the outputs of t_k+1 before it sets the inputs of t_k+1: row k
+    # (k >= 1) shows the command of t_k-1 (tests/test_fmu_standalone.py)
+    speeds = np.column_stack([r[f"rotor_speed_cmd_{i}"] for i in range(1, 5)])[1:]
+    saturation = r["saturation"][1:]
+    hover = np.sqrt(HOVER_T / (4 * HB["k_eta"]))          # the issue's hover identity
+    np.testing.assert_allclose(speeds[0], hover, rtol=1e-15)
+    for k, command in enumerate(commands):
+        ref, _, _ = lexicographic_reference(command)
+        np.testing.assert_allclose(wrench(speeds[k]), ref, rtol=0,
+                                   atol=LP_TOL * max(np.abs(command)))
+    np.testing.assert_array_equal(saturation[:2], 0.0)
+    assert np.all(saturation[2:len(commands)] > 0)
+
+
+def test_mixer_fmu_refuses_bad_vehicle_constants(fmu_paths):
+    message = str(refusal(fmu_paths["Mixer"], {"rotor_direction_2": 2, "k_eta": -1.0}))
+    assert "rotor_direction_2=2 must be 1 or -1" in message
+    assert "k_eta=-1.0 must be positive" in message
+    message = str(refusal(fmu_paths["Mixer"], {"rotor_y_1": 0.0, "rotor_y_2": 0.0,
+                                               "rotor_y_3": 0.0, "rotor_y_4": 0.0}))
+    assert "the allocation matrix is singular" in message
+
+
+# -- Trajectory ---------------------------------------------------------------------
+
+def rotorpy_flat(traj, t):
+    """RotorPy's flat output at t in our order (trajectories.OUTPUTS)."""
+    f = traj.update(t)
+    return np.concatenate([f["x"], f["x_dot"], f["x_ddot"], f["x_dddot"],
+                           f["x_ddddot"], [f["yaw"], f["yaw_dot"], f["yaw_ddot"]]])
+
+
+def fmu_flat(fmu_paths, values, stop, h):
+    r = run(fmu_paths["Trajectory"], stop, h, start_values=values)
+    return r["time"], np.column_stack([r[n] for n in trajectories.OUTPUTS])
+
+
+#: measured: 0 (bit for bit) on this machine; allowed: 4 ulp of each column's largest
+#: value, as numpy's and libm's sin, cos and w**k may differ by an ulp elsewhere
+ANALYTIC = 1e-15
+JERK_Z = trajectories.OUTPUTS.index("jz_ref")
+
+
+def circle_case():
+    from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
+    c, r, f = (0.5, -1.0, 2.0), (1.0, 0.7, 0.3), (0.2, 0.25, 0.4)
+    values = {"kind": "circle", **{f"circle_center_{a}": v for a, v in zip("xyz", c)},
+              **{f"circle_radius_{a}": v for a, v in zip("xyz", r)},
+              **{f"circle_freq_{a}": v for a, v in zip("xyz", f)}}
+    return values, ThreeDCircularTraj(np.array(c), np.array(r), np.array(f))
+
+
+def lissajous_case():
+    from rotorpy.trajectories.lissajous_traj import TwoDLissajous
+    p = dict(A=1.5, B=0.8, a=1.3, b=0.9, delta=0.4, x_offset=0.2, y_offset=-0.3,
+             height=1.2)
+    return {"kind": "lissajous", **{f"lissajous_{k}": v for k, v in p.items()}}, \
+        TwoDLissajous(**p)
+
+
+def hover_case():
+    from rotorpy.trajectories.hover_traj import HoverTraj
+    return {"kind": "hover", "hover_x": 0.3, "hover_y": -0.2, "hover_z": 1.0}, \
+        HoverTraj(np.array([0.3, -0.2, 1.0]))
+
+
+@pytest.mark.parametrize("case", [hover_case, circle_case, lissajous_case])
+def test_analytic_trajectories_equal_rotorpys(fmu_paths, case):
+    """The FMU's 18 outputs at 2001 times equal RotorPy's to rounding, but for the
+    circle's z jerk, where RotorPy 3.0.0 has the sign wrong (+rz w^3 cos w t, while
+    its acceleration is -rz w^2 sin w t): ours is the negative of RotorPy's, and
+    the finite-difference test below checks ours is the derivative."""
+    values, traj = case()
+    t, got = fmu_flat(fmu_paths, values, 20.0, 0.01)
+    ref = np.array([rotorpy_flat(traj, ti) for ti in t])
+    if values["kind"] == "circle":
+        ref[:, JERK_Z] *= -1
+    scale = np.maximum(np.abs(ref).max(axis=0), 1e-300)
+    worst = np.max(np.abs(got - ref) / scale)
+    print(f"\n{values['kind']}: {worst:.2e} of each column's largest value")
+    assert worst < ANALYTIC
+
+
+def test_step_trajectory_holds_then_jumps(fmu_paths):
+    values = {"kind": "step", "step_time": 0.5, "step_x0": 1.0, "step_z0": 2.0,
+              "step_x1": -1.0, "step_y1": 3.0, "step_z1": 0.5, "yaw": 0.25}
+    t, got = fmu_flat(fmu_paths, values, 1.0, 0.05)
+    expected = np.where((t >= 0.5)[:, None], [-1.0, 3.0, 0.5], [1.0, 0.0, 2.0])
+    np.testing.assert_array_equal(got[:, :3], expected)
+    np.testing.assert_array_equal(got[:, 3:15], 0.0)
+    np.testing.assert_array_equal(got[:, 15:], np.array([[0.25, 0.0, 0.0]] * len(t)))
+
+
+MINSNAP_POINTS = np.array([[0, 0, 0], [1, 0, 0.25], [1, 1, 0.5], [0, 1, 1],
+                           [0, 2, 1.25], [2, 2, 1.5]], dtype=float)
+MINSNAP_YAW = np.array([0, np.pi / 2, 0, np.pi / 4, 3 * np.pi / 2, 0])
+#: measured against RotorPy's cvxopt QP, relative to each column's largest value: no
+#: bound active, 6.3e-13 (margin 15x); with yaw-rate bounds active (RotorPy's own
+#: example, v_avg 2), 1.3e-7, cvxopt's interior-point tolerance (margin 7x)
+MINSNAP_FREE, MINSNAP_BOUND = 1e-11, 1e-6
+
+
+@pytest.mark.parametrize("v_avg, v_max, bound", [(1.0, 3.0, MINSNAP_FREE),
+                                                  (2.0, 5.0, MINSNAP_BOUND)])
+def test_minsnap_equals_rotorpys(fmu_paths, v_avg, v_max, bound):
+    """RotorPy's MinSnap through its own example's waypoints and yaws, at 2001 times
+    (before the start and after the end too)."""
+    from rotorpy.trajectories.minsnap import MinSnap
+    traj = MinSnap(MINSNAP_POINTS, MINSNAP_YAW, v_max=v_max, v_avg=v_avg, verbose=False)
+    text = "; ".join(" ".join(repr(float(v)) for v in (*p, y))
+                     for p, y in zip(MINSNAP_POINTS, MINSNAP_YAW))
+    values = {"kind": "minsnap", "waypoints": text, "minsnap_v_avg": v_avg,
+              "minsnap_v_max": v_max}
+    stop = traj.t_keyframes[-1] + 1.0
+    t, got = fmu_flat(fmu_paths, values, round(stop, 2), 0.005)
+    ref = np.array([rotorpy_flat(traj, ti) for ti in t])
+    worst = np.max(np.abs(got - ref) / np.abs(ref).max(axis=0))
+    print(f"\nmin-snap v_avg {v_avg}: {worst:.2e} of each column's largest value")
+    assert worst < bound
+
+
+def minsnap_function():
+    points = [tuple(p) + (y,) for p, y in zip(MINSNAP_POINTS, MINSNAP_YAW)]
+    return trajectories.MinSnap(points, v_avg=1.0)
+
+
+def central_differences(function, times, h):
+    """d/dt of each value by central differences: (f(t + h) - f(t - h)) / 2h."""
+    return np.array([(np.array(function(t + h)) - np.array(function(t - h))) / (2 * h)
+                     for t in times])
+
+
+#: measured, relative to each derivative's largest value (h = 1e-4: h^2 truncation
+#: and rounding / h): circle 1.1e-8, Lissajous 2.8e-9, min-snap 1.0e-7; margin 5x
+FINITE_DIFFERENCE = 5e-7
+_CHAIN = [(i, i + 3) for i in range(12)] + [(15, 16), (16, 17)]   # value, derivative
+
+
+@pytest.mark.parametrize("name, function", [
+    ("circle", trajectories.circle((0.5, -1.0, 2.0), (1.0, 0.7, 0.3), (0.2, 0.25, 0.4),
+                                   0.1)),
+    ("lissajous", trajectories.lissajous(1.5, 0.8, 1.3, 0.9, 0.4, 0.2, -0.3, 1.2, 0.0)),
+    ("minsnap", minsnap_function())])
+def test_trajectory_derivatives_against_finite_differences(name, function):
+    """Each output up to jerk (and yaw, yaw rate): its central difference is the next
+    output, at times inside the segments (a min-snap segment's ends are avoided:
+    snap is continuous there, its derivative is not)."""
+    if name == "minsnap":
+        times = [s + f * d for s, d in zip(function.starts, function.durations)
+                 for f in np.linspace(0.05, 0.95, 20)]
+    else:
+        times = np.linspace(0.0, 10.0, 200)
+    values = np.array([function(t) for t in times])
+    slopes = central_differences(function, times, 1e-4)
+    worst = 0.0
+    for value, derivative in _CHAIN:
+        scale = max(np.abs(values[:, derivative]).max(), 1e-12)
+        worst = max(worst, np.max(np.abs(slopes[:, value] - values[:, derivative]))
+                    / scale)
+    print(f"\n{name}: finite differences {worst:.2e} of each derivative's largest")
+    assert worst < FINITE_DIFFERENCE
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"kind": "spiral"}, "kind='spiral' must be one of 'hover', 'step', 'circle', "
+                         "'lissajous', 'minsnap'"),
+    ({"kind": "minsnap", "waypoints": "0 0 0; 1 2"},
+     "every waypoint must have 3 numbers (x y z) or every one 4 (x y z yaw)"),
+    ({"kind": "minsnap", "waypoints": "0 0 0; 0 0 0.05; 1 1 1"},
+     "waypoints 1 and 2 are 0.05 m apart, not more than 0.1 m"),
+    ({"kind": "minsnap", "waypoints": "0 0 0; 1 x 1"}, "could not convert string"),
+    ({"kind": "circle", "circle_freq_x": float("inf")}, "circle_freq_x=inf must be "
+                                                        "finite"),
+])
+def test_trajectory_refuses_bad_parameters(fmu_paths, values, message):
+    assert message in str(refusal(fmu_paths["Trajectory"], values))
