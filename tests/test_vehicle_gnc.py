@@ -355,3 +355,175 @@ def test_trajectory_derivatives_against_finite_differences(name, function):
 ])
 def test_trajectory_refuses_bad_parameters(fmu_paths, values, message):
     assert message in str(refusal(fmu_paths["Trajectory"], values))
+
+
+# -- PositionLoop -------------------------------------------------------------------
+
+STATE = ("x", "y", "z", "vx", "vy", "vz")
+LOOP_OUT = ("thrust", "phi_ref", "theta_ref", "psi_ref", "dphi_ref", "dtheta_ref",
+            "dpsi_ref", "ddphi_ref", "ddtheta_ref", "ddpsi_ref")
+KP, KD = np.array([6.5, 6.5, 15.0]), np.array([4.0, 4.0, 9.0])   # the FMU's defaults
+
+
+def yaw_signal(t):
+    return 0.4 * np.sin(0.7 * t), 0.28 * np.cos(0.7 * t), -0.196 * np.sin(0.7 * t)
+
+
+def nominal_error(t, e0=(0.3, -0.2, 0.1), de0=(-0.1, 0.2, 0.0)):
+    """(e_p, e_v) of the nominal closed loop e'' + kd e' + kp e = 0 from (e0, de0),
+    per axis by the matrix exponential (scipy), independent of astftsmc."""
+    from scipy.linalg import expm
+    out = np.array([expm(np.array([[0, 1], [-KP[i], -KD[i]]]) * t) @ [e0[i], de0[i]]
+                    for i in range(3)])
+    return out[:, 0], out[:, 1]
+
+
+def loop_inputs(times, with_error=True):
+    """The PositionLoop's 24 inputs along a circle with a turning yaw, the vehicle off
+    the reference by the nominal closed loop's error (or on it)."""
+    circle = trajectories.circle((0.0, 0.0, 1.0), (1.0, 1.0, 0.2), (0.3, 0.3, 0.15), 0.0)
+    rows = []
+    for t in times:
+        ref = np.array(circle(t))
+        e_p, e_v = nominal_error(t) if with_error else (np.zeros(3), np.zeros(3))
+        rows.append(np.concatenate([ref[:3] - e_p, ref[3:6] - e_v, ref[:15],
+                                    yaw_signal(t)]))
+    return dict(zip(STATE + trajectories.OUTPUTS, np.array(rows).T))
+
+
+#: measured (h = 1e-3 central differences of the FMU's own rows, relative to each
+#: derivative's largest value): 1.2e-6 with the vehicle on the circle, 1.1e-5 off it
+#: by the nominal error, whose z mode is fast (h^2 truncation); margin 4.5x
+LOOP_FD = 5e-5
+
+
+@pytest.mark.parametrize("with_error", [False, True])
+def test_position_loop_derivatives_against_its_own_finite_differences(fmu_paths,
+                                                                      with_error):
+    """Along a circle with a turning yaw: d/dt of each reference (central differences
+    of the FMU's rows) is its derivative output, on the reference and off it by the
+    nominal closed loop's error (the motion the flatness derivatives assume)."""
+    h = 1e-3
+    t = comm_grid(3.0, h)
+    r = run(fmu_paths["PositionLoop"], 3.0, h, input_table(t, loop_inputs(t, with_error)))
+    # outputs react to the inputs within the instant, and FMPy records row k + 1
+    # before it sets the inputs of t_k+1: rows 1.. are the outputs of t_0, t_1, ...
+    out = {n: r[n][1:] for n in LOOP_OUT}
+    worst = 0.0
+    for value, derivative in (("phi_ref", "dphi_ref"), ("theta_ref", "dtheta_ref"),
+                              ("psi_ref", "dpsi_ref"), ("dphi_ref", "ddphi_ref"),
+                              ("dtheta_ref", "ddtheta_ref"), ("dpsi_ref", "ddpsi_ref")):
+        slope = (out[value][2:] - out[value][:-2]) / (2 * h)
+        exact = out[derivative][1:-1]
+        worst = max(worst, np.max(np.abs(slope - exact)) / np.abs(exact).max())
+    print(f"\nposition loop, error {with_error}: finite differences {worst:.2e}")
+    assert worst < LOOP_FD
+    assert np.ptp(out["phi_ref"]) > 0.05 and np.ptp(out["theta_ref"]) > 0.05
+
+
+def test_position_loop_hover_gives_level_references_and_mg(fmu_paths):
+    """At the hover point, with a yaw: thrust m g, phi = theta = 0, psi = the yaw."""
+    values = {"x": 0.5, "x_ref": 0.5, "z": 2.0, "z_ref": 2.0, "yaw_ref": 0.7,
+              "mass": 0.75}
+    for mode in ("flatness", "filter"):
+        r = run(fmu_paths["PositionLoop"], 0.1, 0.01,
+                start_values={**values, "derivatives": mode})
+        np.testing.assert_array_equal(r["thrust"], 0.75 * 9.81)
+        for name in LOOP_OUT[1:]:
+            np.testing.assert_array_equal(r[name], 0.7 if name == "psi_ref" else 0.0)
+
+
+def zyx_matrix(phi, theta, psi):
+    """R = Rz(psi) Ry(theta) Rx(phi), world z up (numpy, from the convention)."""
+    cx, sx, cy, sy, cz, sz = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
+                              np.cos(psi), np.sin(psi))
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    return Rz @ Ry @ Rx
+
+
+#: measured over 400 states near the circle: body z 3.3e-16, thrust 3.9e-16 relative,
+#: SE3's frame rebuilt from our body z and yaw 4.4e-16 (rounding; margin 5x)
+SE3_ROUNDING = 2e-15
+
+
+def test_position_loop_against_rotorpys_se3_attitude_command():
+    """RotorPy's SE3Control.update (Hummingbird) at 400 states off a 1 m circle at
+    0.2 Hz (the issue's) with a turning yaw: our references' body z (R = Rz Ry Rx of
+    phi_ref, theta_ref, psi_ref) is SE3's b3_des (cmd_q); our thrust is SE3's u1 =
+    F . b3 when the vehicle's attitude is cmd_q. The full attitudes differ in how
+    yaw fixes the heading: SE3's b2 is normal to c1 = (cos yaw, sin yaw, 0), a Z-Y-X
+    yaw's b1 is normal to c2 = (-sin yaw, cos yaw, 0); SE3's construction applied to
+    our body z gives its attitude, and ours has b1 . c2 = 0, both to rounding; the
+    angle between the two attitudes is printed (second order in the tilt)."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.vehicles.hummingbird_params import quad_params
+    from scipy.spatial.transform import Rotation
+    se3 = SE3Control(quad_params)
+    rng = np.random.default_rng(7)
+    circle = trajectories.circle((0.0, 0.0, 1.0), (1.0, 1.0, 0.0), (0.2, 0.2, 0.0), 0.0)
+    worst = dict(b3=0.0, thrust=0.0, frame=0.0, c2=0.0, angle=0.0)
+    for t in np.linspace(0, 10, 400):
+        ref = np.array(circle(t))
+        yaw = np.array(yaw_signal(t))
+        x, v = ref[:3] + rng.normal(0, 0.1, 3), ref[3:6] + rng.normal(0, 0.2, 3)
+        flat = dict(x=ref[:3], x_dot=ref[3:6], x_ddot=ref[6:9], x_dddot=ref[9:12],
+                    x_ddddot=ref[12:15], yaw=yaw[0], yaw_dot=yaw[1], yaw_ddot=yaw[2])
+        level = dict(x=x, v=v, q=np.array([0, 0, 0, 1.0]), w=np.zeros(3))
+        cmd_q = se3.update(t, level, flat)["cmd_q"]
+        u1 = se3.update(t, dict(level, q=cmd_q), flat)["cmd_thrust"]
+        ours = flatness.references(0.5, tuple(KP), tuple(KD), tuple(x), tuple(v),
+                                   tuple(ref[:15]), tuple(yaw))
+        R = zyx_matrix(ours[1], ours[2], ours[3])
+        R_se3 = Rotation.from_quat(cmd_q).as_matrix()
+        c1 = np.array([np.cos(yaw[0]), np.sin(yaw[0]), 0.0])
+        b2 = np.cross(R[:, 2], c1)
+        b2 /= np.linalg.norm(b2)
+        rebuilt = np.column_stack([np.cross(b2, R[:, 2]), b2, R[:, 2]])
+        for key, value in (("b3", np.max(np.abs(R[:, 2] - R_se3[:, 2]))),
+                           ("thrust", abs(ours[0] - u1) / u1),
+                           ("frame", np.max(np.abs(rebuilt - R_se3))),
+                           ("c2", abs(R[:, 0] @ [-np.sin(yaw[0]), np.cos(yaw[0]), 0])),
+                           ("angle", Rotation.from_matrix(R.T @ R_se3).magnitude())):
+            worst[key] = max(worst[key], value)
+    print("\nSE3: " + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()))
+    assert max(worst[k] for k in ("b3", "thrust", "frame", "c2")) < SE3_ROUNDING
+
+
+#: measured: 2.0e-11 rad and 1.2e-9 rad/s against the closed form (RK4 at 1 ms of a
+#: 20 rad/s filter); margin 50x
+FILTER_TOL = 1e-9
+
+
+def test_position_loop_filter_is_the_critically_damped_second_order_response(fmu_paths):
+    """derivatives = "filter": a step of x_ref at t = 0.5 s turns the pitch command
+    from 0 to atan2(kp_x 0.2, g) at once; theta_ref and dtheta_ref follow
+    c (1 - (1 + w s) e^-ws) and c w^2 s e^-ws (s = t - 0.5, zeta = 1), and the roll
+    reference stays 0."""
+    h, omega = 1e-3, 20.0
+    t = comm_grid(1.0, h)
+    t_in = np.concatenate([t[t <= 0.5], t[t >= 0.5]])     # the step: 0.5 twice
+    x_ref = np.where(np.arange(len(t_in)) > np.searchsorted(t_in, 0.5), 0.2, 0.0)
+    r = run(fmu_paths["PositionLoop"], 1.0, h, input_table(t_in, {"x_ref": x_ref}),
+            start_values={"derivatives": "filter", "filter_omega": omega,
+                          "filter_zeta": 1.0})
+    c = np.arctan2(6.5 * 0.2, 9.81)
+    s = np.clip(r["time"] - 0.5, 0.0, None)
+    theta = c * (1 - (1 + omega * s) * np.exp(-omega * s))
+    dtheta = c * omega ** 2 * s * np.exp(-omega * s)
+    err = np.max(np.abs(r["theta_ref"] - theta)), np.max(np.abs(r["dtheta_ref"] - dtheta))
+    print(f"\nfilter: theta {err[0]:.2e} rad, dtheta {err[1]:.2e} rad/s")
+    assert err[0] < FILTER_TOL and err[1] < 50 * FILTER_TOL
+    np.testing.assert_array_equal(r["phi_ref"], 0.0)
+    assert np.all(r["thrust"] > 0)
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"derivatives": "spline"}, "derivatives='spline' must be 'flatness' or 'filter'"),
+    ({"mass": 0.0}, "mass=0.0 must be positive"),
+    ({"kd_y": -1.0}, "kd_y=-1.0 must be finite and >= 0"),
+    ({"filter_omega": 0.0}, "filter_omega=0.0 must be positive"),
+])
+def test_position_loop_refuses_bad_parameters(fmu_paths, values, message):
+    assert message in str(refusal(fmu_paths["PositionLoop"], values))
