@@ -112,6 +112,8 @@ PRIORITY_CASES = {
     # what the hover thrust allows raises the thrust (yaw before thrust)
     "thrust gives way to yaw": ((HOVER_T, 0.0, 0.0, 0.3), "roll pitch yaw", "T"),
     "yaw and thrust give way": ((HOVER_T, 0.02, -0.01, 0.8), "roll pitch", "yaw T"),
+    "yaw gives way to roll and pitch": ((HOVER_T, 2.0, 1.0, 0.3), "roll pitch",
+                                        "yaw T"),
     "thrust gives way above": ((60.0, 0.1, 0.05, 0.01), "roll pitch yaw", "T"),
     "thrust gives way below": ((0.2, 0.2, 0.0, 0.0), "roll pitch yaw", "T"),
     "roll and pitch scaled": ((HOVER_T, 3.0, 2.0, 0.05), "", "roll pitch T"),
