@@ -24,9 +24,16 @@ simulations in separate processes, not threads.</li>
 the host only through the logger callback, so turn logging on
 (<code>loggingOn=fmi2True</code>). A parameter value the law cannot take is refused in
 fmi2ExitInitializationMode with a logged reason.</li>
-<li>The FMU has <code>canHandleVariableCommunicationStepSize</code>; inside a step it
-integrates with fixed-step RK4 (see <code>internal_step</code>) with inputs held.</li>
+<li>The FMU has <code>canHandleVariableCommunicationStepSize</code>{rk4}</li>
 </ul>
+"""
+
+#: HOST_REQUIREMENTS' ending for an FMU with an ``internal_step``, and without
+RK4, NO_RK4 = ("; inside a step it integrates with fixed-step RK4 (see "
+               "<code>internal_step</code>) with inputs held.", ".")
+
+#: for the FMUs that have the ``kernel`` parameter
+KERNEL_SECTION = """
 <h2>Compiled and Python kernels (parameter <code>kernel</code>)</h2>
 <p>Each communication step (every RK4 substep, the input ramp, the law or the
 dynamics) and each evaluation of the outputs is one call of a kernel. With
@@ -71,8 +78,13 @@ def index_html(model_name, description, variables, declared, core_package,
                native=False):
     """The HTML page: what the FMU is, its ports and parameters, how a host runs it
     (``native``: the native build's host requirements instead of pythonfmu's)."""
-    host = NATIVE_HOST_REQUIREMENTS if native else \
-        HOST_REQUIREMENTS.format(core=escape(core_package))
+    if native:
+        host = NATIVE_HOST_REQUIREMENTS
+    else:   # the kernel and RK4 paragraphs only where the FMU has those parameters
+        host = HOST_REQUIREMENTS.format(
+            core=escape(core_package),
+            rk4=RK4 if "internal_step" in declared else NO_RK4) + \
+            (KERNEL_SECTION if "kernel" in declared else "")
     rows = []
     for v in variables:
         info = declared[v.name]
