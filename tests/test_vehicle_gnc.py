@@ -529,3 +529,26 @@ def test_position_loop_filter_is_the_critically_damped_second_order_response(fmu
 ])
 def test_position_loop_refuses_bad_parameters(fmu_paths, values, message):
     assert message in str(refusal(fmu_paths["PositionLoop"], values))
+
+
+def test_position_loop_in_free_fall_gives_zero_thrust_and_no_nan():
+    """A reference falling freely (a_ref = -g e3) with the vehicle on it: F = 0, so
+    thrust 0 and no direction: the angles atan2 gives (0) and zero derivatives."""
+    ref = (0.0,) * 8 + (-9.81, 0.3, -0.2, 0.1, 1.0, 2.0, 3.0)
+    out = flatness.references(0.5, tuple(KP), tuple(KD), (0.0,) * 3, (0.0,) * 3, ref,
+                              (0.2, 0.1, 0.0))
+    assert out == (0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-1e3, 1e3), min_size=27, max_size=27))
+def test_position_loop_never_gives_nan(values):
+    """Any state, reference and yaw within +-1e3: every output finite."""
+    out = flatness.references(0.5, tuple(KP), tuple(KD), tuple(values[:3]),
+                              tuple(values[3:6]), tuple(values[6:21]),
+                              tuple(values[21:24]))
+    assert all(np.isfinite(out)) and out[0] >= 0
+    filtered = flatness.tilt_commands(0.5, tuple(KP), tuple(KD), tuple(values[:3]),
+                                      tuple(values[3:6]), tuple(values[6:21]),
+                                      values[21])
+    assert all(np.isfinite(filtered))
