@@ -25,8 +25,10 @@ DIRECTIONS = (1, -1, 1, -1)
 
 
 def hummingbird_mixer(w_min=HB["w_min"]):
-    return Mixer(list(ROTOR_XY[:, 0]), list(ROTOR_XY[:, 1]), DIRECTIONS, HB["k_eta"],
-                 HB["k_m"], w_min, HB["w_max"])
+    # Python floats, as the FMU holds them (numpy's scalars would not raise where
+    # Python's do)
+    return Mixer(list(map(float, ROTOR_XY[:, 0])), list(map(float, ROTOR_XY[:, 1])),
+                 DIRECTIONS, HB["k_eta"], HB["k_m"], w_min, HB["w_max"])
 
 
 def rotorpy_wrench_matrix():
@@ -63,7 +65,7 @@ def test_mixer_inverts_rotorpys_allocation_exactly_when_unsaturated():
     worst_speed = worst_wrench = 0.0
     for speeds in rng.uniform(50.0, 1490.0, (1000, 4)):
         command = wrench(speeds)
-        got, saturation, delivered = mixer.allocate(*command)
+        got, saturation, delivered = mixer.allocate(*map(float, command))
         assert saturation == 0.0
         worst_speed = max(worst_speed, np.max(np.abs(np.array(got) - speeds))
                           / HB["w_max"])
@@ -365,6 +367,9 @@ STATE = ("x", "y", "z", "vx", "vy", "vz")
 LOOP_OUT = ("thrust", "phi_ref", "theta_ref", "psi_ref", "dphi_ref", "dtheta_ref",
             "dpsi_ref", "ddphi_ref", "ddtheta_ref", "ddpsi_ref")
 KP, KD = np.array([6.5, 6.5, 15.0]), np.array([4.0, 4.0, 9.0])   # the FMU's defaults
+#: as the FMU holds them: Python floats, whose division by zero raises where numpy's
+#: gives NaN with a warning
+GAINS = (tuple(map(float, KP)), tuple(map(float, KD)))
 
 
 def yaw_signal(t):
@@ -535,7 +540,7 @@ def test_position_loop_in_free_fall_gives_zero_thrust_and_no_nan():
     """A reference falling freely (a_ref = -g e3) with the vehicle on it: F = 0, so
     thrust 0 and no direction: the angles atan2 gives (0) and zero derivatives."""
     ref = (0.0,) * 8 + (-9.81, 0.3, -0.2, 0.1, 1.0, 2.0, 3.0)
-    out = flatness.references(0.5, tuple(KP), tuple(KD), (0.0,) * 3, (0.0,) * 3, ref,
+    out = flatness.references(0.5, *GAINS, (0.0,) * 3, (0.0,) * 3, ref,
                               (0.2, 0.1, 0.0))
     assert out == (0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0)
 
@@ -544,11 +549,11 @@ def test_position_loop_in_free_fall_gives_zero_thrust_and_no_nan():
 @given(st.lists(st.floats(-1e3, 1e3), min_size=27, max_size=27))
 def test_position_loop_never_gives_nan(values):
     """Any state, reference and yaw within +-1e3: every output finite."""
-    out = flatness.references(0.5, tuple(KP), tuple(KD), tuple(values[:3]),
+    out = flatness.references(0.5, *GAINS, tuple(values[:3]),
                               tuple(values[3:6]), tuple(values[6:21]),
                               tuple(values[21:24]))
     assert all(np.isfinite(out)) and out[0] >= 0
-    filtered = flatness.tilt_commands(0.5, tuple(KP), tuple(KD), tuple(values[:3]),
+    filtered = flatness.tilt_commands(0.5, *GAINS, tuple(values[:3]),
                                       tuple(values[3:6]), tuple(values[6:21]),
                                       values[21])
     assert all(np.isfinite(filtered))
