@@ -451,7 +451,8 @@ def zyx_matrix(phi, theta, psi):
 
 
 #: measured over 400 states near the circle: body z 3.3e-16, thrust 3.9e-16 relative,
-#: SE3's frame rebuilt from our body z and yaw 4.4e-16 (rounding; margin 5x)
+#: SE3's frame rebuilt from our body z and yaw 3.3e-16, b1 . c2 5.6e-17 (rounding;
+#: margin 5x)
 SE3_ROUNDING = 2e-15
 
 
@@ -498,8 +499,9 @@ def test_position_loop_against_rotorpys_se3_attitude_command():
     assert max(worst[k] for k in ("b3", "thrust", "frame", "c2")) < SE3_ROUNDING
 
 
-#: measured: 2.0e-11 rad and 1.2e-9 rad/s against the closed form (RK4 at 1 ms of a
-#: 20 rad/s filter); margin 50x
+#: measured: 2.1e-10 rad on theta_ref and 5.4e-9 rad/s on dtheta_ref against the
+#: closed form (RK4 at 1 ms of a 20 rad/s filter); allowed 1e-9 rad (4.8x) and
+#: 50 times that in rad/s (9x)
 FILTER_TOL = 1e-9
 
 
