@@ -52,8 +52,9 @@ def wrench(speeds):
 
 # -- Mixer --------------------------------------------------------------------------
 
-#: measured: 4.1e-16 of the largest command on the wrench, 7e-15 of w_max on the speeds
-#: (the squared speeds carry the rounding of the largest; margin 10x)
+#: measured: 4.1e-16 of the largest command on the wrench (margin 25x), 2.0e-15 of
+#: w_max on the speeds (the squared speeds carry the rounding of the largest; 1e-14
+#: allowed, margin 5x)
 ROUND_TRIP = 1e-14
 
 
@@ -74,7 +75,7 @@ def test_mixer_inverts_rotorpys_allocation_exactly_when_unsaturated():
         np.testing.assert_array_equal(delivered, command)
     print(f"\nround trip: speeds {worst_speed:.2e} of w_max, wrench {worst_wrench:.2e} "
           "of the largest command")
-    assert worst_speed < 10 * ROUND_TRIP and worst_wrench < ROUND_TRIP
+    assert worst_speed < ROUND_TRIP and worst_wrench < ROUND_TRIP
 
 
 def lexicographic_reference(command, w_min=HB["w_min"], w_max=HB["w_max"]):
