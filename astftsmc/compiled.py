@@ -20,7 +20,8 @@ ABI_VERSION = 2
 CSRC = Path(__file__).resolve().parent / "csrc"
 #: Every source, in the order compiled (the header first: it is hashed, not compiled).
 SOURCES = ("astftsmc_kernels.h", "sig.c", "integrate.c", "dynamics.c", "observer.c",
-           "control.c", "baselines.c", "rigid_body.c", "signals.c", "step_kernels.c")
+           "control.c", "baselines.c", "rigid_body.c", "signals.c", "step_kernels.c",
+           "multirotor.c")
 #: Contraction (fma) and fast-math would change the rounding: without them the C
 #: kernels repeat the Python kernels' operations exactly.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -116,8 +117,11 @@ _I = ctypes.c_int
 #: 6 x ASTF_PROFILE_SIZE, 3 x 4): every buffer has one ctypes array type, so the
 #: argument types are checked cheaply.
 IO_SIZE, MAX_PARAMETERS, PROFILES_SIZE, HARMONICS_SIZE = 64, 24, 6 * 18, 12
+#: ASTF_MULTIROTOR_PARAMETERS (astftsmc.multirotor.N_PARAMETERS)
+MULTIROTOR_PARAMETERS = 37
 _IO = ctypes.c_double * IO_SIZE
 _PARAMS = ctypes.c_double * MAX_PARAMETERS
+_MR_PARAMS = ctypes.c_double * MULTIROTOR_PARAMETERS
 _PROFILES = ctypes.c_double * PROFILES_SIZE
 _HARMONICS = ctypes.c_double * HARMONICS_SIZE
 #: exported function -> (restype, argtypes). The binding calls the ``*_io`` forms (one
@@ -134,6 +138,8 @@ _API = {
     "astftsmc_plant_outputs_io": (None, (_IO,)),
     "astftsmc_quaternion_step_io": (None, (_IO,)),
     "astftsmc_quaternion_outputs_io": (None, (_IO,)),
+    "astftsmc_multirotor_step_io": (None, (_MR_PARAMS, _IO)),
+    "astftsmc_multirotor_outputs_io": (None, (_IO,)),
     "astftsmc_disturbance_outputs_io": (None, (_PROFILES, _IO)),
     "astftsmc_reference_outputs_io": (None, (_HARMONICS, _IO)),
     "astftsmc_controller_step": (None, None),
@@ -142,6 +148,8 @@ _API = {
     "astftsmc_plant_outputs": (None, None),
     "astftsmc_quaternion_step": (None, None),
     "astftsmc_quaternion_outputs": (None, None),
+    "astftsmc_multirotor_step": (None, None),
+    "astftsmc_multirotor_outputs": (None, None),
     "astftsmc_disturbance_outputs": (None, None),
     "astftsmc_reference_outputs": (None, None),
 }
@@ -205,6 +213,7 @@ class CompiledKernels:
         self._params_of = None               # the caller's tuple now in _params_array
         self._profiles_array, self._profiles_of = _PROFILES(), None
         self._harmonics_array, self._harmonics_of = _HARMONICS(), None
+        self._mr_params_array, self._mr_params_of = _MR_PARAMS(), None
         self._state_size = {law: lib.astftsmc_law_state_size(law) for law in range(4)}
         self._parameter_count = {law: lib.astftsmc_law_parameter_count(law)
                                  for law in range(4)}
@@ -213,6 +222,8 @@ class CompiledKernels:
         self._step_out = {n: _S(f"{n}d") for n in set(self._state_size.values())}
         self._outputs_in = {n: _S(f"15d{n}d") for n in set(self._state_size.values())}
         self._d6, self._d9, self._d2 = _S("6d"), _S("9d"), _S("2d")
+        self._mr_in, self._mr_out, self._mr_outputs_in, self._d23 = \
+            _S("32d"), _S("20d"), _S("20d"), _S("23d")
         self._u_held_in = _S("4d")
         self._plant_in, self._x6 = _S("22d"), _S("6d")
         self._quat_in, self._quat_out, self._quat_outputs_in = \
@@ -229,6 +240,8 @@ class CompiledKernels:
         self._plant_outputs = fast.astftsmc_plant_outputs_io
         self._quaternion_step = fast.astftsmc_quaternion_step_io
         self._quaternion_outputs = fast.astftsmc_quaternion_outputs_io
+        self._multirotor_step = fast.astftsmc_multirotor_step_io
+        self._multirotor_outputs = fast.astftsmc_multirotor_outputs_io
         self._disturbance_outputs = fast.astftsmc_disturbance_outputs_io
         self._reference_outputs = fast.astftsmc_reference_outputs_io
 
@@ -297,6 +310,25 @@ class CompiledKernels:
         self._quat_outputs_in.pack_into(io, 9 * 8, *angles, *x)
         self._quaternion_outputs(io)
         return self._d9.unpack_from(io, 0)
+
+    def multirotor_step(self, x, angles, cmd, wind, d2, params, step, internal_step):
+        if params is not self._mr_params_of:
+            if len(params) != MULTIROTOR_PARAMETERS:
+                raise ValueError(f"the multirotor takes {MULTIROTOR_PARAMETERS} "
+                                 f"parameters, got {len(params)}")
+            self._mr_params_array[:] = params
+            self._mr_params_of = params
+        io = self._io
+        self._mr_in.pack_into(io, 0, step, internal_step, *cmd, *wind, *d2, *angles, *x)
+        self._multirotor_step(self._mr_params_array, io)
+        out = self._mr_out.unpack_from(io, 12 * 8)
+        return out[3:], out[:3]
+
+    def multirotor_outputs(self, x, angles):
+        io = self._io
+        self._mr_outputs_in.pack_into(io, 23 * 8, *angles, *x)
+        self._multirotor_outputs(io)
+        return self._d23.unpack_from(io, 0)
 
     def disturbance_outputs(self, t, profiles):
         if profiles is not self._profiles_of:

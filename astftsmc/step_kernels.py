@@ -23,6 +23,7 @@ from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
 from .control import OBSERVER_TORQUES, ASTFTSMCGains, astftsmc_law, held_torque_rates
 from .dynamics import body_rates, plant_rates
 from .integrate import rk4_step, substeps
+from .multirotor import P as MULTIROTOR, clipped, multirotor_outputs, multirotor_rates
 from .rigid_body import euler_from_quaternion, euler_rates, normalized, rigid_body_rates
 from .signals import DisturbanceProfile, SCHEDULE_POINTS, disturbance, harmonic
 
@@ -228,6 +229,29 @@ def quaternion_outputs(x, angles):
     return tuple(angles) + euler_rates(angles[0], angles[1], *x[4:]) + tuple(x[4:])
 
 
+def multirotor_step(x, angles, cmd, wind, d2, params, step, internal_step):
+    """One communication step of the multirotor (astftsmc.multirotor): the commands
+    clipped to [rotor_speed_min, rotor_speed_max], then RK4 of
+    :func:`~astftsmc.multirotor.multirotor_rates` with the inputs held, in equal
+    substeps no longer than ``internal_step``; then, as RotorPy's ``Multirotor.step``
+    does after its integration over a step, the quaternion renormalised and the rotor
+    speeds clipped to their range. Returns (new state, its unwrapped Euler angles)."""
+    low, high = params[MULTIROTOR["rotor_speed_min"]], params[MULTIROTOR["rotor_speed_max"]]
+    cmd = tuple(clipped(c, low, high) for c in cmd)
+    wind, d2 = tuple(wind), tuple(d2)
+    n = substeps(step, internal_step)
+    h = step / n
+
+    def rates(t, s):
+        return multirotor_rates(s, cmd, wind, d2, params)
+
+    for _ in range(n):
+        x = rk4_step(rates, 0.0, x, h)
+    q = normalized(*x[6:10])
+    x = tuple(x[:6]) + q + tuple(x[10:13]) + tuple(clipped(w, low, high) for w in x[13:])
+    return x, unwrapped_angles((q[3], q[0], q[1], q[2]), angles)
+
+
 # -- signals -----------------------------------------------------------------------------
 
 def disturbance_outputs(t, profiles):
@@ -254,6 +278,8 @@ class PythonKernels:
     plant_outputs = staticmethod(plant_outputs)
     quaternion_step = staticmethod(quaternion_step)
     quaternion_outputs = staticmethod(quaternion_outputs)
+    multirotor_step = staticmethod(multirotor_step)
+    multirotor_outputs = staticmethod(multirotor_outputs)
     disturbance_outputs = staticmethod(disturbance_outputs)
     reference_outputs = staticmethod(reference_outputs)
 
@@ -262,7 +288,8 @@ PYTHON = PythonKernels()
 
 __all__ = ["D2_HOLD", "KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
            "controller_outputs", "controller_step", "disturbance_outputs",
-           "input_ramp", "law_parameters", "plant_outputs", "plant_step",
+           "input_ramp", "law_parameters", "multirotor_outputs", "multirotor_step",
+           "plant_outputs", "plant_step",
            "quaternion_outputs", "quaternion_step", "reference_outputs",
            "unwrapped_angles"]
 
@@ -274,8 +301,11 @@ def self_check_calls(n=8, seed=1):
     reference (a changed equation on one side only) is never shipped."""
     import random
     from .paper import ASTSMC_ROBUSTNESS, CASE2, astntsmc_settings, pid_settings
+    from .multirotor import parameter_vector, vehicle_values
+    from .vehicles import VEHICLES
     rnd = random.Random(seed)
     J = CASE2.J_controller
+    multirotor_vehicles = [parameter_vector(vehicle_values(v)) for v in VEHICLES]
     laws = ((ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True)),
             (ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True,
                                           "applied")),
@@ -305,6 +335,13 @@ def self_check_calls(n=8, seed=1):
         q = _quaternion(*x[:3]) + x[3:]
         calls.append(("quaternion_step", (q, x[:3], u, d1, d2, J, 1e-3, 1e-4)))
         calls.append(("quaternion_outputs", (q, x[:3])))
+        s = values(6, 2.0) + tuple(q[1:4]) + (q[0],) + values(3, 3.0) \
+            + tuple(rnd.uniform(0.0, 1500.0) for _ in range(4))
+        cmd = tuple(rnd.uniform(-100.0, 1600.0) for _ in range(4))
+        mr = multirotor_vehicles[k % len(multirotor_vehicles)]
+        calls.append(("multirotor_step", (s, x[:3], cmd, values(3, 3.0), d2, mr, 1e-3,
+                                          1e-4)))
+        calls.append(("multirotor_outputs", (s, x[:3])))
         t = rnd.uniform(0.0, 2.0)
         calls.append(("disturbance_outputs", (t, profiles)))
         calls.append(("reference_outputs", (t, harmonics)))

@@ -161,6 +161,16 @@ void astf_rigid_body_rates(const double x[7], const double u[3], const double d1
                            double dx[7]);
 void astf_normalized(double q[4]);
 
+/* multirotor.c: the 6-DOF multirotor in RotorPy's terms (astftsmc/multirotor.py).
+ * State s[17]: x[3], v[3], q[4] (qx, qy, qz, qw), w[3], rotor speeds[4]; params: the
+ * ASTF_MULTIROTOR_PARAMETERS doubles of astftsmc.multirotor.PARAMETERS. */
+#define ASTF_MULTIROTOR_STATES 17
+#define ASTF_MULTIROTOR_PARAMETERS 37
+#define ASTF_MULTIROTOR_OUTPUTS 23
+void astf_multirotor_rates(const double s[17], const double cmd[4],
+                           const double wind[3], const double d2[3], const double *p,
+                           double ds[17]);
+
 /* signals.c */
 uint64_t astf_splitmix64(uint64_t x);
 double astf_gaussian_knot(int64_t seed, int64_t k);
@@ -173,7 +183,11 @@ double astf_disturbance(double t, const double profile[ASTF_PROFILE_SIZE]);
 /* A harmonic as 4 doubles: offset, amplitude, omega, phase. */
 void astf_harmonic(double t, const double h[4], double out[3]);
 
-/* step_kernels.c: the exported API */
+/* step_kernels.unwrapped_angles of a quaternion (w, x, y, z); angles: the previous
+ * angles in, the new ones out */
+void astf_unwrapped_angles(const double q[4], double angles[3]);
+
+/* step_kernels.c and multirotor.c: the exported API */
 ASTFTSMC_API int astftsmc_kernels_abi_version(void);
 ASTFTSMC_API const char *astftsmc_kernels_source_hash(void);
 ASTFTSMC_API int astftsmc_law_state_size(int law);
@@ -199,6 +213,12 @@ ASTFTSMC_API void astftsmc_quaternion_step(double x[7], double angles[3],
                                            double step, double internal_step);
 ASTFTSMC_API void astftsmc_quaternion_outputs(const double x[7], const double angles[3],
                                               double out[9]);
+ASTFTSMC_API void astftsmc_multirotor_step(double x[17], double angles[3],
+                                           const double cmd[4], const double wind[3],
+                                           const double d2[3], const double *params,
+                                           double step, double internal_step);
+ASTFTSMC_API void astftsmc_multirotor_outputs(const double x[17], const double angles[3],
+                                              double out[23]);
 ASTFTSMC_API void astftsmc_disturbance_outputs(double t, const double *profiles,
                                                double out[6]);
 ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12],
@@ -219,6 +239,10 @@ ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12
  *   quaternion_step_io:    in  step, internal_step, u[3], d1[3], d2[3], J[3],
  *                              angles[3], x[7]        out angles at 14, x at 17
  *   quaternion_outputs_io: in  -[9], angles[3], x[7]   out [9] at 0
+ *   multirotor_step_io:    in  step, internal_step, cmd[4], wind[3], d2[3],
+ *                              angles[3], x[17]       out angles at 12, x at 15
+ *                              (params: ASTF_MULTIROTOR_PARAMETERS doubles)
+ *   multirotor_outputs_io: in  -[23], angles[3], x[17] out [23] at 0
  *   disturbance_outputs_io: in t                        out [6] at 1
  *   reference_outputs_io:  in  t                        out [9] at 1
  * ``params`` has at most ASTFTSMC_MAX_PARAMETERS entries; ``profiles`` 6 x
@@ -232,6 +256,8 @@ ASTFTSMC_API int astftsmc_plant_step_io(double *io);
 ASTFTSMC_API void astftsmc_plant_outputs_io(double *io);
 ASTFTSMC_API void astftsmc_quaternion_step_io(double *io);
 ASTFTSMC_API void astftsmc_quaternion_outputs_io(double *io);
+ASTFTSMC_API void astftsmc_multirotor_step_io(const double *params, double *io);
+ASTFTSMC_API void astftsmc_multirotor_outputs_io(double *io);
 ASTFTSMC_API void astftsmc_disturbance_outputs_io(const double *profiles, double *io);
 ASTFTSMC_API void astftsmc_reference_outputs_io(const double *harmonics, double *io);
 

@@ -291,12 +291,12 @@ static void quaternion_rates_fn(const void *ctx, double t, const double *x, doub
     astf_rigid_body_rates(x, c->u, c->d1, c->d2, c->J[0], c->J[1], c->J[2], dx);
 }
 
-/* step_kernels.unwrapped_angles */
-static void unwrapped_angles(const double x[7], double angles[3])
+/* step_kernels.unwrapped_angles: q = (w, x, y, z) */
+void astf_unwrapped_angles(const double q[4], double angles[3])
 {
     double a[3];
     int i;
-    astf_euler_from_quaternion(x[0], x[1], x[2], x[3], a);
+    astf_euler_from_quaternion(q[0], q[1], q[2], q[3], a);
     for (i = 0; i < 3; i++) {
         /* Python's round() is to nearest, ties to even: nearbyint in the default
          * rounding mode */
@@ -320,7 +320,7 @@ void astftsmc_quaternion_step(double x[7], double angles[3], const double u[3],
         astf_rk4_step(quaternion_rates_fn, &c, 0.0, x, 7, h);
         astf_normalized(x);
     }
-    unwrapped_angles(x, angles);
+    astf_unwrapped_angles(x, angles);
 }
 
 void astftsmc_quaternion_outputs(const double x[7], const double angles[3],
