@@ -38,6 +38,22 @@ UNITS = {
     "deg": {"rad": 1, "factor": 0.017453292519943295},
     "deg/s": {"rad": 1, "s": -1, "factor": 0.017453292519943295},
     "mN.m": {"kg": 1, "m": 2, "s": -2, "factor": 0.001},
+    # the Multirotor (fmus/multirotor.py); rpm = 2 pi / 60 rad/s
+    "1": {},                # dimensionless (the quaternion's components)
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "kg": {"kg": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "kg/m": {"kg": 1, "m": -1},
+    "kg/rad": {"kg": 1, "rad": -1},
+    "kg.m/rad": {"kg": 1, "m": 1, "rad": -1},
+    "N.s2/rad2": {"kg": 1, "m": 1, "rad": -2},
+    "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},
+    "N/rpm": {"kg": 1, "m": 1, "s": -1, "rad": -1, "factor": 9.549296585513721},
+    "N/rpm2": {"kg": 1, "m": 1, "rad": -2, "factor": 91.18906527810401},
+    "N.m/rpm": {"kg": 1, "m": 2, "s": -1, "rad": -1, "factor": 9.549296585513721},
+    "N.m/rpm2": {"kg": 1, "m": 2, "rad": -2, "factor": 91.18906527810401},
 }
 
 

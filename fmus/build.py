@@ -64,13 +64,16 @@ FMUS = {
     "CascadedPID": "pid_controller.py",
     "QuaternionAttitude": "quaternion_plant.py",
     "PlantInDegrees": "examples/plant_in_degrees.py",
+    "Multirotor": "multirotor.py",
 }
 
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
 CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.py",
                 "signals.py", "paper.py", "integrate.py", "fmu_support.py",
                 "fmu_controller.py", "baselines.py", "rigid_body.py", "step_kernels.py",
-                "compiled.py", "pythonfmu_exit.py") + tuple(f"csrc/{s}" for s in compiled.SOURCES)
+                "compiled.py", "pythonfmu_exit.py",
+                "vehicles.py", "multirotor.py",
+                ) + tuple(f"csrc/{s}" for s in compiled.SOURCES)
 
 #: build_fmu's default: compile the kernels of ``core_dir`` (once per process and
 #: source hash), or build without them if there is no compiler.
