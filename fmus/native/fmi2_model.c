@@ -51,6 +51,8 @@ typedef struct {
     int out_valid;
     double torque_out[3];                /* controller: u of the last output evaluation */
     int torque_out_valid;                /* ... since the last step */
+    double mr_params[ASTF_MULTIROTOR_PARAMETERS];   /* Multirotor: the flat parameters */
+    unsigned char given[NM_MAX_VARIABLES];  /* set by the host: wins over a preset */
 } nm_data;
 
 /* Indices (= value references) of the variables the kind's code reads. */
@@ -63,6 +65,9 @@ typedef struct {
     int rho1, eps;                       /* positions in the gains, or -1 */
     int profile[6][ASTF_PROFILE_SIZE];   /* 8 fields, seed, n, t1, A1, .. t4, A4 */
     int harmonic[12];
+    /* Multirotor: its flat parameters (NM_MODEL.gains names them), start state
+     * x0 .. rotor_speed0_4, inputs rotor_speed_cmd_* .. d2_* */
+    int mr_params[ASTF_MULTIROTOR_PARAMETERS], mr_x0[16], mr_inputs[10];
 } nm_index;
 
 typedef struct {
@@ -85,6 +90,15 @@ static const char *const PROFILE_FIELDS[8] = {"offset", "amplitude", "omega", "p
                                               "step_time", "step_height", "noise_std",
                                               "noise_sample_time"};
 static const char *const HARMONIC_FIELDS[4] = {"offset", "amplitude", "omega", "phase"};
+/* fmus/multirotor.py: _STATE_DOCS and _INPUTS */
+static const char *const MR_STATES[16] = {"x0", "y0", "z0", "vx0", "vy0", "vz0", "phi0",
+                                          "theta0", "psi0", "p0", "q0", "r0",
+                                          "rotor_speed0_1", "rotor_speed0_2",
+                                          "rotor_speed0_3", "rotor_speed0_4"};
+static const char *const MR_INPUTS[10] = {"rotor_speed_cmd_1", "rotor_speed_cmd_2",
+                                          "rotor_speed_cmd_3", "rotor_speed_cmd_4",
+                                          "wind_x", "wind_y", "wind_z", "d2_phi",
+                                          "d2_theta", "d2_psi"};
 
 /* -- logging ------------------------------------------------------------------------ */
 
@@ -232,6 +246,14 @@ static int build_index(nm_instance *c)
                 bad |= (ix->harmonic[4 * i + k] = findf("%s_%s", AXES[i],
                                                         HARMONIC_FIELDS[k])) < 0;
         break;
+    case NM_MULTIROTOR:
+        bad |= NM_MODEL.n_gains != ASTF_MULTIROTOR_PARAMETERS || ix->internal_step < 0;
+        for (i = 0; !bad && i < ASTF_MULTIROTOR_PARAMETERS; i++)
+            bad |= (ix->mr_params[i] = find(NM_MODEL.gains[i])) < 0;
+        for (i = 0; i < 16; i++) bad |= (ix->mr_x0[i] = find(MR_STATES[i])) < 0;
+        for (i = 0; i < 10; i++) bad |= (ix->mr_inputs[i] = find(MR_INPUTS[i])) < 0;
+        bad |= NM_MODEL.preset_variable < 0;
+        break;
     default:
         bad = 1;
     }
@@ -316,23 +338,69 @@ static void read_harmonics(const nm_instance *c, double *h)
     for (i = 0; i < 12; i++) h[i] = R(c, c->ix.harmonic[i]);
 }
 
+/* rigid_body.quaternion_from_euler: (w, x, y, z) */
+static void quaternion_from_euler(double phi, double theta, double psi, double q[4])
+{
+    double cr = cos(phi / 2), sr = sin(phi / 2), cp = cos(theta / 2), sp = sin(theta / 2);
+    double cy = cos(psi / 2), sy = sin(psi / 2);
+    q[0] = cr * cp * cy + sr * sp * sy;
+    q[1] = sr * cp * cy - cr * sp * sy;
+    q[2] = cr * sp * cy + sr * cp * sy;
+    q[3] = cr * cp * sy - sr * sp * cy;
+}
+
 /* rigid_body.quaternion_from_euler and _euler_map: the quaternion plant's start. */
 static void quaternion_start(const nm_instance *c, double x[7], double angles[3])
 {
     const int *i = c->ix.x0;
     double phi = R(c, i[0]), theta = R(c, i[1]), psi = R(c, i[2]);
     double a0 = R(c, i[3]), a1 = R(c, i[4]), a2 = R(c, i[5]);
-    double cr = cos(phi / 2), sr = sin(phi / 2), cp = cos(theta / 2), sp = sin(theta / 2);
-    double cy = cos(psi / 2), sy = sin(psi / 2);
     double sph = sin(phi), cph = cos(phi), sth = sin(theta), cth = cos(theta);
-    x[0] = cr * cp * cy + sr * sp * sy;
-    x[1] = sr * cp * cy - cr * sp * sy;
-    x[2] = cr * sp * cy + sr * cp * sy;
-    x[3] = cr * cp * sy - sr * sp * cy;
+    quaternion_from_euler(phi, theta, psi, x);
     x[4] = a0 - sth * a2;
     x[5] = cph * a1 + sph * cth * a2;
     x[6] = -sph * a1 + cph * cth * a2;
     angles[0] = phi; angles[1] = theta; angles[2] = psi;
+}
+
+/* fmus/multirotor.py Multirotor._start: the 17 states and the angles of the start
+ * values */
+static void multirotor_start(const nm_instance *c, double x[17], double angles[3])
+{
+    const int *i = c->ix.mr_x0;
+    double q[4];
+    int k;
+    for (k = 0; k < 6; k++) x[k] = R(c, i[k]);
+    for (k = 0; k < 3; k++) angles[k] = R(c, i[6 + k]);
+    quaternion_from_euler(angles[0], angles[1], angles[2], q);
+    x[6] = q[1];
+    x[7] = q[2];
+    x[8] = q[3];
+    x[9] = q[0];
+    for (k = 0; k < 3; k++) x[10 + k] = R(c, i[9 + k]);
+    for (k = 0; k < 4; k++) x[13 + k] = R(c, i[12 + k]);
+}
+
+static const char *string_of(const nm_instance *c, int i)
+{
+    return c->d.string[NM_MODEL.variables[i].string_slot];
+}
+
+/* multirotor.parameter_vector of the variables: thrust_curve by its number in
+ * vehicles.THRUST_CURVES (checked before), aero 1.0 or 0.0 */
+static void read_multirotor_parameters(const nm_instance *c, double *params)
+{
+    int i;
+    for (i = 0; i < ASTF_MULTIROTOR_PARAMETERS; i++) {
+        int v = c->ix.mr_params[i];
+        switch (NM_MODEL.variables[v].type) {
+        case NM_STRING:
+            params[i] = strcmp(string_of(c, v), "quadratic") == 0 ? 0.0 : 1.0;
+            break;
+        case NM_BOOLEAN: params[i] = c->d.integer[v] ? 1.0 : 0.0; break;
+        default: params[i] = R(c, v);
+        }
+    }
 }
 
 /* -- outputs -------------------------------------------------------------------------- */
@@ -408,6 +476,13 @@ static const double *outputs(nm_instance *c)
         else {
             read_harmonics(c, h);
             astftsmc_reference_outputs(d->time, h, d->out);
+        }
+        break;
+    case NM_MULTIROTOR:
+        if (d->initialized) astftsmc_multirotor_outputs(d->x, d->angles, d->out);
+        else {
+            multirotor_start(c, x, angles);
+            astftsmc_multirotor_outputs(x, angles, d->out);
         }
         break;
     }
@@ -594,6 +669,91 @@ static void check_disturbance(problems *p, nm_instance *c)
     check_kernel(p, c);
 }
 
+/* Multirotor.exit_initialization_mode: the vehicle's preset, except what the host
+ * set; 0 if there is no such vehicle (refused, with the reason logged). */
+static int apply_preset(problems *p, nm_instance *c)
+{
+    const char *vehicle = string_of(c, NM_MODEL.preset_variable);
+    char list[MESSAGE_SIZE], b[NM_STRING_CAPACITY + 8];
+    size_t len = 0;
+    int k, i;
+    for (k = 0; k < NM_MODEL.n_presets; k++)
+        if (strcmp(vehicle, NM_MODEL.preset_names[k]) == 0) break;
+    if (k == NM_MODEL.n_presets) {
+        for (i = 0; i < NM_MODEL.n_presets; i++) {
+            py_repr_string(NM_MODEL.preset_names[i], b, sizeof b);
+            len += (size_t)snprintf(list + len, sizeof list - len, "%s%s", i ? ", " : "", b);
+        }
+        py_repr_string(vehicle, b, sizeof b);
+        problem(p, "vehicle=%s must be one of %s", b, list);
+        return 0;
+    }
+    for (i = 0; i < NM_MODEL.n_preset_values; i++) {
+        const nm_preset_value *pv = &NM_MODEL.preset_values[k * NM_MODEL.n_preset_values + i];
+        const nm_variable *v = &NM_MODEL.variables[pv->variable];
+        if (c->d.given[pv->variable]) continue;
+        switch (v->type) {
+        case NM_STRING:
+            snprintf(c->d.string[v->string_slot], NM_STRING_CAPACITY, "%s", pv->string);
+            break;
+        case NM_REAL: c->d.real[pv->variable] = pv->real; break;
+        default: c->d.integer[pv->variable] = pv->real != 0.0;
+        }
+    }
+    return 1;
+}
+
+/* fmus/multirotor.py parameter_problems: the same checks in the same order */
+static void check_multirotor(problems *p, nm_instance *c)
+{
+    static const char *const positive[6] = {"mass", "Ixx", "Iyy", "Izz", "tau_m",
+                                            "internal_step"};
+    static const char *const non_negative[9] = {"g", "c_Dx", "c_Dy", "c_Dz", "k_d", "k_z",
+                                                "k_h", "k_flap", "rotor_speed_min"};
+    char b[40], b2[40], b3[40], s[NM_STRING_CAPACITY + 8];
+    int i, v, finite = 1;
+    double low, high, x;
+    const char *curve;
+    for (i = 0; i < ASTF_MULTIROTOR_PARAMETERS + 17; i++) {
+        v = i < ASTF_MULTIROTOR_PARAMETERS ? c->ix.mr_params[i]
+            : i < ASTF_MULTIROTOR_PARAMETERS + 16 ? c->ix.mr_x0[i - ASTF_MULTIROTOR_PARAMETERS]
+            : c->ix.internal_step;
+        if (NM_MODEL.variables[v].type != NM_REAL || isfinite(R(c, v))) continue;
+        problem(p, "%s=%s must be finite", NM_MODEL.variables[v].name, rd(R(c, v), b));
+        finite = 0;
+    }
+    if (finite) {
+        for (i = 0; i < 6; i++)
+            if (!((x = R(c, find(positive[i]))) > 0.0))
+                problem(p, "%s=%s must be positive", positive[i], rd(x, b));
+        for (i = 0; i < 9; i++)
+            if (!((x = R(c, find(non_negative[i]))) >= 0.0))
+                problem(p, "%s=%s must be non-negative", non_negative[i], rd(x, b));
+        low = R(c, find("rotor_speed_min"));
+        high = R(c, find("rotor_speed_max"));
+        if (!(high >= low))
+            problem(p, "rotor_speed_max=%s must be at least rotor_speed_min=%s",
+                    rd(high, b), rd(low, b2));
+        for (i = 1; i <= 4; i++) {
+            char name[32];
+            snprintf(name, sizeof name, "rotor_direction_%d", i);
+            x = R(c, find(name));
+            if (!(x == 1.0 || x == -1.0)) problem(p, "%s=%s must be 1 or -1", name, rd(x, b));
+            x = R(c, c->ix.mr_x0[11 + i]);
+            if (!(low <= x && x <= high))
+                problem(p, "rotor_speed0_%d=%s must be in [rotor_speed_min, "
+                        "rotor_speed_max] = [%s, %s]", i, rd(x, b), rd(low, b2), rd(high, b3));
+        }
+        curve = string_of(c, find("thrust_curve"));
+        if (strcmp(curve, "quadratic") != 0 && strcmp(curve, "rpm_polynomial") != 0) {
+            py_repr_string(curve, s, sizeof s);
+            problem(p, "thrust_curve=%s must be 'quadratic' or 'rpm_polynomial'", s);
+        } else if (strcmp(curve, "quadratic") == 0 && !((x = R(c, find("k_eta"))) > 0.0))
+            problem(p, "k_eta=%s must be positive (quadratic curve)", rd(x, b));
+    }
+    check_kernel(p, c);
+}
+
 /* -- the FMI 2.0 API ---------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -724,6 +884,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     case NM_PLANT: case NM_QUATERNION: check_plant(&p, c); break;
     case NM_CONTROLLER: check_controller(&p, c); break;
     case NM_DISTURBANCE: check_disturbance(&p, c); break;
+    case NM_MULTIROTOR:
+        if (apply_preset(&p, c)) check_multirotor(&p, c);
+        break;
     default: check_kernel(&p, c);
     }
     if (p.count) {
@@ -751,6 +914,10 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     }
     case NM_DISTURBANCE: read_profiles(c, d->profiles); break;
     case NM_REFERENCE: read_harmonics(c, d->harmonics); break;
+    case NM_MULTIROTOR:
+        read_multirotor_parameters(c, d->mr_params);
+        multirotor_start(c, d->x, d->angles);
+        break;
     }
     d->initialized = 1;
     d->out_valid = 0;
@@ -885,6 +1052,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         if (!check_vr(c, vr[i], NM_REAL, "fmi2SetReal") || !settable(c, vr[i], "fmi2SetReal"))
             return fmi2Error;
         c->d.real[vr[i]] = value[i];
+        c->d.given[vr[i]] = 1;
     }
     c->d.out_valid = 0;
     return fmi2OK;
@@ -901,6 +1069,7 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
                 !settable(c, vr[i], "fmi2SetInteger"))
             return fmi2Error;
         c->d.integer[vr[i]] = value[i];
+        c->d.given[vr[i]] = 1;
     }
     c->d.out_valid = 0;
     return fmi2OK;
@@ -917,6 +1086,7 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
                 !settable(c, vr[i], "fmi2SetBoolean"))
             return fmi2Error;
         c->d.integer[vr[i]] = value[i] ? 1 : 0;
+        c->d.given[vr[i]] = 1;
     }
     c->d.out_valid = 0;
     return fmi2OK;
@@ -939,6 +1109,7 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
             return fmi2Error;
         }
         strcpy(c->d.string[NM_MODEL.variables[vr[i]].string_slot], s);
+        c->d.given[vr[i]] = 1;
     }
     c->d.out_valid = 0;
     return fmi2OK;
@@ -1006,6 +1177,14 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
         memcpy(d->last_inputs, current, sizeof current);
         d->t_last = t;
         d->torque_out_valid = 0;
+        break;
+    }
+    case NM_MULTIROTOR: {
+        double u[10];
+        int i;
+        for (i = 0; i < 10; i++) u[i] = R(c, c->ix.mr_inputs[i]);
+        astftsmc_multirotor_step(d->x, d->angles, u, u + 4, u + 7, d->mr_params, h,
+                                 R(c, c->ix.internal_step));
         break;
     }
     default:    /* signals of time */

@@ -12,7 +12,8 @@
 enum nm_type { NM_REAL, NM_INTEGER, NM_BOOLEAN, NM_STRING };
 enum nm_causality { NM_PARAMETER, NM_INPUT, NM_OUTPUT, NM_LOCAL };
 /* Model kinds: which step kernel of astftsmc_kernels.h the FMU runs. */
-enum nm_kind { NM_PLANT, NM_QUATERNION, NM_CONTROLLER, NM_DISTURBANCE, NM_REFERENCE };
+enum nm_kind { NM_PLANT, NM_QUATERNION, NM_CONTROLLER, NM_DISTURBANCE, NM_REFERENCE,
+               NM_MULTIROTOR };
 /* A controller's state output: state[index], or a function of it. */
 enum nm_transform { NM_STATE, NM_SUPER_TWISTING_GAIN, NM_TWICE_EPS };
 
@@ -35,6 +36,15 @@ typedef struct {
     int state_index, transform;
 } nm_state_output;
 
+/* One value of a preset (the Multirotor's vehicle sets): the variable it sets
+ * unless the host set that one, and its value (Real: real; Boolean: real != 0;
+ * String: string). */
+typedef struct {
+    int variable;
+    double real;
+    const char *string;
+} nm_preset_value;
+
 typedef struct {
     const char *model_name, *guid;
     int kind;
@@ -49,6 +59,11 @@ typedef struct {
     const char *const *start_gains;         /* K1_phi0 .. or alpha_phi0 .. (3), or NULL */
     int n_state_outputs;
     const nm_state_output *state_outputs;
+    /* presets, chosen by the String parameter preset_variable (the Multirotor's
+     * vehicle): preset k's n_preset_values values at values[k * n_preset_values] */
+    int preset_variable, n_presets, n_preset_values;
+    const char *const *preset_names;
+    const nm_preset_value *preset_values;
 } nm_model;
 
 extern const nm_model NM_MODEL;
