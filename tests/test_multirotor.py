@@ -468,6 +468,24 @@ def test_bad_parameters_are_refused_in_one_line(fmu_dir, tmp_path, setting, reas
             and "parameters refused" not in m] == reasons
 
 
+@pytest.mark.parametrize("values", [
+    MOTION,
+    dict(MOTION, **{"plant.vehicle": "paper", "plant.aero": False, "plant.k_d": 1e-4}),
+    {"plant.vehicle": "cf2x_L250", "plant.mass": 0.05, "plant.wind_y": 1.5,
+     **{f"plant.rotor_speed{k}_{i}": 1900.0 + 10 * i for i in range(1, 5)
+        for k in ("0", "_cmd")}},
+], ids=["hummingbird", "paper", "cf2x_L250"])
+def test_native_multirotor_is_the_pythonfmu_run(native_fmu_dir, fmu_dir, values):
+    """The native FMU (fmus/native.py: the same kernel in C, the vehicle sets as a
+    generated table, the host's values over them) gives the pythonfmu FMU's rows bit
+    for bit."""
+    native, twin = (run_hover(d, values=values) for d in (native_fmu_dir, fmu_dir))
+    assert native.dtype == twin.dtype
+    for name in twin.dtype.names:
+        assert np.array_equal(native[name], twin[name]), name
+    assert np.abs(twin["plant.x"]).max() > 1e-3 or np.abs(twin["plant.y"]).max() > 1e-3
+
+
 def test_parameter_layout_is_the_c_twins():
     """multirotor.c's enum reads the flat tuple at these indices."""
     text = (ROOT / "astftsmc" / "csrc" / "multirotor.c").read_text()

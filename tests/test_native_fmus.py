@@ -227,6 +227,13 @@ REFUSALS = [
     ("QuadrotorAttitude", {"cos_theta_min": 1.0}),
     ("AttitudeReference", {"kernel": "native"}),
     ("ASTFTSMC", {"observer_torque": "held", "K1_psi0": -1.0}),
+    ("Multirotor", {"mass": -1.0, "rotor_direction_2": 0.5, "rotor_speed0_3": -2.0}),
+    ("Multirotor", {"vehicle": "bumblebee", "mass": -1.0}),
+    ("Multirotor", {"vehicle": "cf2x_L250", "k_d": float("nan"), "z0": float("inf"),
+                    "kernel": "x"}),
+    ("Multirotor", {"tau_m": 0.0, "thrust_curve": "cubic", "internal_step": -1.0,
+                    "rotor_speed_max": -1.0, "g": -9.81, "k_flap": -1e-3}),
+    ("Multirotor", {"vehicle": "cf2x_L250", "thrust_curve": "quadratic", "k_eta": 0.0}),
 ]
 
 
