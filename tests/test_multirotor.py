@@ -3,11 +3,11 @@ drone-models' own, its Python and C kernels against each other, its conventions
 against physics, and the FMU through the master against RotorPy's integration.
 
 Measured (x86-64, gcc 12.2): the state derivative agrees with RotorPy's
-``Multirotor._s_dot_fn`` to 4e-15 of each block's norm (position, velocity,
+``Multirotor._s_dot_fn`` to 5.3e-15 of each block's norm (position, velocity,
 quaternion, body-rate and rotor-speed derivatives) over 1000 random states, and with
-drone-models' first-principles cf2x_L250 to 5e-15; single components differ more
-where a sum cancels (1.6e-12 of the component), hence the per-block measure. The
-bound asked for is 1e-12.
+drone-models' first-principles cf2x_L250 to 4.7e-15; single components differ more
+where a sum cancels (up to 1.6e-12 of the component), hence the per-block measure.
+The bound asked for is 1e-12.
 """
 
 import ctypes
