@@ -404,7 +404,8 @@ def run_fmu(path, values, steps=100, h=1e-3, unzip_dir=None):
 
 
 KERNEL_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "ASTSMC", "ASTNTSMC", "CascadedPID",
-                 "Disturbance", "AttitudeReference", "QuaternionAttitude")
+                 "Disturbance", "AttitudeReference", "QuaternionAttitude",
+                 "Multirotor")
 
 
 def _fallbacks(messages):
