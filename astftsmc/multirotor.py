@@ -32,6 +32,10 @@ PARAMETERS = (("mass", "g", "Ixx", "Iyy", "Izz")
                  "k_d", "k_z", "k_h", "k_flap", "aero"))
 P = {name: i for i, name in enumerate(PARAMETERS)}
 N_PARAMETERS = len(PARAMETERS)         # 37
+# where the equations read the tuple (csrc/multirotor.c's MR_* enum)
+_XY, _DIRECTION, _CURVE = P["rotor_x_1"], P["rotor_direction_1"], P["thrust_curve"]
+_K_ETA, _K_M, _THRUST, _TORQUE = P["k_eta"], P["k_m"], P["rpm2thrust_0"], P["rpm2torque_0"]
+_AERO, _C_D, _K_D, _TAU = P["aero"], P["c_Dx"], P["k_d"], P["tau_m"]
 N_STATES = 17
 #: RotorPy's gravity (Multirotor.__init__: self.g = 9.81)
 GRAVITY = 9.81
@@ -88,11 +92,11 @@ def rotor_thrust_torque(speed, p):
     """Thrust (N, along body z) and drag torque magnitude (N.m) of one rotor at
     ``speed`` rad/s: RotorPy's k_eta w^2, k_m w^2 (``compute_body_wrench``) or
     drone-models' polynomials in rpm (first_principles ``rpm2thrust``, ``rpm2torque``)."""
-    if p[P["thrust_curve"]] == 0.0:
+    if p[_CURVE] == 0.0:
         s2 = speed * speed
-        return p[P["k_eta"]] * s2, p[P["k_m"]] * s2
+        return p[_K_ETA] * s2, p[_K_M] * s2
     n = speed * RPM_PER_RAD_S
-    i, j = P["rpm2thrust_0"], P["rpm2torque_0"]
+    i, j = _THRUST, _TORQUE
     n2 = n * n
     return (p[i] + p[i + 1] * n + p[i + 2] * n2, p[j] + p[j + 1] * n + p[j + 2] * n2)
 
@@ -108,11 +112,11 @@ def body_wrench(wx, wy, wz, speeds, ax, ay, az, p):
     torque dir_i Q_i e3. Parasitic drag -|a| diag(c_Dx, c_Dy, c_Dz) a acts at the
     centre of mass.
     """
-    aero = p[P["aero"]] != 0.0
-    k_d, k_z, k_h, k_flap = p[P["k_d"]], p[P["k_z"]], p[P["k_h"]], p[P["k_flap"]]
+    aero = p[_AERO] != 0.0
+    k_d, k_z, k_h, k_flap = p[_K_D:_K_D + 4]          # k_d, k_z, k_h, k_flap
     fx = fy = fz = mx = my = mz = 0.0
     for i in range(4):
-        rx, ry = p[5 + 2 * i], p[6 + 2 * i]
+        rx, ry = p[_XY + 2 * i], p[_XY + 2 * i + 1]
         speed = speeds[i]
         thrust, torque = rotor_thrust_torque(speed, p)
         hx = hy = hz = 0.0
@@ -126,12 +130,12 @@ def body_wrench(wx, wy, wz, speeds, ax, ay, az, p):
         fx, fy, fz = fx + hx, fy + hy, fz + f
         mx = mx + ry * f
         my = my - rx * f
-        mz = mz + (rx * hy - ry * hx) + p[13 + i] * torque
+        mz = mz + (rx * hy - ry * hx) + p[_DIRECTION + i] * torque
     if aero:
         norm = sqrt(ax * ax + ay * ay + az * az)
-        fx = fx - norm * (p[P["c_Dx"]] * ax)
-        fy = fy - norm * (p[P["c_Dy"]] * ay)
-        fz = fz - norm * (p[P["c_Dz"]] * az)
+        fx = fx - norm * (p[_C_D] * ax)
+        fy = fy - norm * (p[_C_D + 1] * ay)
+        fz = fz - norm * (p[_C_D + 2] * az)
     return (fx, fy, fz), (mx, my, mz)
 
 
@@ -162,7 +166,7 @@ def multirotor_rates(s, cmd, wind, d2, p):
     dw = ((mx - (wy * hz - wz * hy)) / Ixx + d2[0],
           (my - (wz * hx - wx * hz)) / Iyy + d2[1],
           (mz - (wx * hy - wy * hx)) / Izz + d2[2])
-    rate = 1.0 / p[P["tau_m"]]
+    rate = 1.0 / p[_TAU]
     return ((vx, vy, vz) + dv + quaternion_rate(qx, qy, qz, qw, wx, wy, wz) + dw
             + tuple(rate * (c - w) for c, w in zip(cmd, s[13:17])))
 
