@@ -16,6 +16,7 @@ description are the default set's, "hummingbird").
 """
 
 from math import isfinite
+from operator import itemgetter
 
 from astftsmc.fmu_support import DeclaredSlave
 from astftsmc.multirotor import PARAMETERS, parameter_vector, vehicle_values
@@ -98,6 +99,9 @@ _INPUTS = (
                              f"acceleration about body {b}")
        for a, b in zip(("phi", "theta", "psi"), _AXES)])
 
+#: the 10 inputs (commands, wind, d2) in one call, read once per step
+_INPUT_VALUES = itemgetter(*(name for name, _, _ in _INPUTS))
+
 
 class Multirotor(DeclaredSlave):
     author = "astftsmc-fmi"
@@ -171,12 +175,9 @@ class Multirotor(DeclaredSlave):
         self.choose_kernels()
 
     def do_step(self, current_time, step_size):
-        get = self.__dict__.__getitem__
-        cmd = tuple(get(f"rotor_speed_cmd_{i}") for i in range(1, 5))
-        wind = (self.wind_x, self.wind_y, self.wind_z)
-        d2 = (self.d2_phi, self.d2_theta, self.d2_psi)
+        v = _INPUT_VALUES(self.__dict__)
         self._state, self._angles = self.kernels.multirotor_step(
-            self._state, self._angles, cmd, wind, d2, self._params, step_size,
+            self._state, self._angles, v[:4], v[4:7], v[7:], self._params, step_size,
             self.internal_step)
         self._outputs = None
         return True

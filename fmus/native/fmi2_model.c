@@ -4,7 +4,8 @@
  * One generic wrapper: what differs between the models is the table NM_MODEL
  * (native_model.h) that fmus/native.py generates from the pythonfmu slave's
  * declarations, and the model kind, which picks the kernel (plant, quaternion plant,
- * controller law, disturbance, reference). Each function repeats what the pythonfmu
+ * controller law, disturbance, reference, multirotor; the multirotor's vehicle sets
+ * are presets in its table). Each function repeats what the pythonfmu
  * FMU of the same model does (the scripts in fmus/, astftsmc/fmu_controller.py): the same
  * kernel calls with the same arguments, the same parameter checks with the same
  * messages (Python's repr of the refused values, pyformat.c), the gimbal-lock
