@@ -44,8 +44,8 @@ class Mixer(DeclaredSlave):
                            f"rotor_direction_{i} k_m w^2 about body z (1 or -1)",
                            kind=Integer)
         self.parameter("k_eta", 5.57e-6, "thrust coefficient: thrust k_eta w^2",
-                       "N/(rad/s)2")
-        self.parameter("k_m", 1.36e-7, "yaw moment coefficient: k_m w^2", "N.m/(rad/s)2")
+                       "N.s2/rad2")
+        self.parameter("k_m", 1.36e-7, "yaw moment coefficient: k_m w^2", "N.m.s2/rad2")
         self.parameter("rotor_speed_min", 0.0, "lowest rotor speed", "rad/s")
         self.parameter("rotor_speed_max", 1500.0, "highest rotor speed", "rad/s")
         self.declare("thrust", "input", "collective thrust along body z", "N",
