@@ -460,7 +460,8 @@ def test_bad_parameters_are_refused_in_one_line(fmu_dir, tmp_path, setting, reas
     p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert p.returncode == 1, p.stderr
     assert "Traceback" not in p.stderr
-    lines = p.stderr.strip().splitlines()
+    # only the error line: the command may also report what killed runs left
+    lines = [line for line in p.stderr.splitlines() if line.startswith("error:")]
     assert len(lines) == 1, p.stderr
     assert lines[0].startswith("error: plant: fmi2ExitInitializationMode at t=0 s")
     logged = lines[0].split("returned fatal: ", 1)[1].split("; ")

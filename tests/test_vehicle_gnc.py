@@ -11,7 +11,7 @@ os.environ.setdefault("SCIPY_ARRAY_API", "1")   # before scipy: rotorpy's neighb
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from astftsmc import flatness, trajectories
@@ -91,7 +91,12 @@ def lexicographic_reference(command, w_min=HB["w_min"], w_max=HB["w_max"]):
     def best(c, rows, rhs_k, rhs):
         # variables (k, s): rows @ s - k rhs_k = rhs
         A = np.hstack([-np.array(rhs_k)[:, None], rows])
-        r = linprog(c, A_eq=A, b_eq=rhs, bounds=bounds, method="highs")
+        # each row in units of its largest coefficient: HiGHS' feasibility tolerance
+        # is absolute (1e-7), and the yaw row's k_m is 1.4e-7 N.m.s2/rad2, so
+        # unscaled a yaw of 1e-9 N.m would pass for none
+        scale = np.abs(rows).max(axis=1)
+        r = linprog(c, A_eq=A / scale[:, None], b_eq=np.asarray(rhs) / scale,
+                    bounds=bounds, method="highs")
         assert r.status == 0, r.message
         return r
     k_rp = -best([-1, 0, 0, 0, 0], W_[1:3], [tx, ty], [0, 0]).fun
@@ -151,6 +156,7 @@ def test_mixer_priorities_with_numbers(case):
 @settings(max_examples=150, deadline=None)
 @given(st.tuples(st.floats(-5.0, 40.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
                  st.floats(-0.3, 0.3)), st.sampled_from([0.0, 200.0]))
+@example((0.0, 0.0, 0.0, 9e-10), 0.0)    # a yaw too small for the unscaled LPs to see
 def test_mixer_meets_the_linear_programs_optimum(command, w_min):
     """Any command, with and without a lowest rotor speed: the lexicographic optimum."""
     speeds, _, _ = hummingbird_mixer(w_min).allocate(*command)
