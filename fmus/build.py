@@ -44,6 +44,7 @@ from pythonfmu.builder import FmuBuilder
 import astftsmc
 from astftsmc import compiled
 from astftsmc.fmu_support import UNITS
+from astftsmc.third_party import THIRD_PARTY_UNITS, VehicleExtraMissing, import_vehicle_extra
 
 from . import native
 from .documentation import index_html
@@ -66,11 +67,23 @@ FMUS = {
     "PlantInDegrees": "examples/plant_in_degrees.py",
 }
 
+#: Third-party FMUs (fmus/thirdparty/): our code adapts the ports, their maths are
+#: imported from the host's site-packages at run time (the vehicle extra), so they
+#: are built only where that imports (:func:`vehicle_extra_problem`).
+THIRD_PARTY_FMUS = {
+    "RotorPyMultirotor": "thirdparty/rotorpy_multirotor.py",
+    "SE3Control": "thirdparty/se3_control.py",
+    "Mellinger": "thirdparty/mellinger.py",
+}
+#: the vehicle extra's packages, as imported
+VEHICLE_EXTRA = ("rotorpy", "drone_models", "drone_controllers")
+
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
 CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.py",
                 "signals.py", "paper.py", "integrate.py", "fmu_support.py",
                 "fmu_controller.py", "baselines.py", "rigid_body.py", "step_kernels.py",
                 "compiled.py", "pythonfmu_exit.py") + tuple(f"csrc/{s}" for s in compiled.SOURCES)
+CORE_MODULES += ("third_party.py",)     # the third-party FMUs' shared ports
 
 #: build_fmu's default: compile the kernels of ``core_dir`` (once per process and
 #: source hash), or build without them if there is no compiler.
@@ -256,7 +269,8 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
     with tempfile.TemporaryDirectory(prefix=f"build_{model}_") as tmp:
         work = Path(tmp)
         staged, staged_core, core_name, staged_model = stage(
-            Path(script or HERE / FMUS[model]), work, model, core_dir)
+            Path(script or HERE / {**FMUS, **THIRD_PARTY_FMUS}[model]), work, model,
+            core_dir)
         _forget(staged.stem, staged_model.stem, core_name)
         slave = _instantiate(staged, model)
         if library is not None and not _reproduces_python(library, core_name):
@@ -281,7 +295,8 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             library = Path(library)
             add[f"binaries/{compiled.platform_folder()}/{library.name}"] = \
                 library.read_bytes()
-        completed = complete(xml, slave.declared, UNITS, astftsmc.__version__, starts)
+        completed = complete(xml, slave.declared, {**UNITS, **THIRD_PARTY_UNITS},
+                             astftsmc.__version__, starts)
         _rewrite_zip(fmu, replace={"modelDescription.xml": completed}, add=add,
                      bytecode=True)
         if native_dir is not None and model in native.NATIVE_MODELS and script is None:
@@ -297,7 +312,8 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
 def _build_or_error(model, output_dir, library, native_dir):
     try:
         return build_fmu(model, output_dir, library=library, native_dir=native_dir)
-    except (BuildError, native.NativeBuildError, compiled.CompilerError) as e:
+    except (BuildError, native.NativeBuildError, compiled.CompilerError,
+            VehicleExtraMissing) as e:
         return e
 
 
@@ -351,9 +367,34 @@ def make_parser():
                              f"{native.DEFAULT_NATIVE_OUTPUT})")
     parser.add_argument("--no-native", action="store_true",
                         help="build only the pythonfmu FMUs")
-    parser.add_argument("models", nargs="*", metavar="MODEL", choices=[[]] + list(FMUS),
-                        help=f"build only these ({', '.join(FMUS)}); default all")
+    parser.add_argument("models", nargs="*", metavar="MODEL",
+                        choices=[[]] + list(FMUS) + list(THIRD_PARTY_FMUS),
+                        help=f"build only these ({', '.join(FMUS)}; with the vehicle "
+                             f"extra {', '.join(THIRD_PARTY_FMUS)}); default all, the "
+                             "third-party ones where the vehicle extra imports")
     return parser
+
+
+def vehicle_extra_problem():
+    """None if the vehicle extra imports in this Python, else the one line saying
+    what is missing and how to install it."""
+    try:
+        import_vehicle_extra("the third-party FMUs", *VEHICLE_EXTRA)
+    except VehicleExtraMissing as e:
+        return str(e)
+    return None
+
+
+def models_to_build(requested):
+    """(models, note): the requested models, or every FMU and, where the vehicle
+    extra imports, the third-party ones; ``note`` is the line telling the user why
+    they were left out (None if they were not)."""
+    if requested:
+        return list(requested), None
+    problem = vehicle_extra_problem()
+    if problem is None:
+        return list(FMUS) + list(THIRD_PARTY_FMUS), None
+    return list(FMUS), f"third-party FMUs ({', '.join(THIRD_PARTY_FMUS)}) skipped: {problem}"
 
 
 def build_from_args(args):
@@ -368,8 +409,10 @@ def build_from_args(args):
               "Python kernels")
         library = native_dir = None
     args.native_built = native_dir is not None
-    for model, fmu in build_each(args.models or FMUS, args.output_dir, library,
-                                 native_dir):
+    models, note = models_to_build(args.models)
+    if note:
+        print(note)
+    for model, fmu in build_each(models, args.output_dir, library, native_dir):
         if isinstance(fmu, Exception):
             print(f"error: {model}: {fmu}", file=sys.stderr)
             failed += 1

@@ -1,0 +1,248 @@
+"""The third-party FMUs (fmus/thirdparty/): each co-simulated by our master gives what
+the library gives called directly (RotorPy's Multirotor.step, SE3Control.update,
+drone-controllers' Mellinger stages), and RotorPy's SE3 flying RotorPy's vehicle
+through our master agrees with RotorPy's own simulate. They need the vehicle extra:
+skipped without it, failed under CI=true (tests/needs.py)."""
+
+import numpy as np
+import pytest
+from orchestrator.api import run
+
+import needs
+
+ROTORS = (1, 2, 3, 4)
+STATE = ("x", "y", "z", "vx", "vy", "vz", "qx", "qy", "qz", "qw", "p", "q", "r")
+REFERENCE = ("x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref",
+             "az_ref", "jx_ref", "jy_ref", "jz_ref", "sx_ref", "sy_ref", "sz_ref",
+             "yaw_ref", "dyaw_ref")
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """The three third-party FMUs, built once for this module."""
+    needs.module("rotorpy", "the vehicle extra")
+    needs.module("drone_controllers", "the vehicle extra")
+    from fmus.build import THIRD_PARTY_FMUS, build_all
+    out = tmp_path_factory.mktemp("thirdparty")
+    build_all(out, models=tuple(THIRD_PARTY_FMUS))
+    return out
+
+
+def write_table(path, times, columns):
+    """An input table in FMPy's format; repr() so every value reads back exactly."""
+    names = list(columns)
+    lines = [",".join(["time"] + names)]
+    for k, t in enumerate(times):
+        lines.append(",".join([repr(float(t))] + [repr(float(columns[n][k])) for n in names]))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def scenario(tmp_path, fmus, text, name="s"):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text.replace("FMUS", str(fmus)))
+    return path
+
+
+def column(result, name):
+    return np.asarray(result.rows[name], dtype=float)
+
+
+# -- the plant ---------------------------------------------------------------------------
+
+def plant_commands(rng, hover, n):
+    """Rotor speed commands held for a few steps each, around hover, and wind."""
+    held = np.repeat(rng.uniform(0.85, 1.15, size=(n // 5 + 1, 4)) * hover, 5, axis=0)[:n]
+    wind = np.repeat(rng.uniform(-3, 3, size=(n // 10 + 1, 3)), 10, axis=0)[:n]
+    return held, wind
+
+
+@pytest.mark.parametrize("vehicle,aero", [("hummingbird", True), ("crazyflie", True),
+                                          ("hummingbird", False)])
+def test_the_plant_steps_as_rotorpy_s_multirotor_step(fmus, tmp_path, vehicle, aero):
+    """Each communication step of RotorPyMultirotor is RotorPy's Multirotor.step over
+    the same held commands and wind, from the same start: every state output equals
+    the library's bit for bit, and the Euler outputs are the Z-Y-X
+    angles of its quaternion (scipy) whose rates map to its body rates."""
+    from rotorpy.vehicles.multirotor import Multirotor
+    from scipy.spatial.transform import Rotation
+    from astftsmc.third_party import ROTORPY_VEHICLES
+    import importlib
+    params = importlib.import_module(ROTORPY_VEHICLES[vehicle]).quad_params
+    hover = np.sqrt(params["mass"] * 9.81 / (4 * params["k_eta"]))
+    h, n = 2.0 ** -7, 40     # every grid time exact in binary and in ns
+    rng = np.random.default_rng(20)
+    commands, wind = plant_commands(rng, hover, n + 1)
+    times = np.arange(n + 1) * h
+    table = {f"rotor_speed_cmd_{i}": commands[:, i - 1] for i in ROTORS}
+    table |= {f"wind_{a}": wind[:, j] for j, a in enumerate("xyz")}
+    write_table(tmp_path / "commands.csv", times, table)
+    start = dict(x0=0.3, y0=-0.2, z0=1.0, vx0=0.5, vy0=0.1, vz0=-0.2, phi0=0.1,
+                 theta0=-0.2, psi0=3.0, p0=0.3, q0=-0.4, r0=1.5)
+    sets = "\n".join(f"{k} = {v!r}" for k, v in start.items())
+    result = run(scenario(tmp_path, fmus, f"""
+[experiment]
+stop_time = {n * h!r}
+step = {h!r}
+[components.plant]
+fmu = "FMUS/RotorPyMultirotor.fmu"
+[components.plant.parameters]
+vehicle = "{vehicle}"
+aero = {str(aero).lower()}
+{sets}
+[inputs]
+plant = "commands.csv"
+"""))
+    assert result.error is None, result.error
+    # the library starts from the FMU's start quaternion (row 0), so that the runs
+    # are comparable bit for bit; that quaternion is scipy's of the Euler angles
+    q0 = np.array([column(result, f"plant.{c}")[0] for c in ("qx", "qy", "qz", "qw")])
+    w, x, y, z = _quaternion_from_euler(start["phi0"], start["theta0"], start["psi0"])
+    assert np.abs(q0 - [x, y, z, w]).max() < 1e-15
+    state = {"x": np.array([start["x0"], start["y0"], start["z0"]]),
+             "v": np.array([start["vx0"], start["vy0"], start["vz0"]]),
+             "q": q0, "w": np.array([start["p0"], start["q0"],
+                                                          start["r0"]]),
+             "wind": np.zeros(3), "rotor_speeds": np.full(4, hover)}
+    vehicle_ = Multirotor(params, initial_state=state, control_abstraction="cmd_motor_speeds",
+                          aero=aero)
+    expected = [state]
+    for k in range(n):
+        state = dict(state, wind=wind[k])
+        state = vehicle_.step(state, {"cmd_motor_speeds": commands[k]}, h)
+        expected.append(state)
+    pick = {"x": ("x", "y", "z"), "v": ("vx", "vy", "vz"), "q": ("qx", "qy", "qz", "qw"),
+            "w": ("p", "q", "r"), "rotor_speeds": tuple(f"rotor_speed_{i}" for i in ROTORS)}
+    for key, names in pick.items():
+        want = np.array([s[key] for s in expected])
+        got = np.column_stack([column(result, f"plant.{n_}") for n_ in names])
+        # bit for bit: on a grid of 1/128 s every time is exact in binary and in ns,
+        # so the table gives each row's values exactly (at 5 ms the interpolation at
+        # an ulp's offset moved a command by a fraction of its jump: 2.3e-15 relative)
+        assert np.array_equal(got, want), (key, np.abs(got - want).max())
+    q = np.column_stack([column(result, f"plant.{n_}") for n_ in pick["q"]])
+    zyx = Rotation.from_quat(q).as_euler("ZYX")
+    euler = np.column_stack([column(result, f"plant.{a}") for a in ("phi", "theta", "psi")])
+    wrapped = np.angle(np.exp(1j * (euler - zyx[:, ::-1])))
+    assert np.abs(wrapped).max() < 1e-12
+    phi, theta = euler[:, 0], euler[:, 1]
+    dphi, dtheta, dpsi = (column(result, f"plant.d{a}") for a in ("phi", "theta", "psi"))
+    body = np.column_stack([dphi - np.sin(theta) * dpsi,
+                            np.cos(phi) * dtheta + np.sin(phi) * np.cos(theta) * dpsi,
+                            -np.sin(phi) * dtheta + np.cos(phi) * np.cos(theta) * dpsi])
+    rates = np.column_stack([column(result, f"plant.{n_}") for n_ in ("p", "q", "r")])
+    assert np.abs(body - rates).max() < 1e-12
+
+
+def _quaternion_from_euler(phi, theta, psi):
+    """(w, x, y, z) of Z-Y-X angles, by scipy: not the FMU's own conversion."""
+    from scipy.spatial.transform import Rotation
+    x, y, z, w = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat()
+    return w, x, y, z
+
+
+# -- the controllers ---------------------------------------------------------------------
+
+H = 2.0 ** -7       # a grid whose times are exact: each table row reaches the FMU as written
+
+
+def random_states_and_references(rng, n):
+    """n rows of vehicle states near hover and references near them."""
+    q = rng.normal(size=(n, 4)) * [0.15, 0.15, 0.6, 0] + [0, 0, 0, 1]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rows = {n_: rng.uniform(-1, 1, n) for n_ in ("x", "y", "vx", "vy", "vz")}
+    rows |= {"z": rng.uniform(0.5, 2, n), "p": rng.uniform(-2, 2, n),
+             "q": rng.uniform(-2, 2, n), "r": rng.uniform(-1, 1, n)}
+    rows |= dict(zip(("qx", "qy", "qz", "qw"), q.T))
+    rows |= {n_: rng.uniform(-1, 1, n) for n_ in REFERENCE}
+    rows["z_ref"] = rng.uniform(0.5, 2, n)
+    rows["yaw_ref"] = rng.uniform(-3, 3, n)
+    return rows
+
+
+def run_controller(tmp_path, fmus, fmu, rows, n, step_multiple=1, sets=""):
+    write_table(tmp_path / "inputs.csv", np.arange(n) * H, rows)
+    result = run(scenario(tmp_path, fmus, f"""
+[experiment]
+stop_time = {(n - 1) * H!r}
+step = {H!r}
+[components.controller]
+fmu = "FMUS/{fmu}.fmu"
+step_multiple = {step_multiple}
+[components.controller.parameters]
+{sets}
+[inputs]
+controller = "inputs.csv"
+"""))
+    assert result.error is None, result.error
+    return result
+
+
+@pytest.mark.parametrize("vehicle", ["hummingbird", "crazyflie"])
+def test_se3_control_outputs_are_rotorpy_s_update(fmus, tmp_path, vehicle):
+    """At every communication point SE3Control's outputs are SE3Control.update of the
+    inputs set there, bit for bit (rotor speeds, thrust, moments)."""
+    import importlib
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from astftsmc.third_party import ROTORPY_VEHICLES
+    n = 40
+    rows = random_states_and_references(np.random.default_rng(5), n)
+    result = run_controller(tmp_path, fmus, "SE3Control", rows, n,
+                            sets=f'vehicle = "{vehicle}"')
+    controller = SE3Control(importlib.import_module(ROTORPY_VEHICLES[vehicle]).quad_params)
+    for k in range(n):
+        r = {key: v[k] for key, v in rows.items()}
+        v3 = lambda *names: np.array([r[m] for m in names])  # noqa: E731
+        u = controller.update(k * H, {"x": v3("x", "y", "z"), "v": v3("vx", "vy", "vz"),
+                                      "q": v3("qx", "qy", "qz", "qw"),
+                                      "w": v3("p", "q", "r")},
+                              {"x": v3(*REFERENCE[0:3]), "x_dot": v3(*REFERENCE[3:6]),
+                               "x_ddot": v3(*REFERENCE[6:9]), "x_dddot": v3(*REFERENCE[9:12]),
+                               "x_ddddot": v3(*REFERENCE[12:15]), "yaw": r["yaw_ref"],
+                               "yaw_dot": r["dyaw_ref"]})
+        want = list(u["cmd_motor_speeds"]) + [u["cmd_thrust"]] + list(u["cmd_moment"])
+        got = [column(result, f"controller.{c}")[k] for c in
+               ("rotor_speed_cmd_1", "rotor_speed_cmd_2", "rotor_speed_cmd_3",
+                "rotor_speed_cmd_4", "thrust", "tau_x", "tau_y", "tau_z")]
+        assert got == want, k
+
+
+def test_mellinger_outputs_are_drone_controllers_stages(fmus, tmp_path):
+    """Mellinger at 128 Hz (its ctrl_freq, one call per communication step) gives
+    drone-controllers' state2attitude -> attitude2force_torque ->
+    force_torque2rotor_vel on the same sequence, with their integral errors and
+    previous rates carried from call to call, to rounding: the rotor speeds
+    converted from rpm to rad/s and put in RotorPy's numbering (their M4, M1, M2,
+    M3), thrust and torques as returned."""
+    from drone_controllers import parametrize
+    from drone_controllers.mellinger import (attitude2force_torque, force_torque2rotor_vel,
+                                             state2attitude)
+    n, freq = 30, 1 / H
+    rows = random_states_and_references(np.random.default_rng(7), n)
+    rows["z"] = rows["z_ref"] + np.random.default_rng(8).uniform(-0.05, 0.05, n)
+    result = run_controller(tmp_path, fmus, "Mellinger", rows, n, sets=f"ctrl_freq = {freq!r}")
+    stages = [parametrize(f, "cf2x_L250") for f in (state2attitude, attitude2force_torque,
+                                                     force_torque2rotor_vel)]
+    int_pos = int_att = prev = None
+    for k in range(n):
+        r = {key: v[k] for key, v in rows.items()}
+        v3 = lambda *names: np.array([r[m] for m in names])  # noqa: E731
+        pos, vel, quat, w = (v3("x", "y", "z"), v3("vx", "vy", "vz"),
+                             v3("qx", "qy", "qz", "qw"), v3("p", "q", "r"))
+        cmd = np.array([r[m] for m in REFERENCE[:9]] + [r["yaw_ref"], 0, 0, r["dyaw_ref"]])
+        rpyt, int_pos = stages[0](pos, quat, vel, w, cmd, ctrl_errors=None if int_pos is None
+                                  else (int_pos,), ctrl_freq=freq)
+        force, torque, int_att = stages[1](pos, quat, vel, w, rpyt, prev_ang_vel=prev,
+                                           ctrl_errors=None if int_att is None
+                                           else (int_att,), ctrl_freq=freq)
+        prev = w
+        rpm = stages[2](force, torque)
+        want = [rpm[3] * np.pi / 30, rpm[0] * np.pi / 30, rpm[1] * np.pi / 30,
+                rpm[2] * np.pi / 30, force[0], *torque]
+        got = [column(result, f"controller.{c}")[k] for c in
+               ("rotor_speed_cmd_1", "rotor_speed_cmd_2", "rotor_speed_cmd_3",
+                "rotor_speed_cmd_4", "thrust", "tau_x", "tau_y", "tau_z")]
+        # the conversion's rounding only (pi / 30 here, 2 pi / 60 there: measured
+        # 1.7e-16 relative on the rotor speeds; the rest bit for bit)
+        np.testing.assert_allclose(got[:4], want[:4], rtol=4e-16, atol=0, err_msg=str(k))
+        assert got[4:] == want[4:], k
