@@ -246,3 +246,111 @@ def test_mellinger_outputs_are_drone_controllers_stages(fmus, tmp_path):
         # 1.7e-16 relative on the rotor speeds; the rest bit for bit)
         np.testing.assert_allclose(got[:4], want[:4], rtol=4e-16, atol=0, err_msg=str(k))
         assert got[4:] == want[4:], k
+
+
+# -- closed loop -------------------------------------------------------------------------
+
+def circle_table(path, times, radius, freq, center):
+    """RotorPy's ThreeDCircularTraj sampled at ``times`` as the controller's table."""
+    from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
+    traj = ThreeDCircularTraj(center=np.array(center), radius=np.array(radius),
+                              freq=np.array(freq))
+    flats = [traj.update(t) for t in times]
+    keys = ("x", "x_dot", "x_ddot", "x_dddot", "x_ddddot")
+    columns = {name: [f[key][i] for f in flats]
+               for j, key in enumerate(keys) for i, name in enumerate(REFERENCE[3 * j:3 * j + 3])}
+    columns |= {"yaw_ref": [f["yaw"] for f in flats], "dyaw_ref": [f["yaw_dot"] for f in flats]}
+    write_table(path, times, columns)
+    return traj
+
+
+def test_se3_on_rotorpy_s_vehicle_co_simulated_agrees_with_rotorpy_s_simulate(fmus, tmp_path):
+    """RotorPyMultirotor + SE3Control + RotorPy's circle (an input table) co-simulated
+    by our Gauss-Seidel master over 3 s, against rotorpy.simulate with the same
+    vehicle, controller and trajectory at the same step. Their loop updates the
+    controller once per step on the state at its start and steps the vehicle with
+    that command; ours exchanges at each communication point in the same order (the
+    plant has no feedthrough, the controller has), so at equal steps the two are the
+    same computation: measured 0 difference (bit for bit); a grid of 1/128 s keeps
+    every time exact on both sides (their time is a running sum of the step)."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.estimators.nullestimator import NullEstimator
+    from rotorpy.sensors.external_mocap import MotionCapture
+    from rotorpy.sensors.imu import Imu
+    from rotorpy.simulate import simulate
+    from rotorpy.vehicles.hummingbird_params import quad_params
+    from rotorpy.vehicles.multirotor import Multirotor
+    from rotorpy.wind.default_winds import NoWind
+    from rotorpy.world import World
+    t_final, n = 3.0, 384
+    times = np.arange(n + 1) * H
+    traj = circle_table(tmp_path / "circle.csv", times, radius=(1, 1, 0),
+                        freq=(0.2, 0.2, 0), center=(0, 0, 1))
+    result = run(scenario(tmp_path, fmus, f"""
+connections = ["plant -> controller", "controller -> plant"]
+[experiment]
+stop_time = {t_final!r}
+step = {H!r}
+[components.plant]
+fmu = "FMUS/RotorPyMultirotor.fmu"
+parameters = {{ x0 = 1.0, z0 = 1.0 }}
+[components.controller]
+fmu = "FMUS/SE3Control.fmu"
+[inputs]
+controller = "circle.csv"
+"""))
+    assert result.error is None, result.error
+    hover = np.sqrt(quad_params["mass"] * 9.81 / (4 * quad_params["k_eta"]))
+    start = {"x": np.array([1.0, 0, 1]), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]),
+             "w": np.zeros(3), "wind": np.zeros(3), "rotor_speeds": np.full(4, hover)}
+    vehicle = Multirotor(quad_params, initial_state=start)
+    time, state, *_ = simulate(
+        World.empty((-3, 3, -3, 3, -3, 3)), start, vehicle, SE3Control(quad_params), traj,
+        NoWind(), Imu(sampling_rate=1 / H), MotionCapture(sampling_rate=1 / H), NullEstimator(),
+        t_final, H, 0.25, False, terminate=False)
+    assert len(time) == n + 1 and time[-1] == t_final
+    ours = np.column_stack([column(result, f"plant.{a}") for a in "xyz"])
+    assert np.array_equal(ours, state["x"]), np.abs(ours - state["x"]).max()
+    q = np.column_stack([column(result, f"plant.{c}") for c in ("qx", "qy", "qz", "qw")])
+    assert np.array_equal(q, state["q"])
+    # and it flies the circle (what makes the agreement worth having): within 7 cm
+    # of RotorPy's reference after 2 s (measured 5.6 cm: SE3's lag behind a 1.26 m/s
+    # circle with the Hummingbird's drag; 25 % margin)
+    late = times >= 2.0
+    reference = np.array([traj.update(t)["x"] for t in times[late]])
+    assert np.linalg.norm(ours[late] - reference, axis=1).max() < 0.07
+
+
+def test_mellinger_flies_rotorpy_s_crazyflie(fmus, tmp_path):
+    """Mellinger (drone-controllers' cf2x_L250 gains and thrust curve) on RotorPy's
+    Crazyflie, co-simulated at its 500 Hz over 3 s of a slow circle: it tracks, which
+    a wrong rotor numbering, spin direction or rpm conversion would not allow (each
+    of those breaks it: checked by swapping rotors 1 and 2, and by leaving the
+    speeds in rpm)."""
+    h, t_final = 2e-3, 3.0
+    times = np.arange(round(t_final / h) + 1) * h
+    traj = circle_table(tmp_path / "circle.csv", times, radius=(0.3, 0.3, 0),
+                        freq=(0.2, 0.2, 0), center=(0, 0, 1))
+    result = run(scenario(tmp_path, fmus, f"""
+connections = ["plant -> controller", "controller -> plant"]
+[experiment]
+stop_time = {t_final!r}
+step = {h!r}
+[components.plant]
+fmu = "FMUS/RotorPyMultirotor.fmu"
+parameters = {{ vehicle = "crazyflie", x0 = 0.3, z0 = 1.0 }}
+[components.controller]
+fmu = "FMUS/Mellinger.fmu"
+parameters = {{ ctrl_freq = 500.0 }}
+[inputs]
+controller = "circle.csv"
+"""))
+    assert result.error is None, result.error
+    ours = np.column_stack([column(result, f"plant.{a}") for a in "xyz"])
+    reference = np.array([traj.update(t)["x"] for t in times])
+    error = np.linalg.norm(ours - reference, axis=1)
+    tilt = np.hypot(column(result, "plant.phi"), column(result, "plant.theta"))
+    # measured: 2.0 cm after the first second (6.3 cm before: the start from rest on
+    # a moving reference), tilt at most 0.21 rad; 25 % margins
+    assert error[times >= 1].max() < 0.025
+    assert tilt.max() < 0.27
