@@ -59,8 +59,8 @@ def import_vehicle_extra(fmu, *modules):
             imported.append(importlib.import_module(name))
         except ImportError as e:
             raise VehicleExtraMissing(
-                f"{fmu} needs {name.split('.')[0]} in the host's Python, which cannot "
-                f"import it ({e}): {INSTALL}") from None
+                f"{fmu} needs {name.split('.')[0]} in the Python that runs it, which "
+                f"cannot import it ({e}): {INSTALL}") from None
         except RuntimeError as e:     # drone-controllers' refusal after scipy
             raise VehicleExtraMissing(
                 f"{fmu}: {name.split('.')[0]} refuses to import in this host: "

@@ -234,8 +234,16 @@ class Slave:
         addLoggerProxy(byref(self._callbacks))
         self.time = None
         self._fatal = False
-        self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
-                   loggingOn=True)
+        try:
+            self._call("instantiate", self._fmu.instantiate, callbacks=self._callbacks,
+                       loggingOn=True)
+        except FMUError:
+            raise
+        except Exception:
+            # FMPy raises a bare Exception when fmi2Instantiate returns no instance;
+            # what the FMU logged says why (a package it needs is missing, say)
+            messages, self.messages = self.messages, []
+            raise FMUError(self.name, "fmi2Instantiate", None, ERROR, messages) from None
         _drop_repeated_paths()
         #: the FMU's C functions by FMI name (argument types bound), and its instance
         self.raw = self._fmu._functions

@@ -354,3 +354,59 @@ controller = "circle.csv"
     # a moving reference), tilt at most 0.21 rad; 25 % margins
     assert error[times >= 1].max() < 0.025
     assert tilt.max() < 0.27
+
+
+# -- without the vehicle extra -----------------------------------------------------------
+
+def _without(tmp_path, package):
+    """An environment whose Python cannot import ``package`` (a stub that raises
+    ImportError shadows it), this checkout first."""
+    import os
+    stub = tmp_path / "stub" / package
+    stub.mkdir(parents=True)
+    (stub / "__init__.py").write_text(f'raise ImportError("No module named {package}")\n')
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(tmp_path / "stub"), os.environ["PYTHONPATH"]]))
+
+
+@pytest.mark.parametrize("fmu,package", [("RotorPyMultirotor", "rotorpy"),
+                                         ("SE3Control", "rotorpy"),
+                                         ("Mellinger", "drone_controllers")])
+def test_without_the_package_the_fmu_refuses_in_one_line(fmus, tmp_path, fmu, package):
+    """A host without the package: the run stops at the FMU's instantiation with one
+    line naming the FMU, the package and the command that installs it."""
+    from independent import orchestrator_cli
+    path = scenario(tmp_path, fmus, f"""
+[experiment]
+stop_time = 0.01
+step = 0.005
+[components.c]
+fmu = "FMUS/{fmu}.fmu"
+""")
+    done = orchestrator_cli("run", path, "--output-file", tmp_path / "out.csv",
+                            env=_without(tmp_path, package), timeout=120)
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
+    assert lines[0].startswith("error: c: fmi2Instantiate returned error")
+    assert f"{fmu} needs {package} in the Python that runs it" in lines[0]
+    assert 'pip install -e ".[vehicle]"' in lines[0]
+
+
+def test_build_fmus_leaves_them_out_saying_how_to_install(tmp_path):
+    """Without the vehicle extra build_fmus.py builds every other FMU and says in one
+    line why the third-party ones are not built and how to install what they need."""
+    import subprocess
+    import sys
+    from fmus.build import FMUS, THIRD_PARTY_FMUS
+    code = ("from fmus.build import models_to_build; m, note = models_to_build([]); "
+            "print(m); print(note)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=_without(tmp_path, "drone_models"), timeout=120)
+    models, note = done.stdout.strip().splitlines()
+    assert models == repr(list(FMUS))
+    assert note.startswith(f"third-party FMUs ({', '.join(THIRD_PARTY_FMUS)}) skipped: ")
+    assert "drone_models" in note and 'pip install -e ".[vehicle]"' in note
+    # with it, they are built too
+    from fmus.build import models_to_build
+    assert models_to_build([]) == (list(FMUS) + list(THIRD_PARTY_FMUS), None)
