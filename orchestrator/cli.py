@@ -227,6 +227,9 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
                     for n, c in system.components.items()]
         protect += [(v.fmu, f"the FMU of variant {label}")
                     for label, v in system.variants.items() if v.fmu is not None]
+        protect += [(c.fmu, f"the FMU of variant {label}'s component {n}")
+                    for label, v in system.variants.items()
+                    for n, c in v.components.items()]
         check_output(out, protect, _minimum_csv_bytes(system, out))
         _check_plot(args.plot, protect, out)
         if default_output and not args.force:
@@ -412,6 +415,9 @@ def _describe(system):
     if system.variants:
         print("\nvariants (run one with `run SCENARIO --variant NAME`):")
         for label, v in system.variants.items():
+            if v.replaces_several:
+                _describe_several(label, v)
+                continue
             fmu = f"{v.fmu.name}" if v.fmu is not None else "its own FMU"
             print(f"  {label}: component {v.component} -> {fmu}")
             for var, value in v.values.items():
@@ -420,6 +426,20 @@ def _describe(system):
           "`describe FMU.fmu`")
     return 0
 
+
+
+def _describe_several(label, v):
+    """A variant that removes and adds components, as `describe` lists it."""
+    print(f"  {label}: removes {', '.join(v.remove) or 'no component'}; adds "
+          + (", ".join(f"{n} ({c.fmu.name})" for n, c in v.components.items())
+             or "no component"))
+    for n, c in v.components.items():
+        for var, value in c.values.items():
+            print(f"    {n}: set {var} = {value!r}")
+    for c in v.connections:
+        print(f"    connects {c}")
+    if v.order is not None:
+        print(f"    order {', '.join(v.order)}")
 
 
 def cmd_doc(args):

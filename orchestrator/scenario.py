@@ -33,6 +33,16 @@
     component = "controller"           # the component it replaces
     fmu = "ASTSMC.fmu"                 # another FMU: its parameters replace the base's
     parameters = { eps = 1.0 }         # (without fmu: merged over the base's)
+    [variants.Both]                    # or several components and their connections:
+    remove = ["plant", "controller"]   # these leave, with their connections, input
+                                       # tables and recorded names
+    connections = ["plant -> controller", "controller -> plant"]  # added to those left
+    # order = [...]                    # needed if [experiment] order is given and
+                                       # the components change
+    [variants.Both.components.plant]   # these come in (new names, or removed ones in
+    fmu = "QuaternionAttitude.fmu"     # their place), as [components.*] tables
+    [variants.Both.components.controller]
+    fmu = "CascadedPID.fmu"
 
 Values may be of every FMI type: numbers, booleans, strings, and an Enumeration's
 item by name ("Fast") or by value; each is checked against the variable's type, its
@@ -383,25 +393,8 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     descriptions = {}
     for name_, spec in _table(data.get("components", {}), f"{source}:",
                               "[components]").items():
-        where = f"{source}: [components.{name_}]"
-        _name(name_, where)
-        if not isinstance(spec, dict) or "fmu" not in spec:
-            raise ScenarioError(f"{where} must be a table with 'fmu', not "
-                                f"{kind_of(spec)}" if not isinstance(spec, dict) else
-                                f"{where} needs 'fmu'")
-        unknown = set(spec) - {"fmu", "parameters", "step_multiple"}
-        if unknown:
-            raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
-        fmu = _find_fmu(spec["fmu"], path.parent, fmu_dir, where)
-        multiple = spec.get("step_multiple", 1)
-        if not isinstance(multiple, int) or isinstance(multiple, bool) or \
-                not 1 <= multiple <= MAX_STEPS:
-            raise ScenarioError(f"{where} step_multiple must be a whole number >= 1, not "
-                                f"{kind_of(multiple)}")
-        components[name_] = Component(name_, fmu,
-                                      _parameters(spec.get("parameters", {}), where),
-                                      multiple)
-        descriptions[name_] = _model_description(fmu, where)
+        components[name_], descriptions[name_] = _component(
+            name_, spec, f"{source}: [components.{name_}]", path.parent, fmu_dir)
     if not components:
         raise ScenarioError(f"{source}: no [components.*]")
     times = {**default_experiment(descriptions, components, experiment_where,
@@ -412,9 +405,66 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                             **experiment)
     inputs = _input_tables(data.get("inputs", {}), source, path.parent, components)
 
+    connections = _connections(data.get("connections", []), source, components,
+                               descriptions)
+    variants = {label: _variant(label, spec, f"{source}: [variants.{label}]", path.parent,
+                                fmu_dir, components, descriptions, experiment.order)
+                for label, spec in _table(data.get("variants", {}), f"{source}:",
+                                          "[variants]").items()}
+
+    recording = _table(data.get("recording", {}), f"{source}:", "[recording]")
+    if set(recording) - {"variables", "interval"}:
+        raise ScenarioError(f"{source}: [recording] unknown keys "
+                            f"{sorted(set(recording) - {'variables', 'interval'})}")
+    record = recording.get("variables")
+    interval = recording.get("interval", 1)         # check() refuses a bad one
+    system = System(name=name, components=components,
+                    connections=connections, experiment=experiment,
+                    record=(_strings(record, f"{source}: [recording]", "variables")
+                            if record is not None else None), source=source,
+                    variants=variants, inputs=inputs, record_interval=interval)
+    check(system, descriptions)
+    check_variants(system)
+    return system
+
+
+def check_variants(system):
+    """check() each variant in place; a fault is named after the variant."""
+    for label in system.variants:
+        try:
+            check(system.with_variant(label))
+        except ScenarioError as e:
+            text = str(e).removeprefix(f"{system.source}: ")
+            raise ScenarioError(f"{system.source}: with [variants.{label}] in place: "
+                                f"{text}") from None
+
+
+def _component(name, spec, where, folder, fmu_dir):
+    """(Component, its model description) of a [components.NAME] table."""
+    _name(name, where)
+    if not isinstance(spec, dict) or "fmu" not in spec:
+        raise ScenarioError(f"{where} must be a table with 'fmu', not "
+                            f"{kind_of(spec)}" if not isinstance(spec, dict) else
+                            f"{where} needs 'fmu'")
+    unknown = set(spec) - {"fmu", "parameters", "step_multiple"}
+    if unknown:
+        raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
+    fmu = _find_fmu(spec["fmu"], folder, fmu_dir, where)
+    multiple = spec.get("step_multiple", 1)
+    if not isinstance(multiple, int) or isinstance(multiple, bool) or \
+            not 1 <= multiple <= MAX_STEPS:
+        raise ScenarioError(f"{where} step_multiple must be a whole number >= 1, not "
+                            f"{kind_of(multiple)}")
+    return (Component(name, fmu, _parameters(spec.get("parameters", {}), where), multiple),
+            _model_description(fmu, where))
+
+
+def _connections(entries, source, components, descriptions):
+    """The Connections of a ``connections`` array among ``components``; ``source``
+    names the file (and the table) in messages."""
     connections = []
     for where, sc, sv, tc, tv, factor, offset, transform in _parse_connections(
-            data.get("connections", []), source):
+            entries, source):
         for comp in (sc, tc):
             if comp not in components:
                 raise ScenarioError(f"{where}: no component {comp!r}")
@@ -431,38 +481,73 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
                             for n in matched]
         else:
             connections.append(Connection(sc, sv, tc, tv, factor, offset, transform))
+    return connections
 
-    variants = {}
-    for label, spec in _table(data.get("variants", {}), f"{source}:",
-                              "[variants]").items():
-        where = f"{source}: [variants.{label}]"
-        if not isinstance(spec, dict) or not isinstance(spec.get("component"), str) \
-                or spec["component"] not in components:
-            raise ScenarioError(f"{where} needs 'component', one of {list(components)}")
-        unknown = set(spec) - {"component", "fmu", "parameters"}
-        if unknown:
-            raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
-        fmu = _find_fmu(spec["fmu"], path.parent, fmu_dir, where) if "fmu" in spec else None
-        if fmu is not None:
-            _model_description(fmu, where)
-        variants[label] = Variant(label, spec["component"], fmu,
-                                  _parameters(spec.get("parameters", {}), where))
 
-    recording = _table(data.get("recording", {}), f"{source}:", "[recording]")
-    if set(recording) - {"variables", "interval"}:
-        raise ScenarioError(f"{source}: [recording] unknown keys "
-                            f"{sorted(set(recording) - {'variables', 'interval'})}")
-    record = recording.get("variables")
-    interval = recording.get("interval", 1)         # check() refuses a bad one
-    system = System(name=name, components=components,
-                    connections=connections, experiment=experiment,
-                    record=(_strings(record, f"{source}: [recording]", "variables")
-                            if record is not None else None), source=source,
-                    variants=variants, inputs=inputs, record_interval=interval)
-    check(system, descriptions)
-    for label in variants:
-        check(system.with_variant(label))
-    return system
+#: the keys of each form of [variants.NAME]
+_ONE_COMPONENT = {"component", "fmu", "parameters"}
+_SEVERAL = {"remove", "components", "connections", "order"}
+
+
+def _variant(label, spec, where, folder, fmu_dir, components, descriptions, order):
+    """The Variant of a [variants.NAME] table: one component in its place
+    (``component``), or several removed, added and connected (``remove``,
+    ``components``, ``connections``, ``order``)."""
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{where} must be a table, not {kind_of(spec)}")
+    if set(spec) & _SEVERAL:
+        if set(spec) & _ONE_COMPONENT:
+            raise ScenarioError(
+                f"{where} mixes the two forms of a variant: {sorted(set(spec) & _ONE_COMPONENT)}"
+                f" (one component in its place) with {sorted(set(spec) & _SEVERAL)} "
+                "(components removed and added): use one")
+        return _several_components(label, spec, where, folder, fmu_dir, components,
+                                   descriptions, order)
+    if not isinstance(spec.get("component"), str) or spec["component"] not in components:
+        raise ScenarioError(f"{where} needs 'component', one of {list(components)} (or "
+                            "'remove', 'components' and 'connections' to replace several)")
+    unknown = set(spec) - _ONE_COMPONENT
+    if unknown:
+        raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
+    fmu = _find_fmu(spec["fmu"], folder, fmu_dir, where) if "fmu" in spec else None
+    if fmu is not None:
+        _model_description(fmu, where)
+    return Variant(label, spec["component"], fmu,
+                   _parameters(spec.get("parameters", {}), where))
+
+
+def _several_components(label, spec, where, folder, fmu_dir, components, descriptions,
+                        order):
+    """The second form of a variant (:class:`~orchestrator.system.Variant`)."""
+    remove = _strings(spec.get("remove", []), where, "remove")
+    for name in remove:
+        if name not in components:
+            raise ScenarioError(f"{where} remove: no component {name!r} in the scenario "
+                                f"(its components: {', '.join(components)})")
+        if remove.count(name) > 1:
+            raise ScenarioError(f"{where} remove: {name!r} is named twice")
+    incoming, in_descriptions = {}, {}
+    for name, sub in _table(spec.get("components", {}), where, "components").items():
+        if name in components and name not in remove:
+            raise ScenarioError(f"{where}.components.{name}: the scenario already has a "
+                                f"component {name!r}: add it to remove to replace it")
+        incoming[name], in_descriptions[name] = _component(
+            name, sub, f"{where}.components.{name}", folder, fmu_dir)
+    if not remove and not incoming and "connections" not in spec:
+        raise ScenarioError(f"{where} changes nothing: give remove, components or "
+                            "connections")
+    left = {n: c for n, c in components.items() if n not in remove} | incoming
+    if not left:
+        raise ScenarioError(f"{where} removes every component and adds none")
+    if "order" in spec:
+        order = _strings(spec["order"], where, "order")
+    elif order is not None and set(left) != set(components):
+        raise ScenarioError(f"{where} changes the components, so it needs its own "
+                            f"order (the scenario's [experiment] order is {list(order)})")
+    known = {n: d for n, d in descriptions.items() if n not in remove} | in_descriptions
+    added = _connections(spec.get("connections", []), where, left, known)
+    return Variant(label, remove=remove, components=incoming, connections=tuple(added),
+                   order=order)
 
 
 #: [experiment] key -> the FMI DefaultExperiment attribute that may supply it

@@ -275,6 +275,10 @@ def export(system: System, path) -> Path:
         etree.SubElement(master, _q("m", "Inputs"), component=table.component,
                          source=resource)
     for label, v in system.variants.items():
+        if v.replaces_several:
+            raise ScenarioError(f"{system.source}: [variants.{label}] removes and adds "
+                                "components, which our SSP annotation cannot carry yet: "
+                                "export a scenario without that variant")
         var = etree.SubElement(master, _q("m", "Variant"), label=label,
                                component=v.component)
         if v.fmu is not None:

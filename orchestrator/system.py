@@ -70,12 +70,27 @@ class InputTable:
 
 @dataclass(frozen=True)
 class Variant:
-    """Another component in one place of the system, for comparisons: the controller
-    swapped for a baseline, or the same FMU with some values changed."""
+    """Another system for comparisons, in one of two forms.
+
+    One component in its place (``component``): the controller swapped for a
+    baseline, or the same FMU with some values changed. Or several components and
+    their connections (``remove``, ``components``, ``connections``): the components
+    named in ``remove`` leave with every connection to or from them and every input
+    table driving them, ``components`` come in (new names, or removed ones in their
+    place), and ``connections`` are added to the connections left; ``order``, if
+    given, replaces the Gauss-Seidel order."""
     label: str
-    component: str                     # which component it replaces
+    component: str | None = None       # the one component it replaces (first form)
     fmu: Path | None = None            # None: the same FMU, values merged over its own
     values: dict = field(default_factory=dict)
+    remove: tuple = ()                 # second form: components taken out
+    components: dict = field(default_factory=dict)   # name -> Component coming in
+    connections: tuple = ()            # Connection, added to those left
+    order: tuple | None = None         # Gauss-Seidel order of the variant's components
+
+    @property
+    def replaces_several(self):
+        return self.component is None
 
 
 @dataclass
@@ -116,8 +131,32 @@ class System:
             raise KeyError(f"{self.source}: no variant {label!r} (variants: "
                            f"{', '.join(self.variants) or 'none'})")
         v = self.variants[label]
+        if v.replaces_several:
+            return replace(self._with_components_replaced(v), name=f"{self.name}-{label}")
         base = self.components[v.component]
         comp = replace(base, fmu=v.fmu or base.fmu,
                        values=dict(v.values) if v.fmu else {**base.values, **v.values})
         return replace(self, name=f"{self.name}-{label}",
                        components={**self.components, v.component: comp})
+
+    def _with_components_replaced(self, v):
+        """The second form of :class:`Variant`: a removed component's place goes to
+        the incoming one of its name, the other incoming ones come last; a recorded
+        name or glob whose component part names a removed component is dropped; the
+        Gauss-Seidel order is the variant's (None: derived)."""
+        gone = set(v.remove)
+        components = {}
+        for name, comp in self.components.items():
+            if name not in gone:
+                components[name] = comp
+            elif name in v.components:
+                components[name] = v.components[name]
+        components.update(v.components)
+        kept = [c for c in self.connections if c.source not in gone and c.target not in gone]
+        record = self.record if self.record is None else tuple(
+            item for item in self.record if item.partition(".")[0] not in gone)
+        return replace(self, components=components,
+                       connections=kept + list(v.connections),
+                       experiment=replace(self.experiment, order=v.order),
+                       inputs=tuple(t for t in self.inputs if t.component not in gone),
+                       record=record)

@@ -1,0 +1,158 @@
+"""Variants that remove and add several components and their connections
+([variants.NAME] remove / components / connections / order, orchestrator/scenario.py):
+each runs as the scenario written out with those components would, and every
+mistake is refused in one line naming the variant and what is wrong."""
+
+import numpy as np
+import pytest
+from orchestrator.api import run
+from orchestrator.scenario import ScenarioError, load
+
+from independent import orchestrator_cli
+
+
+#: Case 2's plant and controller both swapped, every connection given again (the
+#: four of Case 2 touch one of them); listed controller first, yet each takes the
+#: place of the one it replaces
+BOTH = '''
+[variants.Both]
+remove = ["plant", "controller"]
+connections = ["reference -> controller", "disturbance -> plant", "plant -> controller",
+               "controller -> plant"]
+[variants.Both.components.controller]
+fmu = "CascadedPID.fmu"
+parameters = { Ka_phi = 2.5, Kr_phi = 10.0, Ki_phi = 5.0 }
+[variants.Both.components.plant]
+fmu = "QuaternionAttitude.fmu"
+parameters = { phi0 = 0.0, theta0 = 0.1, psi0 = 0.1 }
+'''
+
+
+def case2_with(tmp_path, extra, name="case2v"):
+    from pathlib import Path
+    text = (Path(__file__).parent.parent / "scenarios" / "case2.toml").read_text()
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text + extra)
+    return path
+
+
+def test_a_variant_replacing_two_components_runs_as_the_scenario_written_out(fmu_dir,
+                                                                           tmp_path):
+    """Case 2 with plant and controller replaced by a variant gives, column for column
+    and bit for bit, the rows of a scenario file that has those FMUs as its plant and
+    controller (the same reference and disturbance, the same connections)."""
+    system = load(case2_with(tmp_path, BOTH), fmu_dir).with_variant("Both")
+    assert list(system.components) == ["reference", "disturbance", "plant", "controller"]
+    assert system.components["plant"].fmu.name == "QuaternionAttitude.fmu"
+    written = case2_with(tmp_path, "", "written")
+    text = written.read_text()
+    head, _, _ = text.partition("[components.plant]")
+    written.write_text(head + '''
+[components.plant]
+fmu = "QuaternionAttitude.fmu"
+parameters = { phi0 = 0.0, theta0 = 0.1, psi0 = 0.1 }
+[components.controller]
+fmu = "CascadedPID.fmu"
+parameters = { Ka_phi = 2.5, Kr_phi = 10.0, Ki_phi = 5.0 }
+''')
+    ours = run(system, stop_time=0.3)
+    truth = run(written, fmu_dir=fmu_dir, stop_time=0.3)
+    assert ours.error is None and truth.error is None
+    assert ours.rows.dtype.names == truth.rows.dtype.names
+    assert "controller.rate_error_integral_phi" in ours.rows.dtype.names
+    for name in truth.rows.dtype.names:
+        assert np.array_equal(ours.rows[name], truth.rows[name]), name
+
+
+def test_a_removed_component_takes_its_connections_and_columns_along(fmu_dir, tmp_path):
+    """remove = ["disturbance"] alone: its connection to the plant goes with it (the
+    plant's disturbance inputs keep their start value 0) and so do its columns; the
+    rest runs as Case 2 with every disturbance amplitude 0."""
+    path = case2_with(tmp_path, '\n[variants.Calm]\nremove = ["disturbance"]\n')
+    system = load(path, fmu_dir).with_variant("Calm")
+    assert not any("disturbance" in (c.source, c.target) for c in system.connections)
+    ours = run(system, stop_time=0.3)
+    zero = {f"disturbance.d{k}_{ax}_amplitude": 0.0 for k in (1, 2)
+            for ax in ("phi", "theta", "psi")}
+    truth = run(path, fmu_dir=fmu_dir, stop_time=0.3, values=zero)
+    assert ours.error is None and truth.error is None
+    assert not any(n.startswith("disturbance.") for n in ours.rows.dtype.names)
+    for name in ours.rows.dtype.names:
+        assert np.array_equal(ours.rows[name], truth.rows[name]), name
+
+
+@pytest.mark.parametrize("variant,message", [
+    ('remove = ["nope"]',
+     "[variants.V] remove: no component 'nope' in the scenario (its components: "
+     "reference, disturbance, plant, controller)"),
+    ('remove = ["plant", "plant"]', "[variants.V] remove: 'plant' is named twice"),
+    ('component = "plant"\nremove = ["controller"]',
+     "[variants.V] mixes the two forms of a variant: ['component'] (one component in "
+     "its place) with ['remove'] (components removed and added): use one"),
+    ('remove = []\n[variants.V.components.plant]\nfmu = "QuaternionAttitude.fmu"',
+     "[variants.V].components.plant: the scenario already has a component 'plant': "
+     "add it to remove to replace it"),
+    ('remove = []', "[variants.V] changes nothing: give remove, components or "
+                    "connections"),
+    ('remove = ["controller"]\nconnections = ["controller -> plant"]',
+     "[variants.V]: connections[0]: no component 'controller'"),
+    ('remove = ["controller"]\n[variants.V.components.controller]\nfmu = "Nope.fmu"',
+     "[variants.V].components.controller"),
+    ('remove = ["controller"]\n[variants.V.components.controller]\nfmu = "CascadedPID.fmu"'
+     '\nparameters = { lam = 1.0 }',
+     "with [variants.V] in place: [components.controller.parameters]"),
+    ('remove = ["reference", "disturbance", "plant", "controller"]',
+     "[variants.V] removes every component and adds none"),
+    ('remove = "plant"', "[variants.V] remove must be an array of strings"),
+])
+def test_mistakes_in_a_variant_are_named(fmu_dir, tmp_path, variant, message):
+    path = case2_with(tmp_path, f"\n[variants.V]\n{variant}\n")
+    with pytest.raises(ScenarioError) as info:
+        load(path, fmu_dir)
+    text = str(info.value)
+    assert text.startswith(f"{path}: ") and message in text, text
+    assert "\n" not in text
+
+
+def test_a_scenario_order_needs_the_variant_s_own(fmu_dir, tmp_path):
+    """With [experiment] order, a variant that changes the components must give its
+    own (named in the message); one that only reconnects keeps the scenario's."""
+    order = 'order = ["reference", "disturbance", "plant", "controller"]\n'
+    base = case2_with(tmp_path, "").read_text().replace(
+        'algorithm = "gauss-seidel"\n', 'algorithm = "gauss-seidel"\n' + order)
+    path = tmp_path / "ordered.toml"
+    path.write_text(base + '\n[variants.Calm]\nremove = ["disturbance"]\n')
+    with pytest.raises(ScenarioError, match=r"\[variants.Calm\] changes the components, "
+                       r"so it needs its own order \(the scenario's \[experiment\] order "
+                       r"is \['reference', 'disturbance', 'plant', 'controller'\]\)"):
+        load(path, fmu_dir)
+    path.write_text(base + '\n[variants.Calm]\nremove = ["disturbance"]\n'
+                    'order = ["reference", "plant", "controller"]\n')
+    system = load(path, fmu_dir).with_variant("Calm")
+    assert system.experiment.order == ("reference", "plant", "controller")
+    path.write_text(base + '\n[variants.Cut]\nremove = []\n'
+                    'connections = []\n')
+    assert load(path, fmu_dir).with_variant("Cut").experiment.order == \
+        ("reference", "disturbance", "plant", "controller")
+
+
+def test_the_command_line_describes_runs_and_refuses_to_export_it(fmu_dir, tmp_path):
+    """describe lists what the variant removes, adds and connects; run --variant runs
+    it (result named after it); export-ssp refuses it in one line, naming it."""
+    path = case2_with(tmp_path, BOTH)
+    done = orchestrator_cli("describe", path, "--fmu-dir", fmu_dir, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert ("  Both: removes plant, controller; adds controller (CascadedPID.fmu), "
+            "plant (QuaternionAttitude.fmu)") in done.stdout
+    assert "    connects controller.u_phi -> plant.u_phi" in done.stdout
+    out = tmp_path / "both.csv"
+    done = orchestrator_cli("run", path, "--fmu-dir", fmu_dir, "--variant", "Both",
+                            "--stop-time", "0.05", "--output-file", out, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "controller.rate_error_integral_phi" in out.read_text().splitlines()[0]
+    done = orchestrator_cli("export-ssp", path, "--fmu-dir", fmu_dir, "-o",
+                            tmp_path / "x.ssp", timeout=120)
+    assert done.returncode != 0
+    assert done.stderr.strip() == (
+        f"error: {path}: [variants.Both] removes and adds components, which our SSP "
+        "annotation cannot carry yet: export a scenario without that variant")
