@@ -408,5 +408,26 @@ def test_build_fmus_leaves_them_out_saying_how_to_install(tmp_path):
     assert note.startswith(f"third-party FMUs ({', '.join(THIRD_PARTY_FMUS)}) skipped: ")
     assert "drone_models" in note and 'pip install -e ".[vehicle]"' in note
     # with it, they are built too
+    for package in ("rotorpy", "drone_models", "drone_controllers"):
+        needs.module(package, "the vehicle extra")
     from fmus.build import models_to_build
     assert models_to_build([]) == (list(FMUS) + list(THIRD_PARTY_FMUS), None)
+
+
+def test_mellinger_refuses_a_step_other_than_its_rate(fmus, tmp_path):
+    """Their integrators and rate derivative take 1 / ctrl_freq as the interval: a
+    communication step of another length stops the run, saying which."""
+    result = run(scenario(tmp_path, fmus, """
+[experiment]
+stop_time = 0.01
+step = 0.001
+[components.controller]
+fmu = "FMUS/Mellinger.fmu"
+parameters = { ctrl_freq = 500.0 }
+"""))
+    assert result.n_rows == 1
+    # pythonfmu answers a do_step that returns False with fmi2Discard
+    assert "controller: fmi2DoStep at t=0 s returned discard: controller: at t=0.0 a " \
+           "communication step of 0.001 s; this controller runs at ctrl_freq=500.0 " \
+           "Hz, so every step must be 0.002 s (step_multiple x base step)" \
+           in str(result.error), result.error
