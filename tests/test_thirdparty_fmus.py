@@ -386,7 +386,8 @@ fmu = "FMUS/{fmu}.fmu"
     done = orchestrator_cli("run", path, "--output-file", tmp_path / "out.csv",
                             env=_without(tmp_path, package), timeout=120)
     assert done.returncode == 1
-    lines = done.stderr.strip().splitlines()
+    # (the command may also report removing leftovers of other processes' dead runs)
+    lines = [line for line in done.stderr.splitlines() if line.startswith("error")]
     assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
     assert lines[0].startswith("error: c: fmi2Instantiate returned error")
     assert f"{fmu} needs {package} in the Python that runs it" in lines[0]
