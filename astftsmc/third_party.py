@@ -47,7 +47,7 @@ class VehicleExtraMissing(ImportError):
 
 def import_vehicle_extra(fmu, *modules):
     """The imported ``modules`` (a tuple), or VehicleExtraMissing with a one-line
-    message naming the FMU, the package and how to install it.
+    message naming ``fmu`` (who needs them), the package and how to install it.
 
     drone-models and drone-controllers refuse to import once scipy was imported
     without SCIPY_ARRAY_API=1, which must be set before scipy is first imported: so
@@ -59,8 +59,8 @@ def import_vehicle_extra(fmu, *modules):
             imported.append(importlib.import_module(name))
         except ImportError as e:
             raise VehicleExtraMissing(
-                f"{fmu} needs {name.split('.')[0]} in the Python that runs it, which "
-                f"cannot import it ({e}): {INSTALL}") from None
+                f"{fmu}: {name.split('.')[0]} cannot be imported in this Python ({e}): "
+                f"{INSTALL}") from None
         except RuntimeError as e:     # drone-controllers' refusal after scipy
             raise VehicleExtraMissing(
                 f"{fmu}: {name.split('.')[0]} refuses to import in this host: "

@@ -379,7 +379,7 @@ def vehicle_extra_problem():
     """None if the vehicle extra imports in this Python, else the one line saying
     what is missing and how to install it."""
     try:
-        import_vehicle_extra("the third-party FMUs", *VEHICLE_EXTRA)
+        import_vehicle_extra("the vehicle extra", *VEHICLE_EXTRA)
     except VehicleExtraMissing as e:
         return str(e)
     return None

@@ -390,7 +390,7 @@ fmu = "FMUS/{fmu}.fmu"
     lines = [line for line in done.stderr.splitlines() if line.startswith("error")]
     assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
     assert lines[0].startswith("error: c: fmi2Instantiate returned error")
-    assert f"{fmu} needs {package} in the Python that runs it" in lines[0]
+    assert f"{fmu}: {package} cannot be imported in this Python" in lines[0]
     assert 'pip install -e ".[vehicle]"' in lines[0]
 
 
@@ -407,7 +407,9 @@ def test_build_fmus_leaves_them_out_saying_how_to_install(tmp_path):
     models, note = done.stdout.strip().splitlines()
     assert models == repr(list(FMUS))
     assert note.startswith(f"third-party FMUs ({', '.join(THIRD_PARTY_FMUS)}) skipped: ")
-    assert "drone_models" in note and 'pip install -e ".[vehicle]"' in note
+    assert note.endswith(": the vehicle extra: drone_models cannot be imported in this "
+                         "Python (No module named drone_models): pip install -e "
+                         '".[vehicle]"'), note
     # with it, they are built too
     for package in ("rotorpy", "drone_models", "drone_controllers"):
         needs.module(package, "the vehicle extra")
