@@ -35,7 +35,8 @@
     parameters = { eps = 1.0 }         # (without fmu: merged over the base's)
     [variants.Both]                    # or several components and their connections:
     remove = ["plant", "controller"]   # these leave, with their connections, input
-                                       # tables and recorded names
+                                       # tables and recorded names (unless one of
+                                       # that name comes in)
     connections = ["plant -> controller", "controller -> plant"]  # added to those left
     # order = [...]                    # needed if [experiment] order is given and
                                        # the components change
@@ -432,7 +433,11 @@ def check_variants(system):
     """check() each variant in place; a fault is named after the variant."""
     for label in system.variants:
         try:
-            check(system.with_variant(label))
+            variant = system.with_variant(label)
+            if system.record and not variant.record:
+                raise ScenarioError(f"{system.source}: [recording] variables name only "
+                                    "components the variant removes")
+            check(variant)
         except ScenarioError as e:
             text = str(e).removeprefix(f"{system.source}: ")
             raise ScenarioError(f"{system.source}: with [variants.{label}] in place: "

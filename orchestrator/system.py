@@ -142,9 +142,11 @@ class System:
     def _with_components_replaced(self, v):
         """The second form of :class:`Variant`: a removed component's place goes to
         the incoming one of its name, the other incoming ones come last; a recorded
-        name or glob whose component part names a removed component is dropped; the
+        name or glob whose component part names a component removed and not added
+        again is dropped (one of a component put in its place applies to it); the
         Gauss-Seidel order is the variant's (None: derived)."""
         gone = set(v.remove)
+        dropped = gone - set(v.components)
         components = {}
         for name, comp in self.components.items():
             if name not in gone:
@@ -154,7 +156,7 @@ class System:
         components.update(v.components)
         kept = [c for c in self.connections if c.source not in gone and c.target not in gone]
         record = self.record if self.record is None else tuple(
-            item for item in self.record if item.partition(".")[0] not in gone)
+            item for item in self.record if item.partition(".")[0] not in dropped)
         return replace(self, components=components,
                        connections=kept + list(v.connections),
                        experiment=replace(self.experiment, order=v.order),

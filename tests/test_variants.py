@@ -156,3 +156,27 @@ def test_the_command_line_describes_runs_and_refuses_to_export_it(fmu_dir, tmp_p
     assert done.stderr.strip() == (
         f"error: {path}: [variants.Both] removes and adds components, which our SSP "
         "annotation cannot carry yet: export a scenario without that variant")
+
+
+def test_recorded_names_follow_the_components(fmu_dir, tmp_path):
+    """[recording] names of a component removed for good are dropped, those of a
+    component put in its place apply to the new one; a variant that leaves nothing
+    of the list is refused."""
+    recording = '\n[recording]\nvariables = ["plant.phi", "controller.u_*", "disturbance.*"]\n'
+    path = case2_with(tmp_path, BOTH + '\n[variants.Calm]\nremove = ["disturbance"]\n'
+                      + recording)
+    system = load(path, fmu_dir)
+    assert system.with_variant("Both").record == system.record
+    assert system.with_variant("Calm").record == ("plant.phi", "controller.u_*")
+    rows = run(system.with_variant("Both"), stop_time=0.01).rows
+    assert rows.dtype.names == ("time", "plant.phi", "controller.u_phi", "controller.u_theta",
+                                "controller.u_psi", "disturbance.d1_phi",
+                                "disturbance.d1_theta", "disturbance.d1_psi",
+                                "disturbance.d2_phi", "disturbance.d2_theta",
+                                "disturbance.d2_psi")
+    path = case2_with(tmp_path, '\n[variants.Calm]\nremove = ["disturbance"]\n'
+                      '\n[recording]\nvariables = ["disturbance.*"]\n')
+    with pytest.raises(ScenarioError) as info:
+        load(path, fmu_dir)
+    assert str(info.value) == (f"{path}: with [variants.Calm] in place: [recording] "
+                               "variables name only components the variant removes")
