@@ -29,7 +29,7 @@ from lxml import etree
 
 from .archive import ArchiveError, inside, private_folder, safe_extract
 from .leftovers import folder_prefix
-from .scenario import ScenarioError, check, finite
+from .scenario import ScenarioError, check, check_variants, finite
 from .system import Component, Connection, Experiment, System, Variant
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -276,19 +276,14 @@ def export(system: System, path) -> Path:
                          source=resource)
     for label, v in system.variants.items():
         if v.replaces_several:
-            raise ScenarioError(f"{system.source}: [variants.{label}] removes and adds "
-                                "components, which our SSP annotation cannot carry yet: "
-                                "export a scenario without that variant")
+            _export_several(master, label, v, resources)
+            continue
         var = etree.SubElement(master, _q("m", "Variant"), label=label,
                                component=v.component)
         if v.fmu is not None:
             var.set("source", resources.setdefault(v.fmu.resolve(),
                                                    f"resources/{v.fmu.name}"))
-        for key, value in v.values.items():
-            kind = ("Boolean" if isinstance(value, bool) else
-                    "Integer" if isinstance(value, int) else
-                    "Real" if isinstance(value, float) else "String")
-            etree.SubElement(var, _q("m", kind), name=key, value=_text(value))
+        _export_values(var, v.values)
     validate(root)
     path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
@@ -305,6 +300,77 @@ def export(system: System, path) -> Path:
 # -- import ---------------------------------------------------------------------------
 
 _INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
+def _export_values(parent, values):
+    """A variant's values as m:Real, m:Integer, m:Boolean or m:String children."""
+    for key, value in values.items():
+        kind = ("Boolean" if isinstance(value, bool) else
+                "Integer" if isinstance(value, int) else
+                "Real" if isinstance(value, float) else "String")
+        etree.SubElement(parent, _q("m", kind), name=key, value=_text(value))
+
+
+#: the connection's attributes, as ssd:Connection names them
+_ENDS = ("startElement", "startConnector", "endElement", "endConnector")
+
+
+def _export_several(master, label, v, resources):
+    """A variant that removes and adds components: an m:Variant without
+    ``component``, with m:Remove, m:Component (its FMU under resources/, its values),
+    m:Connection and m:Order children."""
+    var = etree.SubElement(master, _q("m", "Variant"), label=label)
+    for name in v.remove:
+        etree.SubElement(var, _q("m", "Remove"), component=name)
+    for name, comp in v.components.items():
+        element = etree.SubElement(
+            var, _q("m", "Component"), name=name, stepMultiple=str(comp.step_multiple),
+            source=resources.setdefault(comp.fmu.resolve(), f"resources/{comp.fmu.name}"))
+        _export_values(element, comp.values)
+    for c in v.connections:
+        conn = etree.SubElement(var, _q("m", "Connection"), dict(zip(_ENDS, (
+            c.source, c.source_variable, c.target, c.target_variable))))
+        if c.transform:
+            conn.set("factor", repr(c.factor))
+            conn.set("offset", repr(c.offset))
+    for name in v.order or ():
+        etree.SubElement(var, _q("m", "Order"), component=name)
+
+
+def _load_values(element, where):
+    return {_attr(e, "name", where, required=True): _value(e, where)
+            for e in element if isinstance(e.tag, str)}
+
+
+def _load_several(v, label, where, folder, components):
+    """The Variant of an m:Variant without ``component`` (:func:`_export_several`)."""
+    remove = tuple(_attr(m, "component", where, required=True)
+                   for m in v.findall("m:Remove", NS))
+    for name in remove:
+        if name not in components:
+            raise ScenarioError(f"{where}: m:Remove names no component: {name!r}")
+    incoming = {}
+    for m in v.findall("m:Component", NS):
+        name = _attr(m, "name", where, required=True)
+        if name in components and name not in remove:
+            raise ScenarioError(f"{where}: m:Component {name!r} is a component it does "
+                                "not remove")
+        fmu = inside(folder, _attr(m, "source", where, required=True), where, "source")
+        if not fmu.is_file():
+            raise ScenarioError(f"{where}: no FMU at {m.get('source')!r} in the archive")
+        incoming[name] = Component(name, fmu, _load_values(m, f"{where}: {name}"), _integer(
+            m.get("stepMultiple", "1"), where, f"stepMultiple of {name!r}"))
+    connections = []
+    for m in v.findall("m:Connection", NS):
+        ends = [_attr(m, k, where, required=True) for k in _ENDS]
+        transform = m.get("factor") is not None or m.get("offset") is not None
+        connections.append(Connection(*ends, _real(m.get("factor", "1.0"), where, "factor"),
+                                      _real(m.get("offset", "0.0"), where, "offset"),
+                                      transform))
+    order = tuple(_attr(m, "component", where, required=True)
+                  for m in v.findall("m:Order", NS)) or None
+    return Variant(label, remove=remove, components=incoming,
+                   connections=tuple(connections), order=order)
 
 
 def _attr(element, name, where, default=None, required=False):
@@ -526,6 +592,9 @@ def _load(folder, data, source, stem, step, workspace) -> System:
         for v in master.findall("m:Variant", NS):
             label = _attr(v, "label", where, required=True)
             vwhere = f"{source}: variant {label!r}"
+            if v.get("component") is None:
+                variants[label] = _load_several(v, label, vwhere, folder, components)
+                continue
             if v.get("component") not in components:
                 raise ScenarioError(f"{vwhere}: component must be one of "
                                     f"{list(components)}, not {v.get('component')!r}")
@@ -535,11 +604,8 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                 if not fmu.is_file():
                     raise ScenarioError(f"{vwhere}: no FMU at {v.get('source')!r} in "
                                         "the archive")
-            values = {}
-            for e in v:
-                if isinstance(e.tag, str):
-                    values[_attr(e, "name", vwhere, required=True)] = _value(e, vwhere)
-            variants[label] = Variant(label, v.get("component"), fmu, values)
+            variants[label] = Variant(label, v.get("component"), fmu,
+                                      _load_values(v, vwhere))
     if step is None:
         raise ScenarioError(f"{source}: SSP 1.0 gives no communication step and the "
                             "file has none of ours: pass --step")
@@ -550,6 +616,5 @@ def _load(folder, data, source, stem, step, workspace) -> System:
                     record=record, source=source, variants=variants,
                     inputs=tuple(inputs), workspace=workspace, record_interval=interval)
     check(system)
-    for label in variants:
-        check(system.with_variant(label))
+    check_variants(system)
     return system

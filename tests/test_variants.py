@@ -136,9 +136,9 @@ def test_a_scenario_order_needs_the_variant_s_own(fmu_dir, tmp_path):
         ("reference", "disturbance", "plant", "controller")
 
 
-def test_the_command_line_describes_runs_and_refuses_to_export_it(fmu_dir, tmp_path):
+def test_the_command_line_describes_and_runs_it(fmu_dir, tmp_path):
     """describe lists what the variant removes, adds and connects; run --variant runs
-    it (result named after it); export-ssp refuses it in one line, naming it."""
+    it (result named after it)."""
     path = case2_with(tmp_path, BOTH)
     done = orchestrator_cli("describe", path, "--fmu-dir", fmu_dir, timeout=120)
     assert done.returncode == 0, done.stderr
@@ -150,12 +150,33 @@ def test_the_command_line_describes_runs_and_refuses_to_export_it(fmu_dir, tmp_p
                             "--stop-time", "0.05", "--output-file", out, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "controller.rate_error_integral_phi" in out.read_text().splitlines()[0]
-    done = orchestrator_cli("export-ssp", path, "--fmu-dir", fmu_dir, "-o",
-                            tmp_path / "x.ssp", timeout=120)
-    assert done.returncode != 0
-    assert done.stderr.strip() == (
-        f"error: {path}: [variants.Both] removes and adds components, which our SSP "
-        "annotation cannot carry yet: export a scenario without that variant")
+
+
+def test_it_travels_in_an_ssp_and_runs_the_same(fmu_dir, tmp_path):
+    """Exported to SSP (our annotation: m:Remove, m:Component with its FMU and values,
+    m:Connection, m:Order) and read back, the variant is the same and runs to the
+    same rows, bit for bit."""
+    from orchestrator import ssp
+    extra = BOTH.replace("[variants.Both]\n", "[variants.Both]\norder = "
+                         '["reference", "disturbance", "controller", "plant"]\n') \
+        .replace('fmu = "CascadedPID.fmu"\n', 'fmu = "CascadedPID.fmu"\nstep_multiple = 2\n') \
+        + '\n[variants.Scaled]\nremove = ["disturbance"]\nconnections = [{ from = ' \
+        '"reference.phi_ref", to = "plant.d1_phi", factor = 0.5, offset = 0.25 }]\n'
+    toml = load(case2_with(tmp_path, extra), fmu_dir)
+    assert toml.variants["Both"].components["controller"].step_multiple == 2
+    with ssp.load(ssp.export(toml, tmp_path / "v.ssp")) as back:
+        for label in ("Both", "Scaled"):
+            a, b = toml.variants[label], back.variants[label]
+            assert (a.remove, a.connections, a.order) == (b.remove, b.connections, b.order)
+            assert {n: (c.fmu.name, c.values, c.step_multiple) for n, c in
+                    a.components.items()} == {n: (c.fmu.name, c.values, c.step_multiple)
+                                              for n, c in b.components.items()}
+            ours = run(back.with_variant(label), stop_time=0.05)
+            truth = run(toml.with_variant(label), stop_time=0.05)
+            assert ours.error is None and truth.error is None
+            assert ours.rows.dtype.names == truth.rows.dtype.names
+            for name in truth.rows.dtype.names:
+                assert np.array_equal(ours.rows[name], truth.rows[name]), (label, name)
 
 
 def test_recorded_names_follow_the_components(fmu_dir, tmp_path):
@@ -180,3 +201,27 @@ def test_recorded_names_follow_the_components(fmu_dir, tmp_path):
         load(path, fmu_dir)
     assert str(info.value) == (f"{path}: with [variants.Calm] in place: [recording] "
                                "variables name only components the variant removes")
+
+
+@pytest.mark.parametrize("edit,message", [
+    (('<m:Remove component="plant"/>', '<m:Remove component="nope"/>'),
+     "variant 'Both': m:Remove names no component: 'nope'"),
+    (('<m:Remove component="plant"/>', ''),
+     "variant 'Both': m:Component 'plant' is a component it does not remove"),
+    (('<m:Connection startElement="plant"', '<m:Connection startElement="nope"'),
+     "with [variants.Both] in place: connection nope."),
+])
+def test_a_broken_variant_in_an_ssp_is_named(fmu_dir, tmp_path, edit, message):
+    import zipfile
+    from orchestrator import ssp
+    archive = ssp.export(load(case2_with(tmp_path, BOTH), fmu_dir), tmp_path / "v.ssp")
+    folder = tmp_path / "unpacked"
+    with zipfile.ZipFile(archive) as z:
+        z.extractall(folder)
+    ssd = folder / "SystemStructure.ssd"
+    text = ssd.read_text()
+    assert edit[0] in text
+    ssd.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(ScenarioError) as info:
+        ssp.load(ssd)
+    assert message in str(info.value) and "\n" not in str(info.value), str(info.value)
