@@ -10,17 +10,6 @@ rest of the bundled core, and imports the packages only when asked.
 import importlib
 import os
 
-#: Units of the vehicle's ports, beyond fmu_support.UNITS (FMI 2.0 BaseUnit exponents).
-THIRD_PARTY_UNITS = {
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "m/s3": {"m": 1, "s": -3},
-    "m/s4": {"m": 1, "s": -4},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "Hz": {"s": -1},
-}
-
 INSTALL = 'pip install -e ".[vehicle]"'
 #: RotorPy's parameter sets: ``vehicle`` -> the module holding its quad_params
 ROTORPY_VEHICLES = {"hummingbird": "rotorpy.vehicles.hummingbird_params",

@@ -44,7 +44,7 @@ from pythonfmu.builder import FmuBuilder
 import astftsmc
 from astftsmc import compiled
 from astftsmc.fmu_support import UNITS
-from astftsmc.third_party import THIRD_PARTY_UNITS, VehicleExtraMissing, import_vehicle_extra
+from astftsmc.third_party import VehicleExtraMissing, import_vehicle_extra
 
 from . import native
 from .documentation import index_html
@@ -301,7 +301,7 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
             library = Path(library)
             add[f"binaries/{compiled.platform_folder()}/{library.name}"] = \
                 library.read_bytes()
-        completed = complete(xml, slave.declared, {**UNITS, **THIRD_PARTY_UNITS},
+        completed = complete(xml, slave.declared, UNITS,
                              astftsmc.__version__, starts)
         _rewrite_zip(fmu, replace={"modelDescription.xml": completed}, add=add,
                      bytecode=True)
