@@ -212,9 +212,8 @@ def real_cluster(workers=2, nanny=True):
 def _campaign_through_scheduler(address, mc_file, fmu_dir, tmp_path):
     """The Monte Carlo campaign run by the command line on the cluster at
     ``address``: (the finished process, its output folder)."""
-    done = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
-                                        tmp_path / "out", "--fmu-dir", fmu_dir),
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = orchestrator_cli("campaign", mc_file, "--scheduler", address, "--output",
+                            tmp_path / "out", "--fmu-dir", fmu_dir, cwd=ROOT)
     return done, tmp_path / "out"
 
 
@@ -311,9 +310,8 @@ def _interrupted_then_resumed(address, mc_file, fmu_dir, tmp_path):
         process.kill()
     kept = {i for p in (out / "parts").glob("*.parquet")
             for i in pq.read_table(p)["index"].to_pylist()}
-    resumed = subprocess.run(_campaign_cli(mc_file, "--scheduler", address, "--output",
-                                           out, "--resume", "--fmu-dir", fmu_dir),
-                             cwd=ROOT, capture_output=True, text=True, timeout=300)
+    resumed = orchestrator_cli("campaign", mc_file, "--scheduler", address, "--output",
+                               out, "--resume", "--fmu-dir", fmu_dir, cwd=ROOT)
     return (status, rest), kept, resumed, out
 
 
@@ -571,9 +569,8 @@ def test_a_campaign_start_removes_what_killed_runs_left(tmp_path, fmu_dir):
     os.utime(leftover, (1e9, 1e9))
     path = _file(tmp_path, f'scenario = "{SCENARIO}"\nmetrics = {list(METRICS)!r}\n'
                  '[experiment]\nstop_time = 0.01\n[grid]\n"controller.lam" = [8.0]\n')
-    p = subprocess.run(_campaign_cli(path, "--workers", 1, "--output", tmp_path / "out",
-                                     "--fmu-dir", fmu_dir), capture_output=True,
-                       text=True, env=dict(os.environ, TMPDIR=str(tmpdir)), timeout=240)
+    p = orchestrator_cli("campaign", path, "--workers", 1, "--output", tmp_path / "out",
+                         "--fmu-dir", fmu_dir, env=dict(os.environ, TMPDIR=str(tmpdir)))
     assert p.returncode == 0, p.stderr
     assert f"removed 1 leftover of dead runs: {leftover}\n" in p.stderr
     assert p.stderr.count("leftover") == 1 and not leftover.exists()
