@@ -15,6 +15,7 @@ changes), and its fmi2GetReal/fmi2SetReal take a precomputed path per list of
 value references, since pythonfmu would otherwise call one Python getter per variable.
 """
 
+from math import isfinite
 from operator import itemgetter
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
@@ -195,6 +196,12 @@ class DeclaredSlave(Fmi2Slave):
         except compiled.KernelUnavailable as e:
             self.log(f"{self.instance_name}: compiled kernel not used, running the "
                      f"Python kernel: {e}", Fmi2Status.warning)
+
+    def non_finite_parameters(self):
+        """'name=value must be finite' for each Real parameter that is not."""
+        return [f"{v.name}={v.getter()!r} must be finite" for v in self.vars.values()
+                if v.causality.name == "parameter" and isinstance(v.getter(), float)
+                and not isfinite(v.getter())]
 
     def refuse(self, problems):
         """Log each reason at error level, then raise: the host sees an FMI error."""

@@ -13,7 +13,7 @@ except for "minsnap". Defaults are RotorPy's (the min-snap waypoints are those o
 rotorpy/trajectories/minsnap.py's example).
 """
 
-from math import isfinite, pi
+from math import pi
 
 from astftsmc import trajectories
 from astftsmc.fmu_support import DeclaredSlave
@@ -88,9 +88,7 @@ class Trajectory(DeclaredSlave):
         if self.kind not in KINDS:
             return None, [f"kind={self.kind!r} must be one of " + ", ".join(
                 repr(k) for k in KINDS)]
-        bad = [f"{v.name}={v.getter()!r} must be finite" for v in self.vars.values()
-               if v.causality.name == "parameter" and isinstance(v.getter(), float)
-               and not isfinite(v.getter())]
+        bad = self.non_finite_parameters()
         if bad:
             return None, bad
         if self.kind == "hover":
