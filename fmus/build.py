@@ -67,6 +67,7 @@ FMUS = {
     "Mixer": "mixer.py",
     "PositionLoop": "position_loop.py",
     "Trajectory": "trajectory.py",
+    "Wind": "wind.py",
 }
 
 #: The modules an FMU needs at run time: pure Python on ``math``, no numpy.
@@ -74,7 +75,8 @@ CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.
                 "signals.py", "paper.py", "integrate.py", "fmu_support.py",
                 "fmu_controller.py", "baselines.py", "rigid_body.py", "step_kernels.py",
                 "compiled.py", "pythonfmu_exit.py",
-                "mixer.py", "flatness.py", "trajectories.py") + tuple(f"csrc/{s}" for s in compiled.SOURCES)
+                "mixer.py", "flatness.py", "trajectories.py",
+                "wind.py") + tuple(f"csrc/{s}" for s in compiled.SOURCES)
 
 #: build_fmu's default: compile the kernels of ``core_dir`` (once per process and
 #: source hash), or build without them if there is no compiler.
