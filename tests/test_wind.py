@@ -92,6 +92,30 @@ def test_ladder_sequence_replays_a_random_ladder():
     np.testing.assert_array_equal(ours, theirs[:len(DYADIC)])
 
 
+def test_on_a_grid_without_the_step_times_rotorpys_ladder_lags_ours():
+    """RotorPy restarts its timer at the update that saw a step due, so on a grid
+    that misses k duration (1 ms, as our master's, 0.3 s steps: 1.2 - 0.9 <
+    0.3 in floats) each of its steps comes up to a grid step late and the lags add
+    up. Ours is a function of time: the same levels in the same order, each from
+    start + k duration on. Measured over 20 s: 1114 of 20001 samples differ, RotorPy
+    0 to 32 ms behind over 66 steps."""
+    winds = rotorpy_winds()
+    times = np.arange(20001) / 1000
+    args = dict(min=np.array([-1, -1, -1]), max=np.array([1, 1, 1]),
+                duration=np.array([0.3] * 3), Nstep=np.array([5] * 3))
+    theirs = sampled(winds.LadderWind(**args).update, times)[:, 0]
+    ours = sampled(lambda t, _: wind.ladder([(-1.0, 1.0, 5, 0.3, ())] * 3, 0.0)(t),
+                   times)[:, 0]
+    step_of = lambda w: np.flatnonzero(np.diff(w)) + 1        # noqa: E731
+    theirs_at, ours_at = step_of(theirs), step_of(ours)
+    assert np.array_equal(theirs[theirs_at], ours[ours_at[:len(theirs_at)]])
+    lag = theirs_at - ours_at[:len(theirs_at)]
+    print(f"\n{np.count_nonzero(theirs != ours)} samples differ, lag {lag.min()} to "
+          f"{lag.max()} ms after {len(lag)} steps")
+    assert np.all(lag >= 0) and np.all(np.diff(lag) >= 0) and lag.max() > 0
+    assert np.all(ours_at == np.round(np.arange(1, len(ours_at) + 1) * 300))
+
+
 def test_ladder_steps_at_multiples_of_its_duration_on_any_grid():
     """Where k duration is not a float the division rounds across (0.3 / 0.1 =
     2.9999999999999996): the step is still where t - start >= k duration, as
