@@ -210,6 +210,14 @@ class DeclaredSlave(Fmi2Slave):
         raise ValueError(f"{self.instance_name}: parameters refused (reasons logged)")
 
 
+def not_one_of(name, value, choices):
+    """["name='value' must be one of 'a', 'b', ..."] if value is none of ``choices``,
+    else []: a String parameter's refusal."""
+    if value in choices:
+        return []
+    return [f"{name}={value!r} must be one of " + ", ".join(map(repr, choices))]
+
+
 PLANT_AXES = ("phi", "theta", "psi")
 PLANT_STATES = ("phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 

@@ -16,7 +16,7 @@ rotorpy/trajectories/minsnap.py's example).
 from math import pi
 
 from astftsmc import trajectories
-from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.fmu_support import DeclaredSlave, not_one_of
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import String
 
@@ -85,10 +85,7 @@ class Trajectory(DeclaredSlave):
 
     def _build(self):
         """(the trajectory function, or None, and why not)."""
-        if self.kind not in KINDS:
-            return None, [f"kind={self.kind!r} must be one of " + ", ".join(
-                repr(k) for k in KINDS)]
-        bad = self.non_finite_parameters()
+        bad = not_one_of("kind", self.kind, KINDS) or self.non_finite_parameters()
         if bad:
             return None, bad
         if self.kind == "hover":

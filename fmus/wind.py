@@ -14,7 +14,7 @@ winds default to 1 m/s per axis) are ours.
 """
 
 from astftsmc import wind
-from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.fmu_support import DeclaredSlave, not_one_of
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import Integer, String
 
@@ -74,9 +74,9 @@ class Wind(DeclaredSlave):
 
     def _build(self):
         """(the wind function, or None, and why not)."""
-        if self.kind not in wind.KINDS:
-            return None, [f"kind={self.kind!r} must be one of " + ", ".join(
-                repr(k) for k in wind.KINDS)]
+        bad = not_one_of("kind", self.kind, wind.KINDS)
+        if bad:
+            return None, bad
         bad = self.non_finite_parameters()
         if bad:
             return None, bad
@@ -97,23 +97,21 @@ class Wind(DeclaredSlave):
         for axis, (low, high, steps, duration, text) in zip(wind.AXES, self._axes(
                 "ladder", "min", "max", "steps", "duration", "sequence")):
             reasons = wind.ladder_problems(axis, low, high, steps, duration)
-            if not reasons:
-                try:
-                    sequence = wind.parse_sequence(text, f"ladder_sequence_{axis}",
-                                                   steps)
-                except ValueError as e:
-                    reasons = [str(e)]
-            problems += reasons
-            if not problems:
-                axes.append((low, high, steps, duration, sequence))
+            if reasons:         # a sequence is checked against a valid step count
+                problems += reasons
+                continue
+            try:
+                sequence = wind.parse_sequence(text, f"ladder_sequence_{axis}", steps)
+            except ValueError as e:
+                problems.append(str(e))
+                continue
+            axes.append((low, high, steps, duration, sequence))
         if problems:
             return None, problems
         return wind.ladder(axes, self._start), []
 
     def _gust(self):
-        problems = [] if self.gust_shape in wind.GUST_SHAPES else [
-            f"gust_shape={self.gust_shape!r} must be one of " + ", ".join(
-                repr(s) for s in wind.GUST_SHAPES)]
+        problems = not_one_of("gust_shape", self.gust_shape, wind.GUST_SHAPES)
         axes = self._axes("gust", "onset", "length", "amplitude")
         for axis, (_, length, _) in zip(wind.AXES, axes):
             problems += wind.gust_problems(axis, length)
