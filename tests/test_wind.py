@@ -79,7 +79,7 @@ def test_ladder_sequence_replays_a_random_ladder():
     drew (read once per step, at the step's middle), ours replays the whole run."""
     winds = rotorpy_winds()
     np.random.seed(20)
-    times = np.arange(0, 21 * 64 + 1) / 64.0      # the steps begun by 20 s, to their middle
+    times = np.arange(0, 21 * 64 + 1) / 64.0    # the steps begun by 20 s, to the middle
     theirs = sampled(winds.LadderWind(**ladder_args(), random_flag=True).update, times)
     axes = []
     for i, (low, high, steps, duration) in enumerate(LADDER):
