@@ -15,6 +15,7 @@ changes), and its fmi2GetReal/fmi2SetReal take a precomputed path per list of
 value references, since pythonfmu would otherwise call one Python getter per variable.
 """
 
+from math import isfinite
 from operator import itemgetter
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
@@ -204,11 +205,25 @@ class DeclaredSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: compiled kernel not used, running the "
                      f"Python kernel: {e}", Fmi2Status.warning)
 
+    def non_finite_parameters(self):
+        """'name=value must be finite' for each Real parameter that is not."""
+        return [f"{v.name}={v.getter()!r} must be finite" for v in self.vars.values()
+                if v.causality.name == "parameter" and isinstance(v.getter(), float)
+                and not isfinite(v.getter())]
+
     def refuse(self, problems):
         """Log each reason at error level, then raise: the host sees an FMI error."""
         for problem in problems:
             self.log(f"{self.instance_name}: {problem}", Fmi2Status.error)
         raise ValueError(f"{self.instance_name}: parameters refused (reasons logged)")
+
+
+def not_one_of(name, value, choices):
+    """["name='value' must be one of 'a', 'b', ..."] if value is none of ``choices``,
+    else []: a String parameter's refusal."""
+    if value in choices:
+        return []
+    return [f"{name}={value!r} must be one of " + ", ".join(map(repr, choices))]
 
 
 PLANT_AXES = ("phi", "theta", "psi")
