@@ -8,6 +8,7 @@ from astftsmc.control import STATE_NAMES
 from astftsmc.paper import CASE1, CASE2, PAPER_TABLES
 from orchestrator.timegrid import StepGrid
 from astftsmc.reference_sim import ClosedLoop, PLANT_STATES, simulate
+from independent import memoized
 
 AXES = ("phi", "theta", "psi")
 
@@ -30,8 +31,24 @@ def eq13_rhs(r, ax, g, q):
 
 @pytest.fixture(scope="module")
 def case2(case2_reference):
-    """Case 2 over 20 s at step 1e-4, rows every 1 ms (computed once per session)."""
+    """Case 2 over 20 s at step 1e-4, rows every 1 ms (computed once per session).
+    A shorter run of the same step and output interval is its first rows bit for bit
+    (fixed-step RK4 on an integer time grid; checked for 0.5 s and 3 s), so the
+    tests below read their 0.5 s and 3 s trajectories from it."""
     return case2_reference
+
+
+def first_seconds(rows, stop_time):
+    """The rows of ``rows`` (one every 1 ms from t = 0) up to ``stop_time``."""
+    head = rows[:round(stop_time * 1e3) + 1]
+    assert head["time"][-1] == stop_time
+    return head
+
+
+@memoized
+def recorded_at_every_step(h):
+    """Case 2 over 0.5 s at step h, every step recorded (shared by the three axes)."""
+    return simulate(CASE2, step=h, output_interval=h, stop_time=0.5)
 
 
 def test_case2_tracks_and_estimates_as_the_spec_says(case2):
@@ -57,7 +74,7 @@ def test_case2_mse_is_near_the_papers_table(case2):
     assert mse == pytest.approx(9.3e-5, rel=0.02)
 
 
-def test_closed_loop_identity_eq13_along_the_vector_field():
+def test_closed_loop_identity_eq13_along_the_vector_field(case2):
     """ds/dt by central differences along the closed loop's own vector field at every
     sampled state of a trajectory equals eq. 13 to a relative 1e-5.
 
@@ -66,7 +83,7 @@ def test_closed_loop_identity_eq13_along_the_vector_field():
     sign() terms switch, which a difference of RK4 samples would straddle. Where e
     crosses 0 the surface's third derivative is singular (|e|^(-7/9)), hence the small
     delta: measured worst 5.5e-8 (rounding), against 1.7e-4 with delta = 1e-6."""
-    r = simulate(CASE2, step=1e-4, output_interval=1e-3, stop_time=3.0)
+    r = first_seconds(case2, 3.0)      # RK4 at 1e-4, rows every 1 ms, 3 s
     loop = ClosedLoop(CASE2)
     g = CASE2.gains
     delta = 1e-9
@@ -97,7 +114,7 @@ def test_eq13_by_differences_of_the_trajectory_converges_first_order(ax):
     q = dict(zip(AXES, (g.q_phi, g.q_theta, g.q_psi)))[ax]
     errors = []
     for h in (1e-4, 5e-5):
-        r = simulate(CASE2, step=h, output_interval=h, stop_time=0.5)
+        r = recorded_at_every_step(h)
         fd = (r[f"s_{ax}"][2:] - r[f"s_{ax}"][:-2]) / (2 * h)
         rhs = eq13_rhs(r, ax, g, q)[1:-1]
         errors.append(np.max(np.abs(fd - rhs)))
@@ -124,10 +141,10 @@ def test_step_grid_is_integer_and_refuses_a_step_that_does_not_fit():
         simulate(CASE2, step=1e-4, output_interval=2.5e-4, stop_time=0.01)
 
 
-def test_observer_feedback_switch_changes_the_loop_but_not_the_estimates_inputs():
+def test_observer_feedback_switch_changes_the_loop_but_not_the_estimates_inputs(case2):
     """Without feedback the hats are computed but unused: s and U differ from the
     fed-back loop at the first instant d1_hat is non-zero."""
-    on = simulate(CASE2, stop_time=0.5)
+    on = first_seconds(case2, 0.5)     # simulate(CASE2, stop_time=0.5)
     off = simulate(CASE2.replace(observer_feedback=False), stop_time=0.5)
     assert on["u_phi"][0] == off["u_phi"][0]          # hats are zero at t = 0
     assert np.max(np.abs(on["u_phi"] - off["u_phi"])) > 1e-3
