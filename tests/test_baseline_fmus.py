@@ -49,18 +49,21 @@ GENERIC_J = dict(Jxx=0.05, Jyy=0.06, Jzz=0.1)  # no cancellation between the axe
 # FMPy's loop and its emulation (same timing as tests/test_fmu_standalone.py)
 # ----------------------------------------------------------------------------------
 
-def emulate_fmpy(t, inputs, model, record_new_inputs=False):
-    """Rows of outputs at the communication points under FMPy's loop; ``model`` is
-    (initial_state, rates, outputs). ``record_new_inputs`` is the timing FMPy does NOT
-    use (outputs at t_{k+1} with the inputs of t_{k+1}), to show the test can tell."""
+def emulate_fmpy(t, inputs, model):
+    """Rows of outputs at the communication points under FMPy's loop, and the same
+    states' outputs with the inputs of t_{k+1}: the timing FMPy does NOT use, to show
+    the test can tell (one integration gives both: only the recording differs).
+    ``model`` is (initial_state, rates, outputs, internal_step)."""
     initial_state, rates, outputs, internal_step = model
     x = initial_state()
     rows = [outputs(x, inputs[0])]
+    new_rows = [rows[0]]
     for k in range(len(t) - 1):
         u = inputs[k]
         x = integrate_held(lambda y: rates(y, u), x, t[k + 1] - t[k], internal_step)
-        rows.append(outputs(x, inputs[k + 1] if record_new_inputs else u))
-    return np.array(rows)
+        rows.append(outputs(x, u))
+        new_rows.append(outputs(x, inputs[k + 1]))
+    return np.array(rows), np.array(new_rows)
 
 
 # ----------------------------------------------------------------------------------
@@ -158,14 +161,16 @@ def astsmc_model(P, torque=model_torque):
     State X: array (2, 3), rows w, K1. Outputs in SMC_OUTPUTS order."""
     c, J, rho1, eps = _vec(P, "c"), _J(P), P["rho1"], P["eps"]
 
-    def law(X, u):
+    def law(X, u, with_torque=True):
+        """(U, s, K2, X'); U is None without ``with_torque`` (the rates never read
+        it: the RK4 stages skip the matrix algebra)."""
         x1, x2, xd, dxd, ddxd = _split(u)
         w, K1 = X
         ed = x2 - dxd
         s = ed + c * (x1 - xd)
         acc = ddxd - c * ed - K1 * sig(s, rho1) - w
         K2 = 2.0 * rho1 * eps * K1
-        return torque(x1, x2, acc, J), s, K2, \
+        return torque(x1, x2, acc, J) if with_torque else None, s, K2, \
             np.array([K2 * sig(s, 2.0 * rho1 - 1.0), adaptation_rate(s, K1, P)])
 
     def initial_state():
@@ -175,7 +180,7 @@ def astsmc_model(P, torque=model_torque):
         U, s, K2, _ = law(X, u)
         return np.concatenate([U, s, X[1], K2])
 
-    return initial_state, lambda X, u: law(X, u)[3], outputs, P["internal_step"]
+    return initial_state, lambda X, u: law(X, u, False)[3], outputs, P["internal_step"]
 
 
 def astntsmc_model(P, torque=model_torque):
@@ -186,14 +191,15 @@ def astntsmc_model(P, torque=model_torque):
     State X: array (2, 3), rows nu, alpha. Outputs: u, s, K1 = alpha, K2 = 2 eps alpha."""
     beta, J, pq, eps = _vec(P, "beta"), _J(P), P["p_over_q"], P["eps"]
 
-    def law(X, u):
+    def law(X, u, with_torque=True):
+        """(U, s, K2, X'); U is None without ``with_torque`` (as astsmc_model's)."""
         x1, x2, xd, dxd, ddxd = _split(u)
         nu, alpha = X
         ed = x2 - dxd
         s = (x1 - xd) + sig(ed, pq) / beta
         acc = ddxd - beta / pq * sig(ed, 2.0 - pq) - alpha * sig(s, 0.5) + nu
         beta_st = 2.0 * eps * alpha
-        return torque(x1, x2, acc, J), s, beta_st, \
+        return torque(x1, x2, acc, J) if with_torque else None, s, beta_st, \
             np.array([-beta_st * np.sign(s), adaptation_rate(s, alpha, P)])
 
     def initial_state():
@@ -203,7 +209,7 @@ def astntsmc_model(P, torque=model_torque):
         U, s, K2, _ = law(X, u)
         return np.concatenate([U, s, X[1], K2])
 
-    return initial_state, lambda X, u: law(X, u)[3], outputs, P["internal_step"]
+    return initial_state, lambda X, u: law(X, u, False)[3], outputs, P["internal_step"]
 
 
 def pid_model(P, torque=per_axis_torque):
@@ -212,10 +218,11 @@ def pid_model(P, torque=per_axis_torque):
     u = J (x1d'' + Kr er + Ki integral(er)). State X: array (1, 3), the integrals."""
     Ka, Kr, Ki, J = _vec(P, "Ka"), _vec(P, "Kr"), _vec(P, "Ki"), _J(P)
 
-    def law(X, u):
+    def law(X, u, with_torque=True):
+        """(u or None without ``with_torque``, the rate error: the integral's rate)."""
         x1, x2, xd, dxd, ddxd = _split(u)
         er = dxd + Ka * (xd - x1) - x2
-        return torque(x1, x2, ddxd + Kr * er + Ki * X[0], J), er
+        return torque(x1, x2, ddxd + Kr * er + Ki * X[0], J) if with_torque else None, er
 
     def initial_state():
         return np.zeros((1, 3))
@@ -223,7 +230,8 @@ def pid_model(P, torque=per_axis_torque):
     def outputs(X, u):
         return np.concatenate([law(X, u)[0], X[0]])
 
-    return initial_state, lambda X, u: law(X, u)[1][None, :], outputs, P["internal_step"]
+    return initial_state, lambda X, u: law(X, u, False)[1][None, :], outputs, \
+        P["internal_step"]
 
 
 # ----------------------------------------------------------------------------------
@@ -382,10 +390,16 @@ def baseline_runs(fmu_paths, inputs_at_grid):
 
 
 @memoized
-def reference(model, P, inputs, torque=None, **timing):
+def _references(model, P, inputs, torque):
     make, _, _, _ = BASELINES[model]
     built = make(P) if torque is None else make(P, torque)
-    return emulate_fmpy(comm_grid(T, H), inputs, built, **timing)
+    return emulate_fmpy(comm_grid(T, H), inputs, built)
+
+
+def reference(model, P, inputs, torque=None, record_new_inputs=False):
+    """The reference's rows under FMPy's loop (``record_new_inputs``: recorded with
+    the inputs of t_{k+1}, see emulate_fmpy)."""
+    return _references(model, P, inputs, torque)[1 if record_new_inputs else 0]
 
 
 def _groups(model):
