@@ -40,6 +40,36 @@ def orchestrator_cli(*args, process=False, cwd=None, env=None, **kwargs):
                                        out.getvalue(), err.getvalue())
 
 
+def fmpy_cli(*args, cwd=None):
+    """``python -m fmpy ARGS`` (fmpy/__main__.py calls fmpy.cli.main, which reads
+    sys.argv) run in this process, its exit status and output captured as text (a
+    subprocess.CompletedProcess): an exception main() lets out is status 1 with its
+    traceback on stderr, as the interpreter would give. What a process would add is
+    its exit, which tests/test_fmpy_exit.py checks on its own (pythonfmu's teardown);
+    each Python start with fmpy costs 0.5-1 s of CPU."""
+    import traceback
+
+    from fmpy.cli import main
+    argv = ["fmpy", *(str(a) for a in args)]
+    saved = sys.argv
+    with _as_a_command(cwd, None) as (out, err):
+        sys.argv = argv
+        try:
+            main()
+            code = 0
+        except SystemExit as e:         # validate's sys.exit(problems), usage errors
+            code = e.code if isinstance(e.code, int) else 0 if e.code is None else 1
+            if isinstance(e.code, str):
+                print(e.code, file=sys.stderr)
+        except Exception:
+            traceback.print_exc()
+            code = 1
+        finally:
+            sys.argv = saved
+    return subprocess.CompletedProcess(["python", "-m", *argv], code, out.getvalue(),
+                                       err.getvalue())
+
+
 _SIGNALS = [s for s in ("SIGINT", "SIGTERM", "SIGPIPE") if hasattr(signal, s)]
 
 

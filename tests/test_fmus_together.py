@@ -4,7 +4,6 @@ reasons reach the caller, and a hand-coupled closed loop that matches the monoli
 reference."""
 
 import shutil
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -19,7 +18,7 @@ from astftsmc.reference_sim import simulate
 from fmus.build import FMUS, build_fmu, core_package_name
 from orchestrator.slave import FMUError, Slave
 
-from independent import refusal, same_instant_reactions
+from independent import fmpy_cli, refusal, same_instant_reactions
 
 AXES = ("phi", "theta", "psi")
 
@@ -27,8 +26,7 @@ AXES = ("phi", "theta", "psi")
 @pytest.mark.parametrize("model", FMUS)
 def test_fmu_passes_fmpy_validate(fmu_paths, model):
     assert validate_fmu(str(fmu_paths[model])) == []
-    cli = subprocess.run([sys.executable, "-m", "fmpy", "validate",
-                          str(fmu_paths[model])], capture_output=True, text=True)
+    cli = fmpy_cli("validate", fmu_paths[model])      # `python -m fmpy validate`
     assert cli.returncode == 0, cli.stdout + cli.stderr
     assert "No problems found" in cli.stdout
 
@@ -225,17 +223,37 @@ def test_plant_stops_at_gimbal_lock_naming_time_and_angle(fmu_paths):
     assert abs(np.cos(theta)) >= 0.05
 
 
+def every_ordered_pair_once(items):
+    """A sequence of ``items`` in which every ordered pair (a, b), a != b, follows
+    each other exactly once: an Eulerian circuit of the complete directed graph
+    (Hierholzer), n (n - 1) + 1 items long."""
+    successors = {a: [b for b in items if b != a] for a in items}
+    stack, circuit = [items[0]], []
+    while stack:
+        if successors[stack[-1]]:
+            stack.append(successors[stack[-1]].pop())
+        else:
+            circuit.append(stack.pop())
+    return circuit[::-1]
+
+
 def test_each_fmu_loads_after_another_fmus_folder_is_gone(fmu_paths):
     """fmpy.simulate_fmu deletes its extraction after the run; an FMU simulated after
-    it must not look for its bundled modules there (each FMU bundles its own)."""
+    it must not look for its bundled modules there (each FMU bundles its own). Every
+    ordered pair of FMUs runs in that order once, each run right after the other's
+    (one sequence: 133 runs of 12 FMUs rather than 132 separate pairs' 264)."""
     from fmpy import simulate_fmu
-    for first in FMUS:
-        for second in FMUS:
-            if second != first:
-                simulate_fmu(str(fmu_paths[first]), stop_time=0.002, output_interval=1e-3)
-                result = simulate_fmu(str(fmu_paths[second]), stop_time=0.002,
-                                      output_interval=1e-3)
-                assert len(result) == 3, (first, second)
+    models = list(FMUS)
+    sequence = every_ordered_pair_once(models)
+    pairs = list(zip(sequence, sequence[1:]))
+    assert len(pairs) == len(set(pairs)) == len(models) * (len(models) - 1)
+    assert all(a != b for a, b in pairs)
+    previous = None
+    for model in sequence:
+        result = simulate_fmu(str(fmu_paths[model]), stop_time=0.002,
+                              output_interval=1e-3)
+        assert len(result) == 3, (previous, model)
+        previous = model
 
 
 INPUTS = Path(__file__).resolve().parent.parent / "scenarios" / "inputs"
@@ -252,10 +270,8 @@ def test_every_other_fmu_runs_under_the_fmpy_command_line(fmu_paths, model, inpu
     """(The first four FMUs: tests/test_fmu_standalone.py.)"""
     from fmpy.util import read_csv
     out = tmp_path / "out.csv"
-    p = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_paths[model]),
-                        "--input-file", str(INPUTS / inputs), "--stop-time", "0.2",
-                        "--output-interval", "0.01", "--output-file", str(out)],
-                       capture_output=True, text=True, timeout=120)
+    p = fmpy_cli("simulate", fmu_paths[model], "--input-file", INPUTS / inputs,
+                 "--stop-time", "0.2", "--output-interval", "0.01", "--output-file", out)
     assert p.returncode == 0, p.stdout + p.stderr
     rows = read_csv(str(out))
     assert len(rows) == 21 and all(np.all(np.isfinite(rows[n])) for n in rows.dtype.names)
