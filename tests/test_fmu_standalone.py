@@ -24,16 +24,15 @@ inputs the FMUs see are the table values.
 """
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.util import read_csv
 
-from independent import (columns, comm_grid, cross_matrix, input_table, integrate_held,
-                         memoized, psi_matrix, refusal, run, sig, substep_count)
+from independent import (columns, comm_grid, cross_matrix, fmpy_cli, input_table,
+                         integrate_held, memoized, psi_matrix, refusal, run, sig,
+                         substep_count)
 
 AXES = ("phi", "theta", "psi")
 PLANT_INPUTS = tuple(f"u_{a}" for a in AXES) + tuple(f"d1_{a}" for a in AXES) \
@@ -280,6 +279,18 @@ def controller_law(P):
     J = np.array([P["Jxx"], P["Jyy"], P["Jzz"]])
     lam, a, rho1 = P["lam"], P["a"], P["rho1"]
     feedback = bool(P["observer_feedback"])
+    last = {}               # the inputs of the last call -> (J Psi, f) of them
+
+    def geometry(x1, x2, u):
+        """J Psi and f = -(J Psi)^-1 N x2, functions of the inputs only: every RK4
+        stage of a step with held inputs would compute them again, to the same bits,
+        so the last inputs' pair is kept."""
+        key = u.tobytes()
+        if key not in last:
+            JPsi = np.diag(J) @ psi_matrix(x1[0], x1[1])
+            last.clear()
+            last[key] = JPsi, -np.linalg.solve(JPsi, coupling_matrix(x1, x2, J) @ x2)
+        return last[key]
 
     def evaluate(X, u, observed=None):
         x1, x2 = u[0:3], u[3:6]
@@ -297,8 +308,7 @@ def controller_law(P):
         e = x1 - xd
         xt2 = x2 + d1_hat - dxd
         s = xt2 + lam * sig(e, 1 / a) + q * e
-        JPsi = np.diag(J) @ psi_matrix(x1[0], x1[1])
-        f = -np.linalg.solve(JPsi, coupling_matrix(x1, x2, J) @ x2)
+        JPsi, f = geometry(x1, x2, u)
         braces = (-f - d2_hat - dd1_hat + ddxd - (lam / a * np.abs(e) ** (1 / a - 1) + q)
                   * xt2 - K1 * sig(s, rho1) - w)
         U = JPsi @ braces
@@ -580,6 +590,7 @@ def integrate_ramped(rates, x, v0, slope, step, internal_step):
     return x
 
 
+@memoized
 def controller_host_reference(P, mode, times, init_inputs, step_inputs, ramp=input_ramp):
     """The controller reference with input_interpolation = mode under any host.
 
@@ -587,7 +598,8 @@ def controller_host_reference(P, mode, times, init_inputs, step_inputs, ramp=inp
     start time), then ``step_inputs[k]`` before doStep(times[k], times[k+1] -
     times[k]). Rows: the outputs after initialization, then after each doStep (state
     there, inputs last set: step_inputs[k]). ``ramp`` replaces :func:`input_ramp`
-    to build deliberately wrong references.
+    to build deliberately wrong references. Memoized: both kernels' runs of a test
+    compare against the same two references.
     """
     evaluate = controller_law(P)
     initial_state, _, outputs = controller_reference_model(P)
@@ -983,11 +995,12 @@ def _cli_case(model):
                                    "AttitudeReference"])
 def test_fmpy_command_line_matches_api(model, fmu_paths, tmp_path):
     """`python -m fmpy simulate` (fmpy/__main__.py -> fmpy.cli.main; there is no
-    fmpy.command_line module in 0.3.32) with --input-file / --output-file: exit code
-    0, the expected columns and rows, and the same values as simulate_fmu."""
+    fmpy.command_line module in 0.3.32, independent.fmpy_cli runs it here) with
+    --input-file / --output-file: exit code 0, the expected columns and rows, and the
+    same values as simulate_fmu."""
     T, h, make_inputs, start, outputs = _cli_case(model)
     t = comm_grid(T, h)
-    cmd = [sys.executable, "-m", "fmpy", "simulate", str(fmu_paths[model]),
+    cmd = ["simulate", str(fmu_paths[model]),
            "--start-time", "0", "--stop-time", repr(T), "--output-interval", repr(h),
            "--output-file", str(tmp_path / "out.csv")]
     table = None
@@ -999,7 +1012,7 @@ def test_fmpy_command_line_matches_api(model, fmu_paths, tmp_path):
         cmd += ["--start-values"]
         for name, value in start.items():
             cmd += [name, str(value).lower() if isinstance(value, bool) else repr(value)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    proc = fmpy_cli(*cmd)       # in this process: its exit is test_fmpy_exit's
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Warning" not in proc.stdout, proc.stdout   # e.g. 'missing input'
 
