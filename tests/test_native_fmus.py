@@ -22,7 +22,8 @@ from fmpy.validation import validate_fmu
 
 import needs
 from fmus.native import NATIVE_MODELS
-from independent import case2_difference_from_libcosim, input_table, refusal
+from independent import (case2_difference_from_libcosim, fmpy_cli, input_table, memoized,
+                         refusal)
 from orchestrator import scenario as scenario_module
 from orchestrator import ssp
 from orchestrator.api import run
@@ -46,8 +47,7 @@ def native_paths(native_fmu_dir):
 @pytest.mark.parametrize("model", MODELS)
 def test_native_fmu_passes_fmpy_validate(native_paths, model):
     assert validate_fmu(str(native_paths[model])) == []
-    cli = subprocess.run([sys.executable, "-m", "fmpy", "validate",
-                          str(native_paths[model])], capture_output=True, text=True)
+    cli = fmpy_cli("validate", native_paths[model])   # `python -m fmpy validate`
     assert cli.returncode == 0 and "No problems found" in cli.stdout, cli.stdout
 
 
@@ -176,10 +176,18 @@ def test_native_and_pythonfmu_fmus_run_in_one_scenario(native_paths, fmu_dir, tm
     other = "controller" if native == "plant" else "plant"
     assert system.components[other].fmu.parent == Path(fmu_dir).resolve()
     ours = run(mixed, fmu_dir=fmu_dir, stop_time=1.0)
-    twin = run(CASE2, fmu_dir=fmu_dir, stop_time=1.0)
+    twin = pythonfmu_case2(fmu_dir, 1.0)
     assert ours.error is None
-    for name in twin.rows.dtype.names:
-        assert np.array_equal(ours.rows[name], twin.rows[name]), name
+    for name in twin.dtype.names:
+        assert np.array_equal(ours.rows[name], twin[name]), name
+
+
+@memoized
+def pythonfmu_case2(fmu_dir, stop_time):
+    """The rows of Case 2 with the pythonfmu FMUs (both mixed runs compare with it)."""
+    twin = run(CASE2, fmu_dir=fmu_dir, stop_time=stop_time)
+    assert twin.error is None, twin.error
+    return twin.rows
 
 
 def test_experiment_key_fmus_chooses_the_native_folder(native_fmu_dir, tmp_path,
@@ -357,8 +365,7 @@ def test_native_fmu_recompiles_from_its_sources_with_the_same_results(native_pat
         for info in src.infolist():
             if not info.filename.startswith("binaries/"):
                 dst.writestr(info, src.read(info))
-    p = subprocess.run([sys.executable, "-m", "fmpy", "compile", str(stripped)],
-                       capture_output=True, text=True, cwd=tmp_path)
+    p = fmpy_cli("compile", stripped, cwd=tmp_path)   # `python -m fmpy compile`
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     with zipfile.ZipFile(stripped) as z:
         assert any(n.startswith("binaries/") and n.endswith(".so") for n in z.namelist())
@@ -421,6 +428,14 @@ def _no_python_env(folder):
     return env
 
 
+@memoized
+def jacobi_as_ecos(ssp_path):
+    """Our Jacobi, feedthrough = false, over 1 s of the SSP with the FMUs' defaults
+    (as ecos runs it: see below); both ecos tests compare with it."""
+    return run(ssp.load(ssp_path), stop_time=1.0, algorithm="jacobi", feedthrough=False,
+               values={"controller.input_interpolation": 0}).rows
+
+
 def test_ecos_simulates_the_native_ssp_without_python(native_case2_ssp, tmp_path):
     """ecos (ecospy's C++ command line) runs the native Case 2 SSP in a subprocess
     with no LD_PRELOAD and no libpython on its library path; its CSV (6 decimals)
@@ -447,8 +462,7 @@ def test_ecos_simulates_the_native_ssp_without_python(native_case2_ssp, tmp_path
     header = [h.strip() for h in rows[0]]
     theirs = np.array([[float(r[header.index(f"plant::{a}[REAL]")]) for a in AXES]
                        for r in rows[1:]])
-    ours = run(ssp.load(native_case2_ssp), stop_time=1.0, algorithm="jacobi",
-               feedthrough=False, values={"controller.input_interpolation": 0}).rows
+    ours = jacobi_as_ecos(native_case2_ssp)
     mine = np.column_stack([ours[f"plant.{a}"] for a in AXES])[:len(theirs)]
     assert len(theirs) == 1000
     assert np.max(np.abs(theirs - mine)) <= 5e-7 + 1e-9     # the CSV's rounding
@@ -482,8 +496,7 @@ json.dump(rows, open(sys.argv[2], "w"))
                        capture_output=True, text=True, env=_no_python_env(folder))
     assert p.returncode == 0, (p.returncode, p.stderr[-1000:])
     theirs = np.array(json.loads(out.read_text()))
-    ours = run(ssp.load(native_case2_ssp), stop_time=1.0, algorithm="jacobi",
-               feedthrough=False, values={"controller.input_interpolation": 0}).rows
+    ours = jacobi_as_ecos(native_case2_ssp)
     mine = np.column_stack([ours[f"plant.{a}"] for a in AXES])
     assert theirs.shape == mine.shape
     assert np.max(np.abs(theirs - mine)) <= 1e-9
