@@ -29,6 +29,7 @@ from astftsmc import step_kernels as sk
 from astftsmc.paper import ASTSMC_ROBUSTNESS, CASE2, astntsmc_settings, pid_settings
 from astftsmc.rigid_body import quaternion_from_euler
 from astftsmc.signals import DisturbanceProfile, Harmonic
+from independent import memoized
 
 ROOT = Path(__file__).resolve().parent.parent
 IN_CI = os.environ.get("CI") == "true"
@@ -403,6 +404,13 @@ def run_fmu(path, values, steps=100, h=1e-3, unzip_dir=None):
         s.free()
 
 
+@memoized
+def python_kernel_run(path):
+    """run_fmu with kernel = "python": the run every compiled or fallen-back run of the
+    same FMU is compared with (computed once per FMU)."""
+    return run_fmu(path, {"kernel": "python"})
+
+
 KERNEL_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "ASTSMC", "ASTNTSMC", "CascadedPID",
                  "Disturbance", "AttitudeReference", "QuaternionAttitude")
 
@@ -423,7 +431,7 @@ def test_fmu_compiled_and_python_kernels_give_the_same_run(fmu_paths, model):
     if not _has_kernel_library(fmu_paths[model]):
         needs_compiler(f"{model} was built without the compiled kernels (no compiler)")
     compiled_rows, messages = run_fmu(fmu_paths[model], {})
-    python_rows, python_messages = run_fmu(fmu_paths[model], {"kernel": "python"})
+    python_rows, python_messages = python_kernel_run(fmu_paths[model])
     assert _fallbacks(messages) == [] and _fallbacks(python_messages) == []
     assert np.ptp(compiled_rows, axis=0).max() > 0, "the run must move"
     np.testing.assert_array_equal(compiled_rows, python_rows)
@@ -475,7 +483,7 @@ def test_fmu_without_a_usable_kernel_falls_back_once(fmu_paths, tmp_path, model,
         fmu = _rewrite(fmu_paths[model], tmp_path / f"{model}.fmu",
                        lambda n, d: replacement(d) if _library_entry(n) else d)
     rows, messages = run_fmu(fmu, {}, unzip_dir=tmp_path / "unzipped")
-    expected, _ = run_fmu(fmu_paths[model], {"kernel": "python"})
+    expected, _ = python_kernel_run(fmu_paths[model])
     fallbacks = _fallbacks(messages)
     print(f"\n{model}, {how}: {fallbacks}")
     assert len(fallbacks) == 1, messages
