@@ -5,9 +5,10 @@ with observer_torque "applied" it estimates d2. Checked against the disturbance
 FMU's d2, the controller's own d2_hold outputs, and the monolithic reference of the
 same equations, continuous and sampled-data (astftsmc.reference_sim, sample_time).
 
-Cheap by design: one 20 s co-simulation (the tracking after 15 s needs it), the
-session's continuous reference (tests/conftest.py, shared with other tests), and 2-3 s
-runs where the quantity is already visible. Measured figures in the comments are from
+Cheap by design: one 20 s co-simulation (the tracking after 15 s needs it; its first
+2 s and 3 s serve the shorter checks of the default mode), the session's continuous
+reference (tests/conftest.py, shared with other tests), and 2-3 s runs where the
+quantity is already visible. Measured figures in the comments are from
 this machine; bounds are those figures with the stated margin."""
 
 from pathlib import Path
@@ -30,6 +31,15 @@ def cosim(fmu_dir, stop_time, observer_torque="commanded"):
             values={"controller.observer_torque": observer_torque})
     assert r.error is None, r.error
     return r.rows
+
+
+def cosim_first(fmu_dir, stop_time):
+    """The default mode's first ``stop_time`` seconds: the 20 s run's first rows, which
+    a run stopped there gives bit for bit (measured for 2 s and 3 s: the master's
+    fixed 1 ms grid, nothing of the FMUs depends on the stop time)."""
+    rows = cosim(fmu_dir, 20.0)[:round(stop_time * 1e3) + 1]
+    assert rows["time"][-1] == stop_time
+    return rows
 
 
 @memoized
@@ -120,7 +130,7 @@ def test_sampled_reference_agrees_with_the_cosimulation(fmu_dir, case2_reference
     difference left), while the sampled reference is 2.7e-5 from the continuous one
     (measured 2.693e-5): in the default mode the held torque itself costs the
     tracking little. Bounds: measured + 10 %."""
-    rows, ref = cosim(fmu_dir, 2.0), sampled(2.0)
+    rows, ref = cosim_first(fmu_dir, 2.0), sampled(2.0)
     mono = case2_reference[:len(ref)]
     assert np.all(ref["time"] == rows["time"]) and np.all(mono["time"] == ref["time"])
     cosim_vs_sampled = max(np.max(np.abs(rows[f"plant.{ax}"] - ref[ax])) for ax in AXES)
@@ -141,7 +151,7 @@ def test_case2_figure_draws_d2_hat_against_d2_and_the_lumped_term(fmu_dir):
     """The closed-loop figure's "matched estimate error" panel: per axis d2_hat - d2
     and d2_hat - (d2 + d2_hold), after 2 s, the curves being those differences."""
     from studies import plots
-    rows = cosim(fmu_dir, 3.0, "commanded")
+    rows = cosim_first(fmu_dir, 3.0)
     plain = rows.astype([(n.split(".", 1)[-1], rows.dtype[n]) for n in rows.dtype.names])
     fig = plots.closed_loop_figure(plain, "case2")
     try:
