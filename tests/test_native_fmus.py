@@ -166,6 +166,14 @@ def _scenario_with(tmp_path, fmus):
     return out
 
 
+@memoized
+def pythonfmu_case2(fmu_dir, stop_time):
+    """The rows of Case 2 with the pythonfmu FMUs (both mixed runs compare with it)."""
+    twin = run(CASE2, fmu_dir=fmu_dir, stop_time=stop_time)
+    assert twin.error is None, twin.error
+    return twin.rows
+
+
 @pytest.mark.parametrize("native", ["plant", "controller"])
 def test_native_and_pythonfmu_fmus_run_in_one_scenario(native_paths, fmu_dir, tmp_path,
                                                        native):
@@ -180,14 +188,6 @@ def test_native_and_pythonfmu_fmus_run_in_one_scenario(native_paths, fmu_dir, tm
     assert ours.error is None
     for name in twin.dtype.names:
         assert np.array_equal(ours.rows[name], twin[name]), name
-
-
-@memoized
-def pythonfmu_case2(fmu_dir, stop_time):
-    """The rows of Case 2 with the pythonfmu FMUs (both mixed runs compare with it)."""
-    twin = run(CASE2, fmu_dir=fmu_dir, stop_time=stop_time)
-    assert twin.error is None, twin.error
-    return twin.rows
 
 
 def test_experiment_key_fmus_chooses_the_native_folder(native_fmu_dir, tmp_path,
