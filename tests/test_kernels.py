@@ -411,6 +411,8 @@ def python_kernel_run(path):
     return run_fmu(path, {"kernel": "python"})
 
 
+#: The FMUs of the fallback test (and of the build without a compiler it runs).
+FALLBACK_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "Disturbance")
 KERNEL_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "ASTSMC", "ASTNTSMC", "CascadedPID",
                  "Disturbance", "AttitudeReference", "QuaternionAttitude")
 
@@ -462,15 +464,17 @@ def _elf_for_another_machine(data):
 
 @pytest.mark.parametrize("how", ["built without", "garbage bytes", "windows DLL",
                                  "ELF of another machine"])
-@pytest.mark.parametrize("model", ["QuadrotorAttitude", "ASTFTSMC", "Disturbance"])
-def test_fmu_without_a_usable_kernel_falls_back_once(fmu_paths, tmp_path, model, how):
+@pytest.mark.parametrize("model", FALLBACK_MODELS)
+def test_fmu_without_a_usable_kernel_falls_back_once(fmu_paths, tmp_path, model, how,
+                                                     built_without_a_compiler):
     """The library missing from the FMU (built without it), corrupt, a Windows DLL
     where the Linux library belongs, or an ELF for another machine: the FMU still
     runs, logs ONE warning naming the reason and the path, and gives the Python
     kernel's result exactly."""
-    from fmus.build import build_fmu
     if how == "built without":
-        fmu = build_fmu(model, tmp_path / "built", library=None)
+        proc, folder = built_without_a_compiler
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        fmu = folder / f"{model}.fmu"
         assert not _has_kernel_library(fmu)
     else:
         if not _has_kernel_library(fmu_paths[model]):
@@ -540,17 +544,28 @@ def test_case2_compiled_and_python_kernels(fmu_dir, fmu_paths, case2_python_kern
         np.testing.assert_array_equal(fast.rows[name], slow[name], err_msg=name)
 
 
-def test_build_without_a_compiler_skips_the_kernels_in_one_line(tmp_path):
-    """CC naming no compiler: build_fmus.py still builds and validates, says once why
-    the compiled kernels were skipped, exits 0, and the FMU has no kernel library."""
+@pytest.fixture(scope="module")
+def built_without_a_compiler(tmp_path_factory):
+    """(the finished process, its folder) of build_fmus.py with CC naming no compiler,
+    for the fallback models: the build test checks the command, and the fallback test
+    runs the FMUs it built (one build of each instead of two)."""
     import subprocess
     import sys
-    env = dict(os.environ, CC=str(tmp_path / "no-such-cc"))
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "-o",
-                           str(tmp_path), "QuadrotorAttitude", "Disturbance"],
-                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    out = tmp_path_factory.mktemp("built-without")
+    env = dict(os.environ, CC=str(out / "no-such-cc"))
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmus.py"), "-o", str(out),
+                           *FALLBACK_MODELS], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=300)
+    return proc, out
+
+
+def test_build_without_a_compiler_skips_the_kernels_in_one_line(built_without_a_compiler):
+    """CC naming no compiler: build_fmus.py still builds and validates, says once why
+    the compiled kernels were skipped, exits 0, and the FMUs have no kernel library."""
+    proc, out = built_without_a_compiler
     assert proc.returncode == 0, proc.stdout + proc.stderr
     skipped = [line for line in proc.stdout.splitlines() if "compiled kernels" in line]
     assert len(skipped) == 1 and "skipped" in skipped[0] and "no-such-cc" in skipped[0]
-    assert proc.stdout.count("built and validated") == 2
-    assert not _has_kernel_library(tmp_path / "QuadrotorAttitude.fmu")
+    assert proc.stdout.count("built and validated") == len(FALLBACK_MODELS)
+    for model in FALLBACK_MODELS:
+        assert not _has_kernel_library(out / f"{model}.fmu"), model
