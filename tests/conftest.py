@@ -200,11 +200,15 @@ def _built_once(name, build):
 
 
 def _build_fmus(out):
-    """Every FMU, and with a C compiler their native twins (in the same pass: the
-    pythonfmu build is what they are generated from) into ``out/native``."""
+    """Every FMU (the third-party ones too where the vehicle extra imports), and with
+    a C compiler their native twins (in the same pass: the pythonfmu build is what
+    they are generated from) into ``out/native``."""
     import shutil
+    from fmus.build import models_to_build
     native_dir = out / "native" if shutil.which("cc") or shutil.which("gcc") else None
-    build_all(out, native_dir=native_dir)
+    # every FMU build_fmus.py builds: ours, and the third-party ones where the vehicle
+    # extra imports
+    build_all(out, models=models_to_build([])[0], native_dir=native_dir)
 
 
 @pytest.fixture(scope="session")

@@ -18,14 +18,12 @@ REFERENCE = ("x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref", "ax_ref", 
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """The three third-party FMUs, built once for this module."""
+def fmus(fmu_dir):
+    """The folder of the session's FMUs, which has the three third-party ones where
+    the vehicle extra imports (tests/conftest.py)."""
     needs.module("rotorpy", "the vehicle extra")
     needs.module("drone_controllers", "the vehicle extra")
-    from fmus.build import THIRD_PARTY_FMUS, build_all
-    out = tmp_path_factory.mktemp("thirdparty")
-    build_all(out, models=tuple(THIRD_PARTY_FMUS))
-    return out
+    return fmu_dir
 
 
 def write_table(path, times, columns):
