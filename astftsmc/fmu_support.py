@@ -19,10 +19,12 @@ from operator import itemgetter
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
-from pythonfmu.variables import Real, String
+from pythonfmu.variables import Boolean, Real, String
 
 from . import compiled, pythonfmu_exit
+from .multirotor import vehicle_values
 from .step_kernels import KERNELS, PYTHON
+from .vehicles import VEHICLES
 
 #: Units used by the ports, as exponents of SI base units and a factor (FMI 2.0
 #: BaseUnit: value in SI = factor * value + offset).
@@ -60,6 +62,51 @@ UNITS = {
     "Hz": {"s": -1},
     "1/s2": {"s": -2},
 }
+
+
+#: the vehicle constants (astftsmc.multirotor.PARAMETERS) -> (unit, description), the
+#: same for every FMU that declares them; rotors' entries are made below
+VEHICLE_PARAMETER_DOCS = {
+    "mass": ("kg", "vehicle mass"),
+    "g": ("m/s2", "gravitational acceleration, along -z of the world (RotorPy: 9.81)"),
+    "Ixx": ("kg.m2", "principal moment of inertia about body x"),
+    "Iyy": ("kg.m2", "principal moment of inertia about body y"),
+    "Izz": ("kg.m2", "principal moment of inertia about body z"),
+    "thrust_curve": (None, 'rotor thrust and drag torque: "quadratic" (k_eta w^2, '
+                           'k_m w^2; RotorPy) or "rpm_polynomial" (rpm2thrust_0 + '
+                           'rpm2thrust_1 n + rpm2thrust_2 n^2 and the same with '
+                           'rpm2torque_*, n in rpm; drone-models)'),
+    "k_eta": ("N.s2/rad2", "thrust coefficient of the quadratic curve, T = k_eta w^2"),
+    "k_m": ("N.m.s2/rad2", "yaw moment coefficient of the quadratic curve, Q = k_m w^2"),
+    "tau_m": ("s", "rotor speed time constant (first-order lag)"),
+    "rotor_speed_min": ("rad/s", "lowest rotor speed: commands and speeds are clipped"),
+    "rotor_speed_max": ("rad/s", "highest rotor speed: commands and speeds are clipped"),
+    "c_Dx": ("kg/m", "parasitic drag coefficient along body x, -|a| c_Dx a_x"),
+    "c_Dy": ("kg/m", "parasitic drag coefficient along body y"),
+    "c_Dz": ("kg/m", "parasitic drag coefficient along body z"),
+    "k_d": ("kg/rad", "rotor drag (H force) coefficient in the rotor plane"),
+    "k_z": ("kg/rad", "induced inflow coefficient along the rotor axis"),
+    "k_h": ("kg/m", "translational lift coefficient"),
+    "k_flap": ("kg.m/rad", "flapping moment coefficient"),
+    "aero": (None, "aerodynamic wrenches on (parasitic and rotor drag, translational "
+                   "lift, flapping; RotorPy's aero switch)"),
+}
+for _k, (_u, _what) in enumerate((("N", "N"), ("N/rpm", "N/rpm"), ("N/rpm2", "N/rpm^2"))):
+    VEHICLE_PARAMETER_DOCS[f"rpm2thrust_{_k}"] = (
+        _u, f"thrust polynomial coefficient of n^{_k} ({_what}), rpm_polynomial curve")
+    VEHICLE_PARAMETER_DOCS[f"rpm2torque_{_k}"] = ("N." + _u.replace("N", "m", 1),
+                                           f"drag torque polynomial coefficient of "
+                                           f"n^{_k}, rpm_polynomial curve")
+for _i in range(1, 5):
+    for _a in "xy":
+        VEHICLE_PARAMETER_DOCS[f"rotor_{_a}_{_i}"] = (
+            "m", f"{_a} of rotor {_i} in the body frame (rotor plane z = 0)")
+    VEHICLE_PARAMETER_DOCS[f"rotor_direction_{_i}"] = (
+        None, f"spin direction of rotor {_i}: its drag torque is rotor_direction_{_i} "
+              f"Q e3 (1 or -1)")
+#: the vehicle set whose values are the constants' start values
+DEFAULT_VEHICLE = "hummingbird"
+_VEHICLE_KINDS = {"thrust_curve": String, "aero": Boolean}
 
 
 class DeclaredSlave(Fmi2Slave):
@@ -209,6 +256,54 @@ class DeclaredSlave(Fmi2Slave):
         for problem in problems:
             self.log(f"{self.instance_name}: {problem}", Fmi2Status.error)
         raise ValueError(f"{self.instance_name}: parameters refused (reasons logged)")
+
+    # -- the vehicle parameter set ------------------------------------------------------
+
+    def declare_vehicle(self, names):
+        """The String parameter ``vehicle`` (a set of astftsmc.vehicles.VEHICLES) and
+        each constant of ``names`` (astftsmc.multirotor.PARAMETERS' names) as a
+        parameter of its own, started at the default set's value. A constant the host
+        sets overrides the set's value (:meth:`vehicle_constants`)."""
+        self._given = set()       # the constants the host set
+        self._vehicle_names = tuple(names)
+        self.declare("vehicle", "parameter", "vehicle parameter set: "
+                     + ", ".join(map(repr, VEHICLES)) + " (astftsmc.vehicles); a "
+                     "constant set by the host overrides the set's value",
+                     start=DEFAULT_VEHICLE, kind=String)
+        values = vehicle_values(DEFAULT_VEHICLE)
+        for name in names:
+            unit, what = VEHICLE_PARAMETER_DOCS[name]
+            self.declare(name, "parameter", what, unit, start=values[name],
+                         kind=_VEHICLE_KINDS.get(name, Real),
+                         setter=self._given_setter(name))
+
+    def _given_setter(self, name):
+        def setter(value):
+            setattr(self, name, value)
+            self._given.add(name)
+        return setter
+
+    def vehicle_problems(self):
+        if self.vehicle in VEHICLES:
+            return []
+        return [f"vehicle={self.vehicle!r} must be one of "
+                + ", ".join(map(repr, VEHICLES))]
+
+    def vehicle_constants(self):
+        """name -> effective value: the host's where it set one, else the set's (an
+        unknown set: the values as they stand, refused when initialization ends)."""
+        values = vehicle_values(self.vehicle) if self.vehicle in VEHICLES else {}
+        return {n: getattr(self, n) if n in self._given or n not in values else values[n]
+                for n in self._vehicle_names}
+
+    def load_vehicle(self):
+        """When initialization ends: refuse an unknown set, else make the effective
+        values the attributes."""
+        problems = self.vehicle_problems()
+        if problems:
+            self.refuse(problems)
+        for name, value in self.vehicle_constants().items():
+            setattr(self, name, value)
 
 
 PLANT_AXES = ("phi", "theta", "psi")

@@ -19,55 +19,13 @@ from math import isfinite
 from operator import itemgetter
 
 from astftsmc.fmu_support import DeclaredSlave
-from astftsmc.multirotor import PARAMETERS, parameter_vector, vehicle_values
+from astftsmc.multirotor import PARAMETERS, parameter_vector
 from astftsmc.rigid_body import quaternion_from_euler
 from astftsmc.step_kernels import PYTHON
-from astftsmc.vehicles import THRUST_CURVES, VEHICLES
+from astftsmc.vehicles import THRUST_CURVES
 from pythonfmu.default_experiment import DefaultExperiment
-from pythonfmu.variables import Boolean, Real, String
 
-DEFAULT_VEHICLE = "hummingbird"
 _AXES = ("x", "y", "z")
-
-#: parameter -> (unit, description); rotors' entries are made below
-_PARAMETER_DOCS = {
-    "mass": ("kg", "vehicle mass"),
-    "g": ("m/s2", "gravitational acceleration, along -z of the world (RotorPy: 9.81)"),
-    "Ixx": ("kg.m2", "principal moment of inertia about body x"),
-    "Iyy": ("kg.m2", "principal moment of inertia about body y"),
-    "Izz": ("kg.m2", "principal moment of inertia about body z"),
-    "thrust_curve": (None, 'rotor thrust and drag torque: "quadratic" (k_eta w^2, '
-                           'k_m w^2; RotorPy) or "rpm_polynomial" (rpm2thrust_0 + '
-                           'rpm2thrust_1 n + rpm2thrust_2 n^2 and the same with '
-                           'rpm2torque_*, n in rpm; drone-models)'),
-    "k_eta": ("N.s2/rad2", "thrust coefficient of the quadratic curve, T = k_eta w^2"),
-    "k_m": ("N.m.s2/rad2", "yaw moment coefficient of the quadratic curve, Q = k_m w^2"),
-    "tau_m": ("s", "rotor speed time constant (first-order lag)"),
-    "rotor_speed_min": ("rad/s", "lowest rotor speed: commands and speeds are clipped"),
-    "rotor_speed_max": ("rad/s", "highest rotor speed: commands and speeds are clipped"),
-    "c_Dx": ("kg/m", "parasitic drag coefficient along body x, -|a| c_Dx a_x"),
-    "c_Dy": ("kg/m", "parasitic drag coefficient along body y"),
-    "c_Dz": ("kg/m", "parasitic drag coefficient along body z"),
-    "k_d": ("kg/rad", "rotor drag (H force) coefficient in the rotor plane"),
-    "k_z": ("kg/rad", "induced inflow coefficient along the rotor axis"),
-    "k_h": ("kg/m", "translational lift coefficient"),
-    "k_flap": ("kg.m/rad", "flapping moment coefficient"),
-    "aero": (None, "aerodynamic wrenches on (parasitic and rotor drag, translational "
-                   "lift, flapping; RotorPy's aero switch)"),
-}
-for _k, (_u, _what) in enumerate((("N", "N"), ("N/rpm", "N/rpm"), ("N/rpm2", "N/rpm^2"))):
-    _PARAMETER_DOCS[f"rpm2thrust_{_k}"] = (_u, f"thrust polynomial coefficient of n^{_k} "
-                                               f"({_what}), rpm_polynomial curve")
-    _PARAMETER_DOCS[f"rpm2torque_{_k}"] = ("N." + _u.replace("N", "m", 1),
-                                           f"drag torque polynomial coefficient of "
-                                           f"n^{_k}, rpm_polynomial curve")
-for _i in range(1, 5):
-    for _a in "xy":
-        _PARAMETER_DOCS[f"rotor_{_a}_{_i}"] = ("m", f"{_a} of rotor {_i} in the body "
-                                                    "frame (rotor plane z = 0)")
-    _PARAMETER_DOCS[f"rotor_direction_{_i}"] = (
-        None, f"spin direction of rotor {_i}: its drag torque is rotor_direction_{_i} "
-              f"Q e3 (1 or -1)")
 
 #: initial state: name -> (unit, description)
 _STATE_DOCS = (
@@ -112,17 +70,7 @@ class Multirotor(DeclaredSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._given = set()     # the constants the host set: they override the set's
-        self.declare("vehicle", "parameter", "vehicle parameter set: "
-                     + ", ".join(map(repr, VEHICLES)) + " (astftsmc.vehicles); a "
-                     "constant set by the host overrides the set's value",
-                     start=DEFAULT_VEHICLE, kind=String)
-        values = vehicle_values(DEFAULT_VEHICLE)
-        for name in PARAMETERS:
-            value, (unit, what) = values[name], _PARAMETER_DOCS[name]
-            kind = {"thrust_curve": String, "aero": Boolean}.get(name)
-            self.declare(name, "parameter", what, unit, start=value, kind=kind or Real,
-                         setter=self._given_setter(name))
+        self.declare_vehicle(PARAMETERS)
         for name, unit, what in _STATE_DOCS:
             self.parameter(name, 0.0, what, unit)
         self.parameter("internal_step", 1e-4, "longest RK4 step inside a communication "
@@ -136,12 +84,6 @@ class Multirotor(DeclaredSlave):
         self._state = None      # astftsmc.multirotor's 17 states
         self._angles = None     # their unwrapped Euler angles
         self._outputs = None
-
-    def _given_setter(self, name):
-        def setter(value):
-            setattr(self, name, value)
-            self._given.add(name)
-        return setter
 
     def _start(self):
         """(state, angles) of the initial state parameters."""
@@ -160,12 +102,7 @@ class Multirotor(DeclaredSlave):
         return self._outputs
 
     def exit_initialization_mode(self):
-        if self.vehicle not in VEHICLES:
-            self.refuse([f"vehicle={self.vehicle!r} must be one of "
-                         + ", ".join(map(repr, VEHICLES))])
-        for name, value in vehicle_values(self.vehicle).items():
-            if name not in self._given:
-                setattr(self, name, value)
+        self.load_vehicle()
         problems = parameter_problems(self) + self.kernel_problems()
         if problems:
             self.refuse(problems)
