@@ -17,9 +17,22 @@ command is met in the order roll and pitch, then yaw, then collective thrust: ro
 pitch are scaled down together only if no thrust at all would fit them; then the
 largest fraction of yaw that fits with some thrust; then the thrust nearest the
 command among those that fit (each step is exact: :func:`allocate`).
+
+drone-models' "rpm_polynomial" curve (T_i = a + b n_i + c n_i^2, Q_i = a' + b' n_i +
+c' n_i^2, n in rpm; astftsmc.vehicles) is not linear in any one function of the
+speed. There the allocation's variable is the rotor thrust f_i = T_i itself, limited
+to [T(w_min), T(w_max)] (T is increasing on [w_min, w_max]: :func:`problems` checks
+it), with the yaw row d_i kappa f_i for the priority rule, kappa the torque curve's
+chord (Q(w_max) - Q(w_min)) / (T(w_max) - T(w_min)) (exact at both limits when the
+directions sum to 0, as on every set; cf2x_L250: within 1.2 % of the torque range in
+between); then the yaw moment is solved exactly along A^-1's yaw column (which
+leaves thrust, roll and pitch unchanged) by Newton's method on the true torque
+polynomial, and each f_i gives its speed by the thrust polynomial's larger root.
 """
 
 from math import isfinite, sqrt
+
+from .vehicles import RPM_PER_RAD_S, rotor_speed_for_thrust
 
 #: a pivot below this times the largest entry: the allocation matrix is singular (the
 #: geometry gives no independent torques)
@@ -68,8 +81,36 @@ def inverse_columns(matrix):
     return [solve(matrix, [1.0 if i == k else 0.0 for i in range(n)]) for k in range(n)]
 
 
-def problems(rotor_x, rotor_y, directions, k_eta, k_m, speed_min, speed_max):
-    """Why these constants cannot make a mixer (empty: they can)."""
+#: the Mixer FMU's vehicle constants, named as the Multirotor's parameters
+#: (astftsmc.multirotor.PARAMETERS)
+PARAMETERS = (tuple(f"rotor_{a}_{i}" for a in "xy" for i in range(1, 5))
+              + tuple(f"rotor_direction_{i}" for i in range(1, 5))
+              + ("thrust_curve", "k_eta", "k_m")
+              + tuple(f"rpm2{q}_{k}" for q in ("thrust", "torque") for k in range(3))
+              + ("rotor_speed_min", "rotor_speed_max"))
+#: Newton iterations on the yaw moment of a polynomial curve at most (it converges
+#: in 3 to 5 from the quadratic fit's allocation on every vehicle set)
+NEWTON_ITERATIONS = 12
+
+
+def arguments(values):
+    """The positional arguments of :func:`problems` and :class:`Mixer` from a dict of
+    :data:`PARAMETERS` values (the Multirotor's vehicle values fit)."""
+    def column(name):
+        return [values[f"{name}_{i}"] for i in range(1, 5)]
+    polynomials = ()
+    if values["thrust_curve"] == "rpm_polynomial":
+        polynomials = (tuple(values[f"rpm2thrust_{k}"] for k in range(3)),
+                       tuple(values[f"rpm2torque_{k}"] for k in range(3)))
+    return (column("rotor_x"), column("rotor_y"), column("rotor_direction"),
+            values["k_eta"], values["k_m"], values["rotor_speed_min"],
+            values["rotor_speed_max"], *polynomials)
+
+
+def problems(rotor_x, rotor_y, directions, k_eta, k_m, speed_min, speed_max,
+             thrust=None, torque=None):
+    """Why these constants cannot make a mixer (empty: they can); ``thrust`` and
+    ``torque``: the rpm polynomials (a, b, c) of the rpm_polynomial curve."""
     out = []
     for name, value in (("k_eta", k_eta), ("k_m", k_m)):
         if not (isfinite(value) and value > 0):
@@ -83,6 +124,8 @@ def problems(rotor_x, rotor_y, directions, k_eta, k_m, speed_min, speed_max):
             out.append(f"rotor_direction_{i}={d!r} must be 1 or -1")
     if not all(isfinite(v) for v in (*rotor_x, *rotor_y)):
         out.append("rotor positions must be finite")
+    if thrust is not None and not out:
+        out += _polynomial_problems(thrust, torque, speed_min)
     if out:
         return out
     try:
@@ -96,13 +139,45 @@ def problems(rotor_x, rotor_y, directions, k_eta, k_m, speed_min, speed_max):
     return out
 
 
-class Mixer:
-    """The allocation of one vehicle, fixed at construction (:func:`problems` first)."""
+def _polynomial_problems(thrust, torque, speed_min):
+    if not all(isfinite(v) for v in (*thrust, *torque)):
+        return ["the rpm2thrust and rpm2torque coefficients must be finite"]
+    a, b, c = thrust
+    if not (c > 0 and b + 2.0 * c * speed_min * RPM_PER_RAD_S > 0):
+        return [f"rpm2thrust = {thrust!r} must increase from rotor_speed_min on "
+                "(rpm2thrust_2 > 0, rpm2thrust_1 + 2 rpm2thrust_2 n_min > 0): the "
+                "mixer inverts it"]
+    return []
 
-    def __init__(self, rotor_x, rotor_y, directions, k_eta, k_m, speed_min, speed_max):
-        self.columns = inverse_columns(wrench_matrix(rotor_x, rotor_y, directions,
-                                                     k_eta, k_m))
-        self.low, self.high = speed_min ** 2, speed_max ** 2
+
+def _polynomial(coefficients, n):
+    a, b, c = coefficients
+    return a + b * n + c * (n * n)
+
+
+class Mixer:
+    """The allocation of one vehicle, fixed at construction (:func:`problems` first).
+    Without polynomials the quadratic curve (variable s_i = w_i^2), with them the
+    rpm_polynomial curve (variable f_i = T_i; module docstring)."""
+
+    def __init__(self, rotor_x, rotor_y, directions, k_eta, k_m, speed_min, speed_max,
+                 thrust=None, torque=None):
+        self.thrust, self.torque = thrust, torque
+        self.directions = [float(d) for d in directions]
+        self.speed_min, self.speed_max = speed_min, speed_max
+        if thrust is None:
+            self.columns = inverse_columns(wrench_matrix(rotor_x, rotor_y, directions,
+                                                         k_eta, k_m))
+            self.low, self.high = speed_min ** 2, speed_max ** 2
+        else:
+            n_min, n_max = speed_min * RPM_PER_RAD_S, speed_max * RPM_PER_RAD_S
+            self.low, self.high = _polynomial(thrust, n_min), _polynomial(thrust, n_max)
+            # the torque curve's chord over the thrust range: with sum d_i = 0 its
+            # offset cancels and the linear yaw row is exact at both limits
+            chord = (_polynomial(torque, n_max) - _polynomial(torque, n_min)) \
+                / (self.high - self.low)
+            self.columns = inverse_columns(wrench_matrix(rotor_x, rotor_y, directions,
+                                                         1.0, chord))
 
     def allocate(self, thrust, u_phi, u_theta, u_psi):
         """(rotor speeds, saturation, (T, tau_x, tau_y, tau_z) delivered).
@@ -131,7 +206,35 @@ class Mixer:
         if (thrust, u_phi, u_theta, u_psi) != command:
             shortfall = 1.0
         delivered = (t, k_rp * u_phi, k_rp * u_theta, k_yaw * u_psi)
-        return [sqrt(v) for v in s], min(shortfall, 1.0), delivered
+        if self.thrust is None:
+            return [sqrt(v) for v in s], min(shortfall, 1.0), delivered
+        return self._polynomial_speeds(s, delivered[3]), min(shortfall, 1.0), delivered
+
+    def _speeds_of_thrusts(self, f):
+        low, high = self.low, self.high
+        return [min(max(rotor_speed_for_thrust(self.thrust, min(max(v, low), high)),
+                        self.speed_min), self.speed_max) for v in f]
+
+    def _polynomial_speeds(self, f, yaw):
+        """The speeds of the thrusts f + lam b_z (b_z: A^-1's yaw column, which moves
+        neither thrust nor roll nor pitch) whose true yaw moment is ``yaw``: Newton's
+        method on lam, dQ_i/df_i = Q'(n_i) / T'(n_i); thrusts clipped to the limits."""
+        bz, d = self.columns[3], self.directions
+        (_, b, c), (_, b_q, c_q) = self.thrust, self.torque
+        lam = 0.0
+        for _ in range(NEWTON_ITERATIONS):
+            speeds = self._speeds_of_thrusts([v + lam * z for v, z in zip(f, bz)])
+            rpm = [w * RPM_PER_RAD_S for w in speeds]
+            error = sum(d_i * _polynomial(self.torque, n) for d_i, n in zip(d, rpm)) - yaw
+            slope = sum(d_i * z * (b_q + 2.0 * c_q * n) / (b + 2.0 * c * n)
+                        for d_i, z, n in zip(d, bz, rpm))
+            if not slope > 0.0:
+                break
+            step = error / slope
+            lam = lam - step
+            if abs(step) <= 1e-15 * abs(lam):
+                break
+        return self._speeds_of_thrusts([v + lam * z for v, z in zip(f, bz)])
 
     def _thrust_range(self, base):
         """[T_low, T_high]: the thrusts T with low <= base_i + T bt_i <= high for

@@ -64,7 +64,7 @@ CRAZYFLIE = {
 }
 
 
-def _rad_s_for_thrust(poly, thrust):
+def rotor_speed_for_thrust(poly, thrust):
     """The rotor speed (rad/s) at which a + b n + c n^2 = thrust (the larger root)."""
     a, b, c = poly
     n = (-b + sqrt(b * b - 4.0 * c * (a - thrust))) / (2.0 * c)
@@ -94,8 +94,8 @@ CF2X_L250 = {
     # model (the first-principles model's spin-up/spin-down pair is not followed)
     "tau_m": 1.0 / 6.886705423469015,
     # thrust_min = 0.012817578393224994 N and thrust_max = 0.12 N per motor
-    "rotor_speed_min": _rad_s_for_thrust(_CF2X_THRUST, 0.012817578393224994),
-    "rotor_speed_max": _rad_s_for_thrust(_CF2X_THRUST, 0.12),
+    "rotor_speed_min": rotor_speed_for_thrust(_CF2X_THRUST, 0.012817578393224994),
+    "rotor_speed_max": rotor_speed_for_thrust(_CF2X_THRUST, 0.12),
     "thrust_curve": "rpm_polynomial", "rpm2thrust": _CF2X_THRUST,
     "rpm2torque": _CF2X_TORQUE,
     "source": "drone_models/data/params.toml [cf2x_L250] (drone-models 0.1.0)",
