@@ -10,7 +10,9 @@ command, integrated by RK4 with the command held over each step; what to use whe
 the trajectory gives no jerk and snap). psi_ref and its derivatives are the
 trajectory's yaw, yaw rate and yaw acceleration in both. The thrust is |F| (the
 norm, not RotorPy's projection on the measured body z: the loop takes no attitude).
-Defaults: the Hummingbird's mass (rotorpy/vehicles/hummingbird_params.py) and
+The String parameter ``vehicle`` loads the mass of a set of astftsmc.vehicles.VEHICLES
+(default "hummingbird"), and a mass the host sets overrides it (as the Multirotor's
+constants: astftsmc.fmu_support.DeclaredSlave.declare_vehicle). Default gains:
 RotorPy's SE3Control position gains (rotorpy/controllers/quadrotor_control.py).
 """
 
@@ -51,7 +53,7 @@ class PositionLoop(DeclaredSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("mass", 0.5, "vehicle mass", "kg")
+        self.declare_vehicle(("mass",))
         for axis, kp, kd in zip("xyz", (6.5, 6.5, 15.0), (4.0, 4.0, 9.0)):
             self.parameter(f"kp_{axis}", kp, f"position gain on {axis}", "1/s2")
             self.parameter(f"kd_{axis}", kd, f"velocity gain on {axis}", "1/s")
@@ -81,7 +83,8 @@ class PositionLoop(DeclaredSlave):
         self._outputs = None
 
     def _gains(self):
-        return (self.mass, tuple(getattr(self, f"kp_{a}") for a in "xyz"),
+        mass = self.vehicle_constants()["mass"] if not self._ready else self.mass
+        return (mass, tuple(getattr(self, f"kp_{a}") for a in "xyz"),
                 tuple(getattr(self, f"kd_{a}") for a in "xyz"))
 
     def _inputs(self):
@@ -115,6 +118,7 @@ class PositionLoop(DeclaredSlave):
         self._outputs = None
 
     def exit_initialization_mode(self):
+        self.load_vehicle()
         reasons = flatness.gain_problems(*self._gains())
         if self.derivatives not in MODES:
             reasons.append(f"derivatives={self.derivatives!r} must be " +
