@@ -14,8 +14,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from astftsmc import flatness, trajectories
+from astftsmc import flatness, multirotor, trajectories
 from astftsmc.mixer import Mixer
+from astftsmc.mixer import PARAMETERS as MIXER_PARAMETERS
+from astftsmc.mixer import arguments as mixer_arguments
+from astftsmc.vehicles import VEHICLES
 
 from independent import comm_grid, input_table, refusal, run
 
@@ -200,12 +203,125 @@ def test_mixer_fmu_delivers_the_command_and_reports_saturation(fmu_paths):
 
 def test_mixer_fmu_refuses_bad_vehicle_constants(fmu_paths):
     message = str(refusal(fmu_paths["Mixer"], {"rotor_direction_2": 2, "k_eta": -1.0}))
-    assert "rotor_direction_2=2 must be 1 or -1" in message
+    assert "rotor_direction_2=2.0 must be 1 or -1" in message
     assert "k_eta=-1.0 must be positive" in message
     message = str(refusal(fmu_paths["Mixer"], {"rotor_y_1": 0.0, "rotor_y_2": 0.0,
                                                "rotor_y_3": 0.0, "rotor_y_4": 0.0}))
     assert "the allocation matrix is singular" in message
 
+
+
+# -- the Mixer of each vehicle set: the Multirotor's own constants and wrench ----------
+
+#: measured over 500 speed vectors per set in [5 %, 95 %] of the speed range: 1.46e-15
+#: of w_max (hummingbird, paper), 1.38e-15 (crazyflie; the squared speeds' rounding),
+#: 3.7e-16 (cf2x_L250, Newton on the polynomials); 1e-14 allowed (margin 6.8x)
+VEHICLE_ROUND_TRIP = 1e-14
+#: measured: the hover speeds within 1.3e-16 relative of the closed forms on every
+#: set (margin 3x)
+HOVER_ROUNDING = 4e-16
+
+
+def vehicle_mixer(name):
+    values = multirotor.vehicle_values(name)
+    return Mixer(*mixer_arguments(values)), values
+
+
+def true_wrench(values, speeds):
+    """(T, tau_x, tau_y, tau_z) of the Multirotor's own body wrench at rest."""
+    p = multirotor.parameter_vector({**values, "aero": False})
+    (_, _, fz), moment = multirotor.body_wrench(0.0, 0.0, 0.0, speeds, 0.0, 0.0, 0.0, p)
+    return (fz, *moment)
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES))
+def test_mixer_hover_command_of_every_vehicle(name):
+    """Hover (T = m g, no torque): sqrt(m g / (4 k_eta)) on the quadratic curve, the
+    positive root of the rpm polynomial at m g / 4 (numpy.roots) on cf2x_L250."""
+    allocation, v = vehicle_mixer(name)
+    weight = v["mass"] * multirotor.GRAVITY
+    speeds, saturation, _ = allocation.allocate(weight, 0.0, 0.0, 0.0)
+    if v["thrust_curve"] == "quadratic":
+        hover = np.sqrt(weight / (4 * v["k_eta"]))
+    else:
+        a, b, c = (v[f"rpm2thrust_{k}"] for k in range(3))
+        hover = max(np.roots([c, b, a - weight / 4]).real) * 2 * np.pi / 60
+    np.testing.assert_allclose(speeds, hover, rtol=HOVER_ROUNDING)
+    assert saturation == 0.0
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES))
+def test_mixer_inverts_the_multirotors_wrench_for_every_vehicle(name):
+    """Speeds inside the limits -> astftsmc.multirotor.body_wrench -> the mixer of
+    the same set: the same speeds, and no saturation reported."""
+    allocation, v = vehicle_mixer(name)
+    low, high = v["rotor_speed_min"], v["rotor_speed_max"]
+    rng = np.random.default_rng(20)
+    worst = 0.0
+    for w in low + (high - low) * rng.uniform(0.05, 0.95, (500, 4)):
+        speeds = list(map(float, w))
+        got, saturation, _ = allocation.allocate(*true_wrench(v, speeds))
+        assert saturation == 0.0
+        worst = max(worst, np.max(np.abs(np.subtract(got, speeds))) / high)
+    print(f"\n{name}: speeds back to {worst:.2e} of w_max")
+    assert worst < VEHICLE_ROUND_TRIP
+
+
+def test_mixer_on_the_polynomial_curve_saturates_inside_the_limits():
+    """cf2x_L250 commands beyond its rotors: speeds within [min, max], saturation
+    reported, and the delivered wrench is what the speeds give (thrust, roll and
+    pitch exact; yaw to the Newton solution)."""
+    allocation, v = vehicle_mixer("cf2x_L250")
+    weight = v["mass"] * multirotor.GRAVITY
+    for command in ((4 * weight, 0.0, 0.0, 0.0), (weight, 0.0, 0.0, 1e-2),
+                    (weight, 2e-2, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)):
+        speeds, saturation, delivered = allocation.allocate(*command)
+        assert all(v["rotor_speed_min"] <= w <= v["rotor_speed_max"] for w in speeds)
+        assert saturation > 0.0
+        np.testing.assert_allclose(true_wrench(v, speeds), delivered, rtol=0,
+                                   atol=1e-15 * max(1.0, *map(abs, command)))
+
+
+def test_mixer_and_position_loop_fmus_take_the_vehicle_and_host_overrides(fmu_paths):
+    """vehicle= loads the set (cf2x_L250: its polynomial hover; crazyflie: its mass
+    and k_eta); a constant the host sets wins over the set's."""
+    for name, values in (("cf2x_L250", {}), ("crazyflie", {"k_eta": 3e-8}),
+                         ("paper", {"mass": 0.8})):
+        expected = {**multirotor.vehicle_values(name), **values}
+        weight = expected["mass"] * multirotor.GRAVITY
+        speeds, _, _ = Mixer(*mixer_arguments(expected)).allocate(weight, 0, 0, 0)
+        r = run(fmu_paths["Mixer"], 0.02, 0.01, start_values={
+            "vehicle": name, "thrust": weight,
+            **{k: x for k, x in values.items() if k in MIXER_PARAMETERS}})
+        for i in range(1, 5):
+            np.testing.assert_array_equal(r[f"rotor_speed_cmd_{i}"], speeds[i - 1])
+        r = run(fmu_paths["PositionLoop"], 0.02, 0.01, start_values={
+            "vehicle": name, **{k: x for k, x in values.items() if k == "mass"}})
+        np.testing.assert_array_equal(r["thrust"], weight)
+
+
+def test_mixer_and_position_loop_fmus_start_at_the_multirotors_constants(fmu_paths):
+    """One source of truth: every constant the Mixer and PositionLoop share with the
+    Multirotor has its name, unit and start value (the default set's)."""
+    from fmpy import read_model_description
+    plant = {v.name: v for v in read_model_description(
+        str(fmu_paths["Multirotor"])).modelVariables}
+    for fmu in ("Mixer", "PositionLoop"):
+        own = {v.name: v for v in read_model_description(
+            str(fmu_paths[fmu])).modelVariables if v.causality == "parameter"}
+        shared = set(own) & {"vehicle", *multirotor.PARAMETERS}
+        assert shared == ({"vehicle", "mass"} if fmu == "PositionLoop" else
+                          {"vehicle", *MIXER_PARAMETERS})
+        for n in shared:
+            assert (own[n].start, own[n].unit, own[n].type) == \
+                (plant[n].start, plant[n].unit, plant[n].type), n
+
+
+@pytest.mark.parametrize("fmu", ["Mixer", "PositionLoop"])
+def test_unknown_vehicle_is_refused_by_name(fmu_paths, fmu):
+    message = str(refusal(fmu_paths[fmu], {"vehicle": "x500"}))
+    assert "vehicle='x500' must be one of 'hummingbird', 'crazyflie', 'cf2x_L250', " \
+           "'paper'" in message
 
 # -- Trajectory ---------------------------------------------------------------------
 
