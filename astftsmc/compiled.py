@@ -21,7 +21,7 @@ CSRC = Path(__file__).resolve().parent / "csrc"
 #: Every source, in the order compiled (the header first: it is hashed, not compiled).
 SOURCES = ("astftsmc_kernels.h", "sig.c", "integrate.c", "dynamics.c", "observer.c",
            "control.c", "baselines.c", "rigid_body.c", "signals.c", "step_kernels.c",
-           "multirotor.c")
+           "multirotor.c", "mixer.c")
 #: Contraction (fma) and fast-math would change the rounding: without them the C
 #: kernels repeat the Python kernels' operations exactly.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -119,9 +119,12 @@ _I = ctypes.c_int
 IO_SIZE, MAX_PARAMETERS, PROFILES_SIZE, HARMONICS_SIZE = 64, 24, 6 * 18, 12
 #: ASTF_MULTIROTOR_PARAMETERS (astftsmc.multirotor.N_PARAMETERS)
 MULTIROTOR_PARAMETERS = 37
+#: ASTF_MIXER_TABLE (astftsmc.mixer.TABLE)
+MIXER_TABLE = 31
 _IO = ctypes.c_double * IO_SIZE
 _PARAMS = ctypes.c_double * MAX_PARAMETERS
 _MR_PARAMS = ctypes.c_double * MULTIROTOR_PARAMETERS
+_MIXER = ctypes.c_double * MIXER_TABLE
 _PROFILES = ctypes.c_double * PROFILES_SIZE
 _HARMONICS = ctypes.c_double * HARMONICS_SIZE
 #: exported function -> (restype, argtypes). The binding calls the ``*_io`` forms (one
@@ -140,6 +143,7 @@ _API = {
     "astftsmc_quaternion_outputs_io": (None, (_IO,)),
     "astftsmc_multirotor_step_io": (None, (_MR_PARAMS, _IO)),
     "astftsmc_multirotor_outputs_io": (None, (_IO,)),
+    "astftsmc_mixer_outputs_io": (None, (_MIXER, _IO)),
     "astftsmc_disturbance_outputs_io": (None, (_PROFILES, _IO)),
     "astftsmc_reference_outputs_io": (None, (_HARMONICS, _IO)),
     "astftsmc_controller_step": (None, None),
@@ -150,6 +154,7 @@ _API = {
     "astftsmc_quaternion_outputs": (None, None),
     "astftsmc_multirotor_step": (None, None),
     "astftsmc_multirotor_outputs": (None, None),
+    "astftsmc_mixer_outputs": (None, None),
     "astftsmc_disturbance_outputs": (None, None),
     "astftsmc_reference_outputs": (None, None),
 }
@@ -214,6 +219,7 @@ class CompiledKernels:
         self._profiles_array, self._profiles_of = _PROFILES(), None
         self._harmonics_array, self._harmonics_of = _HARMONICS(), None
         self._mr_params_array, self._mr_params_of = _MR_PARAMS(), None
+        self._mixer_array, self._mixer_of = _MIXER(), None
         self._state_size = {law: lib.astftsmc_law_state_size(law) for law in range(4)}
         self._parameter_count = {law: lib.astftsmc_law_parameter_count(law)
                                  for law in range(4)}
@@ -225,6 +231,7 @@ class CompiledKernels:
         self._mr_in, self._mr_out, self._mr_outputs_in, self._d23 = \
             _S("32d"), _S("20d"), _S("20d"), _S("23d")
         self._u_held_in = _S("4d")
+        self._d4, self._d5 = _S("4d"), _S("5d")
         self._plant_in, self._x6 = _S("22d"), _S("6d")
         self._quat_in, self._quat_out, self._quat_outputs_in = \
             _S("24d"), _S("10d"), _S("10d")
@@ -242,6 +249,7 @@ class CompiledKernels:
         self._quaternion_outputs = fast.astftsmc_quaternion_outputs_io
         self._multirotor_step = fast.astftsmc_multirotor_step_io
         self._multirotor_outputs = fast.astftsmc_multirotor_outputs_io
+        self._mixer_outputs = fast.astftsmc_mixer_outputs_io
         self._disturbance_outputs = fast.astftsmc_disturbance_outputs_io
         self._reference_outputs = fast.astftsmc_reference_outputs_io
 
@@ -329,6 +337,18 @@ class CompiledKernels:
         self._mr_outputs_in.pack_into(io, 23 * 8, *angles, *x)
         self._multirotor_outputs(io)
         return self._d23.unpack_from(io, 0)
+
+    def mixer_outputs(self, table, command):
+        if table is not self._mixer_of:
+            if len(table) != MIXER_TABLE:
+                raise ValueError(f"a mixer table has {MIXER_TABLE} entries, got "
+                                 f"{len(table)}")
+            self._mixer_array[:] = table
+            self._mixer_of = table
+        io = self._io
+        self._d4.pack_into(io, 0, *command)
+        self._mixer_outputs(self._mixer_array, io)
+        return self._d5.unpack_from(io, 0)
 
     def disturbance_outputs(self, t, profiles):
         if profiles is not self._profiles_of:

@@ -88,6 +88,8 @@ PARAMETERS = (tuple(f"rotor_{a}_{i}" for a in "xy" for i in range(1, 5))
               + ("thrust_curve", "k_eta", "k_m")
               + tuple(f"rpm2{q}_{k}" for q in ("thrust", "torque") for k in range(3))
               + ("rotor_speed_min", "rotor_speed_max"))
+#: the length of :meth:`Mixer.table` (csrc/mixer.c's ASTF_MIXER_TABLE)
+TABLE = 31
 #: Newton iterations on the yaw moment of a polynomial curve at most (it converges
 #: in 3 to 5 from the quadratic fit's allocation on every vehicle set)
 NEWTON_ITERATIONS = 12
@@ -178,6 +180,32 @@ class Mixer:
                 / (self.high - self.low)
             self.columns = inverse_columns(wrench_matrix(rotor_x, rotor_y, directions,
                                                          1.0, chord))
+
+    def table(self):
+        """The allocation as the flat tuple of :data:`TABLE` floats that the C twin
+        (csrc/mixer.c) reads: A^-1's columns b_T, b_x, b_y, b_z, the variable's
+        limits, the curve (0 quadratic, 1 rpm polynomial) and its polynomials (zeros
+        for the quadratic), the directions, the speed limits."""
+        polynomials = (self.thrust, self.torque) if self.thrust else ((0.0,) * 3,) * 2
+        return tuple(float(v) for v in (
+            *(c for column in self.columns for c in column), self.low, self.high,
+            float(self.thrust is not None), *polynomials[0], *polynomials[1],
+            *self.directions, self.speed_min, self.speed_max))
+
+    @classmethod
+    def from_table(cls, table):
+        """The Mixer whose :meth:`table` is ``table``."""
+        if len(table) != TABLE:
+            raise ValueError(f"a mixer table has {TABLE} entries, got {len(table)}")
+        mixer = cls.__new__(cls)
+        mixer.columns = [list(table[4 * k:4 * k + 4]) for k in range(4)]
+        mixer.low, mixer.high = table[16], table[17]
+        polynomial = table[18] != 0.0
+        mixer.thrust = tuple(table[19:22]) if polynomial else None
+        mixer.torque = tuple(table[22:25]) if polynomial else None
+        mixer.directions = list(table[25:29])
+        mixer.speed_min, mixer.speed_max = table[29], table[30]
+        return mixer
 
     def allocate(self, thrust, u_phi, u_theta, u_psi):
         """(rotor speeds, saturation, (T, tau_x, tau_y, tau_z) delivered).

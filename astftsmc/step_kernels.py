@@ -23,6 +23,7 @@ from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
 from .control import OBSERVER_TORQUES, ASTFTSMCGains, astftsmc_law, held_torque_rates
 from .dynamics import body_rates, plant_rates
 from .integrate import rk4_step, substeps
+from .mixer import Mixer
 from .multirotor import P as MULTIROTOR, clipped, multirotor_outputs, multirotor_rates
 from .rigid_body import euler_from_quaternion, euler_rates, normalized, rigid_body_rates
 from .signals import DisturbanceProfile, SCHEDULE_POINTS, disturbance, harmonic
@@ -252,6 +253,21 @@ def multirotor_step(x, angles, cmd, wind, d2, params, step, internal_step):
     return x, unwrapped_angles((q[3], q[0], q[1], q[2]), angles)
 
 
+# -- the vehicle's mixer ------------------------------------------------------------------
+
+@lru_cache(maxsize=64)
+def _mixer_of(table):
+    return Mixer.from_table(table)
+
+
+def mixer_outputs(table, command):
+    """(rotor_speed_cmd_1..4, saturation) of the Mixer FMU: astftsmc.mixer.Mixer's
+    allocation of ``command`` (thrust, u_phi, u_theta, u_psi) by the allocation
+    ``table`` (:meth:`astftsmc.mixer.Mixer.table`)."""
+    speeds, saturation, _ = _mixer_of(table).allocate(*command)
+    return (*speeds, saturation)
+
+
 # -- signals -----------------------------------------------------------------------------
 
 def disturbance_outputs(t, profiles):
@@ -280,6 +296,7 @@ class PythonKernels:
     quaternion_outputs = staticmethod(quaternion_outputs)
     multirotor_step = staticmethod(multirotor_step)
     multirotor_outputs = staticmethod(multirotor_outputs)
+    mixer_outputs = staticmethod(mixer_outputs)
     disturbance_outputs = staticmethod(disturbance_outputs)
     reference_outputs = staticmethod(reference_outputs)
 
@@ -288,7 +305,8 @@ PYTHON = PythonKernels()
 
 __all__ = ["D2_HOLD", "KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
            "controller_outputs", "controller_step", "disturbance_outputs",
-           "input_ramp", "law_parameters", "multirotor_outputs", "multirotor_step",
+           "input_ramp", "law_parameters", "mixer_outputs", "multirotor_outputs",
+           "multirotor_step",
            "plant_outputs", "plant_step",
            "quaternion_outputs", "quaternion_step", "reference_outputs",
            "unwrapped_angles"]
@@ -301,11 +319,14 @@ def self_check_calls(n=8, seed=1):
     reference (a changed equation on one side only) is never shipped."""
     import random
     from .paper import ASTSMC_ROBUSTNESS, CASE2, astntsmc_settings, pid_settings
+    from .mixer import arguments as mixer_arguments
     from .multirotor import parameter_vector, vehicle_values
     from .vehicles import VEHICLES
     rnd = random.Random(seed)
     J = CASE2.J_controller
     multirotor_vehicles = [parameter_vector(vehicle_values(v)) for v in VEHICLES]
+    mixers = [(Mixer(*mixer_arguments(vehicle_values(v))).table(),
+               VEHICLES[v]["mass"] * 9.81) for v in VEHICLES]
     laws = ((ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True)),
             (ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True,
                                           "applied")),
@@ -342,6 +363,10 @@ def self_check_calls(n=8, seed=1):
         calls.append(("multirotor_step", (s, x[:3], cmd, values(3, 3.0), d2, mr, 1e-3,
                                           1e-4)))
         calls.append(("multirotor_outputs", (s, x[:3])))
+        table, weight = mixers[k % len(mixers)]     # each set unsaturated, then not
+        command = (weight * rnd.uniform(-0.1, 1.5),) + tuple(
+            weight * v for v in values(3, 0.02 if k < len(mixers) else 0.5))
+        calls.append(("mixer_outputs", (table, command)))
         t = rnd.uniform(0.0, 2.0)
         calls.append(("disturbance_outputs", (t, profiles)))
         calls.append(("reference_outputs", (t, harmonics)))

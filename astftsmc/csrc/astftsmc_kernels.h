@@ -171,6 +171,9 @@ void astf_multirotor_rates(const double s[17], const double cmd[4],
                            const double wind[3], const double d2[3], const double *p,
                            double ds[17]);
 
+/* mixer.c: astftsmc.mixer.Mixer's allocation by its table (Mixer.table) */
+#define ASTF_MIXER_TABLE 31
+
 /* signals.c */
 uint64_t astf_splitmix64(uint64_t x);
 double astf_gaussian_knot(int64_t seed, int64_t k);
@@ -187,7 +190,7 @@ void astf_harmonic(double t, const double h[4], double out[3]);
  * angles in, the new ones out */
 void astf_unwrapped_angles(const double q[4], double angles[3]);
 
-/* step_kernels.c and multirotor.c: the exported API */
+/* step_kernels.c, multirotor.c and mixer.c: the exported API */
 ASTFTSMC_API int astftsmc_kernels_abi_version(void);
 ASTFTSMC_API const char *astftsmc_kernels_source_hash(void);
 ASTFTSMC_API int astftsmc_law_state_size(int law);
@@ -219,6 +222,8 @@ ASTFTSMC_API void astftsmc_multirotor_step(double x[17], double angles[3],
                                            double step, double internal_step);
 ASTFTSMC_API void astftsmc_multirotor_outputs(const double x[17], const double angles[3],
                                               double out[23]);
+ASTFTSMC_API void astftsmc_mixer_outputs(const double *table, const double command[4],
+                                         double out[5]);
 ASTFTSMC_API void astftsmc_disturbance_outputs(double t, const double *profiles,
                                                double out[6]);
 ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12],
@@ -243,6 +248,8 @@ ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12
  *                              angles[3], x[17]       out angles at 12, x at 15
  *                              (params: ASTF_MULTIROTOR_PARAMETERS doubles)
  *   multirotor_outputs_io: in  -[23], angles[3], x[17] out [23] at 0
+ *   mixer_outputs_io:      in  command[4]             out speeds[4], saturation at 0
+ *                              (table: ASTF_MIXER_TABLE doubles)
  *   disturbance_outputs_io: in t                        out [6] at 1
  *   reference_outputs_io:  in  t                        out [9] at 1
  * ``params`` has at most ASTFTSMC_MAX_PARAMETERS entries; ``profiles`` 6 x
@@ -258,6 +265,7 @@ ASTFTSMC_API void astftsmc_quaternion_step_io(double *io);
 ASTFTSMC_API void astftsmc_quaternion_outputs_io(double *io);
 ASTFTSMC_API void astftsmc_multirotor_step_io(const double *params, double *io);
 ASTFTSMC_API void astftsmc_multirotor_outputs_io(double *io);
+ASTFTSMC_API void astftsmc_mixer_outputs_io(const double *table, double *io);
 ASTFTSMC_API void astftsmc_disturbance_outputs_io(const double *profiles, double *io);
 ASTFTSMC_API void astftsmc_reference_outputs_io(const double *harmonics, double *io);
 
