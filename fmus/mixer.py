@@ -6,9 +6,14 @@ collective thrust; docs/vehicle_gnc.md, "Mixer priority").
 The vehicle's constants are those of the Multirotor plant, of the same names
 (astftsmc.mixer.PARAMETERS): the String parameter ``vehicle`` loads a set of
 astftsmc.vehicles.VEHICLES, and a constant the host sets overrides the set's value
-(astftsmc.fmu_support.DeclaredSlave.declare_vehicle, as the Multirotor does). Every
-output reacts to every input within the instant; the FMU has no state.
+(astftsmc.fmu_support.DeclaredSlave.declare_vehicle, as the Multirotor does). The
+allocation is fixed when initialization ends (astftsmc.mixer.Mixer.table) and each
+evaluation is one kernel call, compiled or Python (parameter ``kernel``:
+step_kernels.mixer_outputs, csrc/mixer.c). Every output reacts to every input within
+the instant; the FMU has no state.
 """
+
+from operator import itemgetter
 
 from astftsmc.fmu_support import DeclaredSlave
 from astftsmc.mixer import PARAMETERS, arguments, problems
@@ -18,6 +23,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 INPUTS = ("thrust", "u_phi", "u_theta", "u_psi")
 OUTPUTS = tuple(f"rotor_speed_cmd_{i}" for i in range(1, 5)) + ("saturation",)
+#: the four inputs in one call
+_INPUT_VALUES = itemgetter(*INPUTS)
 
 
 class Mixer(DeclaredSlave):
@@ -30,6 +37,7 @@ class Mixer(DeclaredSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.declare_vehicle(PARAMETERS)
+        self.declare_kernel()
         self.declare("thrust", "input", "collective thrust along body z", "N",
                      start=0.0, invalidates=True)
         for ax, axis in zip(("phi", "theta", "psi"), "xyz"):
@@ -42,7 +50,7 @@ class Mixer(DeclaredSlave):
                      "else the largest relative shortfall of roll/pitch, yaw and thrust, "
                      "in (0, 1] (astftsmc.mixer.Mixer.allocate)", "1",
                      depends_on=INPUTS, vector_index=4)
-        self._allocation = None   # fixed at the end of initialization
+        self._table = None        # Allocation.table(), fixed when initialization ends
         self._outputs = None
 
     def _constants(self):
@@ -50,17 +58,16 @@ class Mixer(DeclaredSlave):
         return arguments(self.vehicle_constants())
 
     def output_vector(self):
+        """The five outputs, one kernel call (step_kernels.mixer_outputs)."""
         if self._outputs is None:
-            allocation = self._allocation
-            if allocation is None:           # initialization: the parameters as set
+            table = self._table
+            if table is None:                # initialization: the parameters as set
                 constants = self._constants()
                 if self.vehicle_problems() or problems(*constants):
                     return (0.0,) * 5        # refused when initialization ends
-                allocation = Allocation(*constants)
-            speeds, saturation, _ = allocation.allocate(
-                *(getattr(self, name) for name in INPUTS))
-            outputs = (*speeds, saturation)
-            if self._allocation is None:
+                table = Allocation(*constants).table()
+            outputs = self.kernels.mixer_outputs(table, _INPUT_VALUES(self.__dict__))
+            if self._table is None:
                 return outputs
             self._outputs = outputs
         return self._outputs
@@ -73,11 +80,12 @@ class Mixer(DeclaredSlave):
         if self.thrust_curve not in THRUST_CURVES:
             self.refuse([f"thrust_curve={self.thrust_curve!r} must be "
                          + " or ".join(map(repr, THRUST_CURVES))])
-        reasons = problems(*self._constants())
+        reasons = problems(*self._constants()) + self.kernel_problems()
         if reasons:
             self.refuse(reasons)
-        self._allocation = Allocation(*self._constants())
+        self._table = Allocation(*self._constants()).table()
         self._outputs = None
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
         return True
