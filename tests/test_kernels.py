@@ -252,6 +252,27 @@ def test_quaternion_kernels_agree_on_random_states(C):
                      ("quaternion_outputs", k))
 
 
+def test_mixer_kernels_agree_on_random_commands(C):
+    """Every vehicle set's allocation (the rpm polynomial's Newton too): commands that
+    fit, that saturate each priority, and NaN, infinities and huge values."""
+    from astftsmc.mixer import Mixer, arguments
+    from astftsmc.multirotor import vehicle_values
+    from astftsmc.vehicles import VEHICLES
+    rng = np.random.default_rng(20)
+    odd = (float("nan"), float("inf"), -float("inf"), 1e300, -0.0)
+    for name in VEHICLES:
+        table = Mixer(*arguments(vehicle_values(name))).table()
+        weight = VEHICLES[name]["mass"] * 9.81
+        for k in range(N_RANDOM):
+            scale = (0.01, 0.2, 2.0)[k % 3]
+            command = [float(weight * rng.uniform(-0.2, 2.0))] + \
+                [float(weight * scale * v) for v in rng.uniform(-1.0, 1.0, 3)]
+            if k % 7 == 0:
+                command[k % 4] = odd[k % len(odd)]
+            assert_agree(P.mixer_outputs(table, command),
+                         C.mixer_outputs(table, command), ("mixer_outputs", name, k))
+
+
 def test_signal_kernels_agree(C):
     """Disturbance profiles with every term (step, schedule, noise of several seeds,
     negative ones included) and harmonic references, at random times (negative ones,
@@ -405,7 +426,7 @@ def run_fmu(path, values, steps=100, h=1e-3, unzip_dir=None):
 
 KERNEL_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "ASTSMC", "ASTNTSMC", "CascadedPID",
                  "Disturbance", "AttitudeReference", "QuaternionAttitude",
-                 "Multirotor")
+                 "Multirotor", "Mixer")
 
 
 def _fallbacks(messages):
