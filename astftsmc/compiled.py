@@ -21,7 +21,7 @@ CSRC = Path(__file__).resolve().parent / "csrc"
 #: Every source, in the order compiled (the header first: it is hashed, not compiled).
 SOURCES = ("astftsmc_kernels.h", "sig.c", "integrate.c", "dynamics.c", "observer.c",
            "control.c", "baselines.c", "rigid_body.c", "signals.c", "step_kernels.c",
-           "multirotor.c", "mixer.c")
+           "multirotor.c", "mixer.c", "flatness.c")
 #: Contraction (fma) and fast-math would change the rounding: without them the C
 #: kernels repeat the Python kernels' operations exactly.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -121,6 +121,8 @@ IO_SIZE, MAX_PARAMETERS, PROFILES_SIZE, HARMONICS_SIZE = 64, 24, 6 * 18, 12
 MULTIROTOR_PARAMETERS = 37
 #: ASTF_MIXER_TABLE (astftsmc.mixer.TABLE)
 MIXER_TABLE = 31
+#: step_kernels.POSITION_PARAMETERS
+POSITION_PARAMETERS = 10
 _IO = ctypes.c_double * IO_SIZE
 _PARAMS = ctypes.c_double * MAX_PARAMETERS
 _MR_PARAMS = ctypes.c_double * MULTIROTOR_PARAMETERS
@@ -144,6 +146,9 @@ _API = {
     "astftsmc_multirotor_step_io": (None, (_MR_PARAMS, _IO)),
     "astftsmc_multirotor_outputs_io": (None, (_IO,)),
     "astftsmc_mixer_outputs_io": (None, (_MIXER, _IO)),
+    "astftsmc_position_loop_start_io": (None, (_IO,)),
+    "astftsmc_position_loop_outputs_io": (None, (_IO,)),
+    "astftsmc_position_loop_step_io": (None, (_IO,)),
     "astftsmc_disturbance_outputs_io": (None, (_PROFILES, _IO)),
     "astftsmc_reference_outputs_io": (None, (_HARMONICS, _IO)),
     "astftsmc_controller_step": (None, None),
@@ -155,6 +160,9 @@ _API = {
     "astftsmc_multirotor_step": (None, None),
     "astftsmc_multirotor_outputs": (None, None),
     "astftsmc_mixer_outputs": (None, None),
+    "astftsmc_position_loop_start": (None, None),
+    "astftsmc_position_loop_outputs": (None, None),
+    "astftsmc_position_loop_step": (None, None),
     "astftsmc_disturbance_outputs": (None, None),
     "astftsmc_reference_outputs": (None, None),
 }
@@ -232,6 +240,8 @@ class CompiledKernels:
             _S("32d"), _S("20d"), _S("20d"), _S("23d")
         self._u_held_in = _S("4d")
         self._d4, self._d5 = _S("4d"), _S("5d")
+        self._loop_in, self._loop_step_in = _S("34d"), _S("41d")
+        self._d10 = _S("10d")
         self._plant_in, self._x6 = _S("22d"), _S("6d")
         self._quat_in, self._quat_out, self._quat_outputs_in = \
             _S("24d"), _S("10d"), _S("10d")
@@ -250,6 +260,9 @@ class CompiledKernels:
         self._multirotor_step = fast.astftsmc_multirotor_step_io
         self._multirotor_outputs = fast.astftsmc_multirotor_outputs_io
         self._mixer_outputs = fast.astftsmc_mixer_outputs_io
+        self._position_start = fast.astftsmc_position_loop_start_io
+        self._position_outputs = fast.astftsmc_position_loop_outputs_io
+        self._position_step = fast.astftsmc_position_loop_step_io
         self._disturbance_outputs = fast.astftsmc_disturbance_outputs_io
         self._reference_outputs = fast.astftsmc_reference_outputs_io
 
@@ -349,6 +362,35 @@ class CompiledKernels:
         self._d4.pack_into(io, 0, *command)
         self._mixer_outputs(self._mixer_array, io)
         return self._d5.unpack_from(io, 0)
+
+    def _position_io(self, params, inputs):
+        if len(params) != POSITION_PARAMETERS or len(inputs) != 24:
+            raise ValueError(f"the position loop takes {POSITION_PARAMETERS} parameters "
+                             f"and 24 inputs, got {len(params)} and {len(inputs)}")
+        io = self._io
+        self._loop_in.pack_into(io, 0, *params, *inputs)
+        return io
+
+    def position_loop_start(self, params, inputs):
+        io = self._position_io(params, inputs)
+        self._position_start(io)
+        return self._d4.unpack_from(io, 0)
+
+    def position_loop_outputs(self, params, inputs, x):
+        io = self._position_io(params, inputs)
+        if x is not None:
+            self._d4.pack_into(io, 34 * 8, *x)
+        self._position_outputs(io)
+        return self._d10.unpack_from(io, 0)
+
+    def position_loop_step(self, params, inputs, x, t, step, internal_step):
+        if len(params) != POSITION_PARAMETERS or len(inputs) != 24:
+            self._position_io(params, inputs)        # raises, naming the sizes
+        io = self._io
+        self._loop_step_in.pack_into(io, 0, *params, *inputs, *x, t, step,
+                                     internal_step)
+        self._position_step(io)
+        return self._d4.unpack_from(io, 0)
 
     def disturbance_outputs(self, t, profiles):
         if profiles is not self._profiles_of:

@@ -16,8 +16,9 @@ kernels read.
 """
 
 from functools import lru_cache
-from math import cos, pi
+from math import cos, isfinite, pi
 
+from . import flatness
 from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
                         astsmc_law, pid_law)
 from .control import OBSERVER_TORQUES, ASTFTSMCGains, astftsmc_law, held_torque_rates
@@ -268,6 +269,56 @@ def mixer_outputs(table, command):
     return (*speeds, saturation)
 
 
+# -- the vehicle's position loop ----------------------------------------------------------
+
+#: PositionLoop ``derivatives`` modes, numbered as the C kernels know them
+POSITION_FLATNESS, POSITION_FILTER = 0, 1
+#: the loop's flat parameters: mass, kp_x..z, kd_x..z, mode, filter_omega, filter_zeta
+POSITION_PARAMETERS = 10
+
+
+def _position_split(params, inputs):
+    """(mass, kp, kd), (position, velocity, the 15 flat references, yaw, yaw',
+    yaw'') of the flat parameters and the 24 inputs (x .. vz, trajectories.OUTPUTS)."""
+    return ((params[0], params[1:4], params[4:7]),
+            (inputs[:3], inputs[3:6], inputs[6:21], inputs[21:24]))
+
+
+def position_loop_start(params, inputs):
+    """The command filter's start, at rest on the command: (phi, 0, theta, 0)."""
+    gains, (position, velocity, ref, yaw) = _position_split(params, inputs)
+    _, phi, theta = flatness.tilt_commands(*gains, position, velocity, ref, yaw[0])
+    return (phi, 0.0, theta, 0.0)
+
+
+def position_loop_outputs(params, inputs, x):
+    """The PositionLoop's 10 outputs (flatness.OUTPUTS): the flatness references, or
+    in the filter mode the filter's state ``x`` (phi, phi', theta, theta') with its
+    accelerations, the trajectory's yaw in both; never NaN."""
+    gains, (position, velocity, ref, yaw) = _position_split(params, inputs)
+    if params[7] == POSITION_FLATNESS:
+        return flatness.references(*gains, position, velocity, ref, yaw)
+    thrust, *commands = flatness.tilt_commands(*gains, position, velocity, ref, yaw[0])
+    rates = flatness.filter_rates(x, commands, params[8], params[9])
+    out = (thrust, x[0], x[2], yaw[0], x[1], x[3], yaw[1], rates[1], rates[3], yaw[2])
+    return tuple(v if isfinite(v) else 0.0 for v in out)
+
+
+def position_loop_step(params, inputs, x, t, step, internal_step):
+    """The command filter's state after [t, t + step], the command held: RK4 in
+    :func:`~astftsmc.integrate.substeps` equal substeps."""
+    gains, (position, velocity, ref, yaw) = _position_split(params, inputs)
+    _, *commands = flatness.tilt_commands(*gains, position, velocity, ref, yaw[0])
+    omega, zeta = params[8], params[9]
+
+    def rates(tau, x):
+        return flatness.filter_rates(x, commands, omega, zeta)
+    n = substeps(step, internal_step)
+    for k in range(n):
+        x = rk4_step(rates, t + k * step / n, x, step / n)
+    return x
+
+
 # -- signals -----------------------------------------------------------------------------
 
 def disturbance_outputs(t, profiles):
@@ -297,6 +348,9 @@ class PythonKernels:
     multirotor_step = staticmethod(multirotor_step)
     multirotor_outputs = staticmethod(multirotor_outputs)
     mixer_outputs = staticmethod(mixer_outputs)
+    position_loop_start = staticmethod(position_loop_start)
+    position_loop_outputs = staticmethod(position_loop_outputs)
+    position_loop_step = staticmethod(position_loop_step)
     disturbance_outputs = staticmethod(disturbance_outputs)
     reference_outputs = staticmethod(reference_outputs)
 
@@ -306,7 +360,8 @@ PYTHON = PythonKernels()
 __all__ = ["D2_HOLD", "KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
            "controller_outputs", "controller_step", "disturbance_outputs",
            "input_ramp", "law_parameters", "mixer_outputs", "multirotor_outputs",
-           "multirotor_step",
+           "multirotor_step", "position_loop_outputs", "position_loop_start",
+           "position_loop_step",
            "plant_outputs", "plant_step",
            "quaternion_outputs", "quaternion_step", "reference_outputs",
            "unwrapped_angles"]
@@ -367,6 +422,12 @@ def self_check_calls(n=8, seed=1):
         command = (weight * rnd.uniform(-0.1, 1.5),) + tuple(
             weight * v for v in values(3, 0.02 if k < len(mixers) else 0.5))
         calls.append(("mixer_outputs", (table, command)))
+        loop = (rnd.uniform(0.03, 1.0),) + tuple(rnd.uniform(0.0, 20.0) for _ in range(6)) \
+            + (float(k % 2), rnd.uniform(5.0, 30.0), rnd.uniform(0.5, 1.5))
+        flat = values(24, 1.5)
+        calls.append(("position_loop_start", (loop, flat)))
+        calls.append(("position_loop_outputs", (loop, flat, values(4) if k % 2 else None)))
+        calls.append(("position_loop_step", (loop, flat, values(4), 0.01, 1e-3, 3e-4)))
         t = rnd.uniform(0.0, 2.0)
         calls.append(("disturbance_outputs", (t, profiles)))
         calls.append(("reference_outputs", (t, harmonics)))
