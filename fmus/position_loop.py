@@ -17,10 +17,11 @@ RotorPy's SE3Control position gains (rotorpy/controllers/quadrotor_control.py).
 """
 
 from math import isfinite
+from operator import itemgetter
 
 from astftsmc import flatness
 from astftsmc.fmu_support import DeclaredSlave
-from astftsmc.integrate import rk4_step, substeps
+from astftsmc.step_kernels import POSITION_FILTER, POSITION_FLATNESS, PYTHON
 from astftsmc.trajectories import OUTPUTS as FLAT
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import String
@@ -36,6 +37,8 @@ _DEPENDS = {"thrust": _POSITION,
             "ddphi_ref": _POSITION + FLAT[9:15] + ("yaw_ref", "dyaw_ref", "ddyaw_ref"),
             "psi_ref": ("yaw_ref",), "dpsi_ref": ("dyaw_ref",),
             "ddpsi_ref": ("ddyaw_ref",)}
+#: the 24 inputs in the kernels' order, in one call
+_INPUT_VALUES = itemgetter(*(STATE + FLAT))
 _UNITS = ("N", "rad", "rad", "rad", "rad/s", "rad/s", "rad/s", "rad/s2", "rad/s2",
           "rad/s2")
 
@@ -65,6 +68,7 @@ class PositionLoop(DeclaredSlave):
         self.parameter("filter_zeta", 1.0, "command filter's damping ratio", "1")
         self.parameter("internal_step", 1e-3, "longest RK4 step of the command filter "
                        "inside a communication step", "s")
+        self.declare_kernel()
         units = dict(zip(STATE, ("m",) * 3 + ("m/s",) * 3))
         for name in STATE:
             self.declare(name, "input", f"measured {name} (world)", units[name],
@@ -79,6 +83,7 @@ class PositionLoop(DeclaredSlave):
                          f"attitude reference {name}", _UNITS[i],
                          depends_on=_depends(name), vector_index=i)
         self._filter = None      # (phi, phi', theta, theta') in the filter mode
+        self._params = None      # the kernels' flat parameters
         self._ready = False      # initialization ended
         self._outputs = None
 
@@ -87,32 +92,28 @@ class PositionLoop(DeclaredSlave):
         return (mass, tuple(getattr(self, f"kp_{a}") for a in "xyz"),
                 tuple(getattr(self, f"kd_{a}") for a in "xyz"))
 
-    def _inputs(self):
-        get = self.__dict__.__getitem__
-        return (tuple(map(get, STATE[:3])), tuple(map(get, STATE[3:])),
-                tuple(map(get, FLAT[:15])), tuple(map(get, FLAT[15:])))
-
-    def _commands(self):
-        position, velocity, ref, yaw = self._inputs()
-        return flatness.tilt_commands(*self._gains(), position, velocity, ref, yaw[0])
+    def _parameters(self):
+        """The kernels' flat parameters (step_kernels.position_loop_outputs); fixed
+        once initialization ends."""
+        if self._params is None or not self._ready:
+            mass, kp, kd = self._gains()
+            mode = POSITION_FILTER if self.derivatives == "filter" else POSITION_FLATNESS
+            self._params = tuple(float(v) for v in (
+                mass, *kp, *kd, mode, self.filter_omega, self.filter_zeta))
+        return self._params
 
     def output_vector(self):
+        """The ten outputs, one kernel call."""
         if self._outputs is None:
-            outputs = self._compute()
+            params, inputs = self._parameters(), _INPUT_VALUES(self.__dict__)
+            x = self._filter
+            if x is None and params[7] == POSITION_FILTER:   # initialization
+                x = PYTHON.position_loop_start(params, inputs)
+            outputs = self.kernels.position_loop_outputs(params, inputs, x)
             if not self._ready:
                 return outputs
             self._outputs = outputs
         return self._outputs
-
-    def _compute(self):
-        position, velocity, ref, yaw = self._inputs()
-        if self.derivatives != "filter":
-            return flatness.references(*self._gains(), position, velocity, ref, yaw)
-        thrust, *commands = self._commands()
-        x = self._filter or (commands[0], 0.0, commands[1], 0.0)
-        rates = flatness.filter_rates(x, commands, self.filter_omega, self.filter_zeta)
-        out = (thrust, x[0], x[2], yaw[0], x[1], x[3], yaw[1], rates[1], rates[3], yaw[2])
-        return tuple(v if isfinite(v) else 0.0 for v in out)
 
     def inputs_changed(self):
         self._outputs = None
@@ -127,23 +128,21 @@ class PositionLoop(DeclaredSlave):
             value = getattr(self, name)
             if not (isfinite(value) and value > 0):
                 reasons.append(f"{name}={value!r} must be positive")
+        reasons += self.kernel_problems()
         if reasons:
             self.refuse(reasons)
-        if self.derivatives == "filter":
-            _, phi, theta = self._commands()
-            self._filter = (phi, 0.0, theta, 0.0)
         self._ready = True
+        self._params = None
+        params = self._parameters()
+        if params[7] == POSITION_FILTER:
+            self._filter = PYTHON.position_loop_start(params, _INPUT_VALUES(self.__dict__))
         self._outputs = None
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
         if self._filter is not None:
-            _, *commands = self._commands()
-            omega, zeta = self.filter_omega, self.filter_zeta
-            rates = lambda t, x: flatness.filter_rates(x, commands, omega, zeta)  # noqa
-            n = substeps(step_size, self.internal_step)
-            x = self._filter
-            for k in range(n):
-                x = rk4_step(rates, current_time + k * step_size / n, x, step_size / n)
-            self._filter = x
+            self._filter = self.kernels.position_loop_step(
+                self._params, _INPUT_VALUES(self.__dict__), self._filter, current_time,
+                step_size, self.internal_step)
             self._outputs = None
         return True
