@@ -273,6 +273,38 @@ def test_mixer_kernels_agree_on_random_commands(C):
                          C.mixer_outputs(table, command), ("mixer_outputs", name, k))
 
 
+def test_position_loop_kernels_agree_on_random_states(C):
+    """Both modes: flatness references (also a thrust that is not upward: free fall
+    and f_x = f_z = 0), the command filter's start, outputs and RK4 step."""
+    rng = np.random.default_rng(21)
+    for k in range(N_RANDOM):
+        params = (float(rng.uniform(0.03, 1.0)), *map(float, rng.uniform(0, 20, 6)),
+                  float(k % 2), float(rng.uniform(5, 30)), float(rng.uniform(0.5, 1.5)))
+        inputs = [float(v) for v in rng.normal(0.0, 2.0, 24)]
+        if k % 5 == 0:        # the loop asks for -g (free fall), or for a sideways
+            inputs[:21] = [0.0] * 21            # thrust: f_x = f_z = 0
+            inputs[14] = -9.81                  # az_ref
+            inputs[13] = 0.0 if k % 10 == 0 else 3.0    # ay_ref
+            inputs[21] = 0.0                    # yaw
+        inputs = tuple(inputs)    # as the FMU passes them
+        x = tuple(float(v) for v in rng.normal(0.0, 0.5, 4))
+        step = (1e-3, 1e-2)[k % 2]
+        for name, args in (("position_loop_start", (params, inputs)),
+                           ("position_loop_outputs", (params, inputs, x)),
+                           ("position_loop_step", (params, inputs, x, 0.1, step, 3e-4))):
+            assert_agree(getattr(P, name)(*args), getattr(C, name)(*args), (name, k))
+
+
+def test_position_loop_fmu_filter_mode_compiled_and_python(fmu_paths):
+    """The PositionLoop FMU in its filter mode (state, RK4), 100 steps both ways."""
+    compiled_rows, messages = run_fmu(fmu_paths["PositionLoop"], {"derivatives": "filter"})
+    python_rows, _ = run_fmu(fmu_paths["PositionLoop"], {"derivatives": "filter",
+                                                        "kernel": "python"})
+    assert _fallbacks(messages) == []
+    assert np.ptp(compiled_rows, axis=0).max() > 0, "the run must move"
+    np.testing.assert_array_equal(compiled_rows, python_rows)
+
+
 def test_signal_kernels_agree(C):
     """Disturbance profiles with every term (step, schedule, noise of several seeds,
     negative ones included) and harmonic references, at random times (negative ones,
@@ -426,7 +458,7 @@ def run_fmu(path, values, steps=100, h=1e-3, unzip_dir=None):
 
 KERNEL_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "ASTSMC", "ASTNTSMC", "CascadedPID",
                  "Disturbance", "AttitudeReference", "QuaternionAttitude",
-                 "Multirotor", "Mixer")
+                 "Multirotor", "Mixer", "PositionLoop")
 
 
 def _fallbacks(messages):
