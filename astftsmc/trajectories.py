@@ -239,6 +239,47 @@ class MinSnap:
             + tuple(_evaluate(c[3][i], k, tau, dt) for k in range(3))
 
 
+# -- one flat table per trajectory, the kernels' form --------------------------------
+
+#: the kinds, numbered in the first entry of a table (csrc/trajectories.c)
+HOVER, STEP, CIRCLE, LISSAJOUS, MINSNAP = range(5)
+
+
+def table(kind, *args):
+    """The flat tuple of floats of a trajectory (step_kernels.trajectory_outputs):
+    the kind's number, then its arguments as :func:`hover` .. :func:`lissajous` take
+    them (``MINSNAP``: a :class:`MinSnap`; its segment count, start times,
+    durations, then per axis x, y, z, yaw and segment the 8 coefficients)."""
+    if kind == MINSNAP:
+        traj, = args
+        flat = [float(len(traj.durations)), *traj.starts, *traj.durations]
+        flat += [v for axis in traj.coefficients for segment in axis for v in segment]
+        return (float(MINSNAP), *map(float, flat))
+    flat = [v for a in args for v in (a if isinstance(a, (tuple, list)) else (a,))]
+    return (float(kind), *map(float, flat))
+
+
+def from_table(values):
+    """The trajectory function of a :func:`table`."""
+    kind, rest = int(values[0]), values[1:]
+    if kind == HOVER:
+        return hover(rest[:3], rest[3])
+    if kind == STEP:
+        return step(rest[:3], rest[3:6], rest[6], rest[7])
+    if kind == CIRCLE:
+        return circle(rest[:3], rest[3:6], rest[6:9], rest[9])
+    if kind == LISSAJOUS:
+        return lissajous(*rest[:9])
+    m = int(rest[0])
+    traj = MinSnap.__new__(MinSnap)
+    traj.starts, traj.durations = list(rest[1:m + 2]), list(rest[m + 2:2 * m + 2])
+    c = rest[2 * m + 2:]
+    n = DEGREE + 1
+    traj.coefficients = [[list(c[n * (m * a + i):n * (m * a + i + 1)]) for i in range(m)]
+                         for a in range(4)]
+    return traj
+
+
 def _evaluate(c, k, tau, dt):
     """d^k x/dt^k at tau, x = sum c_j tau^j (Horner)."""
     value = 0.0
