@@ -21,7 +21,7 @@ CSRC = Path(__file__).resolve().parent / "csrc"
 #: Every source, in the order compiled (the header first: it is hashed, not compiled).
 SOURCES = ("astftsmc_kernels.h", "sig.c", "integrate.c", "dynamics.c", "observer.c",
            "control.c", "baselines.c", "rigid_body.c", "signals.c", "step_kernels.c",
-           "multirotor.c", "mixer.c", "flatness.c")
+           "multirotor.c", "mixer.c", "flatness.c", "trajectories.c")
 #: Contraction (fma) and fast-math would change the rounding: without them the C
 #: kernels repeat the Python kernels' operations exactly.
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -149,6 +149,7 @@ _API = {
     "astftsmc_position_loop_start_io": (None, (_IO,)),
     "astftsmc_position_loop_outputs_io": (None, (_IO,)),
     "astftsmc_position_loop_step_io": (None, (_IO,)),
+    "astftsmc_trajectory_outputs_io": (None, None),      # a table of any length
     "astftsmc_disturbance_outputs_io": (None, (_PROFILES, _IO)),
     "astftsmc_reference_outputs_io": (None, (_HARMONICS, _IO)),
     "astftsmc_controller_step": (None, None),
@@ -163,6 +164,7 @@ _API = {
     "astftsmc_position_loop_start": (None, None),
     "astftsmc_position_loop_outputs": (None, None),
     "astftsmc_position_loop_step": (None, None),
+    "astftsmc_trajectory_outputs": (None, None),
     "astftsmc_disturbance_outputs": (None, None),
     "astftsmc_reference_outputs": (None, None),
 }
@@ -228,6 +230,7 @@ class CompiledKernels:
         self._harmonics_array, self._harmonics_of = _HARMONICS(), None
         self._mr_params_array, self._mr_params_of = _MR_PARAMS(), None
         self._mixer_array, self._mixer_of = _MIXER(), None
+        self._trajectory_array, self._trajectory_of = None, None
         self._state_size = {law: lib.astftsmc_law_state_size(law) for law in range(4)}
         self._parameter_count = {law: lib.astftsmc_law_parameter_count(law)
                                  for law in range(4)}
@@ -241,7 +244,7 @@ class CompiledKernels:
         self._u_held_in = _S("4d")
         self._d4, self._d5 = _S("4d"), _S("5d")
         self._loop_in, self._loop_step_in = _S("34d"), _S("41d")
-        self._d10 = _S("10d")
+        self._d10, self._d18 = _S("10d"), _S("18d")
         self._plant_in, self._x6 = _S("22d"), _S("6d")
         self._quat_in, self._quat_out, self._quat_outputs_in = \
             _S("24d"), _S("10d"), _S("10d")
@@ -263,6 +266,7 @@ class CompiledKernels:
         self._position_start = fast.astftsmc_position_loop_start_io
         self._position_outputs = fast.astftsmc_position_loop_outputs_io
         self._position_step = fast.astftsmc_position_loop_step_io
+        self._trajectory_outputs = fast.astftsmc_trajectory_outputs_io
         self._disturbance_outputs = fast.astftsmc_disturbance_outputs_io
         self._reference_outputs = fast.astftsmc_reference_outputs_io
 
@@ -391,6 +395,15 @@ class CompiledKernels:
                                      internal_step)
         self._position_step(io)
         return self._d4.unpack_from(io, 0)
+
+    def trajectory_outputs(self, table, t):
+        if table is not self._trajectory_of:
+            self._trajectory_array = (ctypes.c_double * len(table))(*table)
+            self._trajectory_of = table
+        io = self._io
+        io[0] = t
+        self._trajectory_outputs(self._trajectory_array, io)
+        return self._d18.unpack_from(io, 0)
 
     def disturbance_outputs(self, t, profiles):
         if profiles is not self._profiles_of:

@@ -18,7 +18,7 @@ kernels read.
 from functools import lru_cache
 from math import cos, isfinite, pi
 
-from . import flatness
+from . import flatness, trajectories
 from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
                         astsmc_law, pid_law)
 from .control import OBSERVER_TORQUES, ASTFTSMCGains, astftsmc_law, held_torque_rates
@@ -319,6 +319,19 @@ def position_loop_step(params, inputs, x, t, step, internal_step):
     return x
 
 
+# -- the vehicle's trajectory -------------------------------------------------------------
+
+@lru_cache(maxsize=64)
+def _trajectory_of(table):
+    return trajectories.from_table(table)
+
+
+def trajectory_outputs(table, t):
+    """The Trajectory FMU's 18 outputs (trajectories.OUTPUTS) at t of the trajectory
+    ``table`` (:func:`astftsmc.trajectories.table`)."""
+    return tuple(_trajectory_of(table)(t))
+
+
 # -- signals -----------------------------------------------------------------------------
 
 def disturbance_outputs(t, profiles):
@@ -351,6 +364,7 @@ class PythonKernels:
     position_loop_start = staticmethod(position_loop_start)
     position_loop_outputs = staticmethod(position_loop_outputs)
     position_loop_step = staticmethod(position_loop_step)
+    trajectory_outputs = staticmethod(trajectory_outputs)
     disturbance_outputs = staticmethod(disturbance_outputs)
     reference_outputs = staticmethod(reference_outputs)
 
@@ -361,7 +375,7 @@ __all__ = ["D2_HOLD", "KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDU
            "controller_outputs", "controller_step", "disturbance_outputs",
            "input_ramp", "law_parameters", "mixer_outputs", "multirotor_outputs",
            "multirotor_step", "position_loop_outputs", "position_loop_start",
-           "position_loop_step",
+           "position_loop_step", "trajectory_outputs",
            "plant_outputs", "plant_step",
            "quaternion_outputs", "quaternion_step", "reference_outputs",
            "unwrapped_angles"]
@@ -392,6 +406,13 @@ def self_check_calls(n=8, seed=1):
     def values(k, scale=0.5):
         return tuple(rnd.uniform(-scale, scale) for _ in range(k))
 
+    T = trajectories
+    paths = (T.table(T.HOVER, values(3), 0.3),
+             T.table(T.STEP, values(3), values(3), 1.0, 0.2),
+             T.table(T.CIRCLE, values(3), values(3), values(3), 0.1),
+             T.table(T.LISSAJOUS, *values(9)),
+             T.table(T.MINSNAP, T.MinSnap(T.parse_waypoints(
+                 "0 0 0 0; 1 0 0.25 0.5; 1 1 0.5 1; 0 1 1 0; 0 2 1.25 -1"))))
     profiles = tuple(DisturbanceProfile(*values(4), step_time=0.5, step_height=0.1,
                                         schedule=((1.0, 0.2),), noise_std=0.01,
                                         noise_seed=i) for i in range(6))
@@ -428,6 +449,8 @@ def self_check_calls(n=8, seed=1):
         calls.append(("position_loop_start", (loop, flat)))
         calls.append(("position_loop_outputs", (loop, flat, values(4) if k % 2 else None)))
         calls.append(("position_loop_step", (loop, flat, values(4), 0.01, 1e-3, 3e-4)))
+        for path in paths:
+            calls.append(("trajectory_outputs", (path, rnd.uniform(-1.0, 12.0))))
         t = rnd.uniform(0.0, 2.0)
         calls.append(("disturbance_outputs", (t, profiles)))
         calls.append(("reference_outputs", (t, harmonics)))

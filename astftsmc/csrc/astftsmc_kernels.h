@@ -190,7 +190,8 @@ void astf_harmonic(double t, const double h[4], double out[3]);
  * angles in, the new ones out */
 void astf_unwrapped_angles(const double q[4], double angles[3]);
 
-/* step_kernels.c, multirotor.c, mixer.c and flatness.c: the exported API */
+/* step_kernels.c, multirotor.c, mixer.c, flatness.c, trajectories.c: the exported
+ * API */
 ASTFTSMC_API int astftsmc_kernels_abi_version(void);
 ASTFTSMC_API const char *astftsmc_kernels_source_hash(void);
 ASTFTSMC_API int astftsmc_law_state_size(int law);
@@ -233,6 +234,8 @@ ASTFTSMC_API void astftsmc_position_loop_step(const double *params,
                                               const double inputs[24], double x[4],
                                               double t, double step,
                                               double internal_step);
+ASTFTSMC_API void astftsmc_trajectory_outputs(const double *table, double t,
+                                              double out[18]);
 ASTFTSMC_API void astftsmc_disturbance_outputs(double t, const double *profiles,
                                                double out[6]);
 ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12],
@@ -261,6 +264,8 @@ ASTFTSMC_API void astftsmc_reference_outputs(double t, const double harmonics[12
  *                              (table: ASTF_MIXER_TABLE doubles)
  *   position_loop_*_io:    in  params[10], inputs[24], x[4], t, step, internal_step
  *                              out start: x[4], outputs: [10], step: x[4] at 0
+ *   trajectory_outputs_io: in  t                        out [18] at 0
+ *                              (table: trajectories.table, any length)
  *   disturbance_outputs_io: in t                        out [6] at 1
  *   reference_outputs_io:  in  t                        out [9] at 1
  * ``params`` has at most ASTFTSMC_MAX_PARAMETERS entries; ``profiles`` 6 x
@@ -280,6 +285,7 @@ ASTFTSMC_API void astftsmc_mixer_outputs_io(const double *table, double *io);
 ASTFTSMC_API void astftsmc_position_loop_start_io(double *io);
 ASTFTSMC_API void astftsmc_position_loop_outputs_io(double *io);
 ASTFTSMC_API void astftsmc_position_loop_step_io(double *io);
+ASTFTSMC_API void astftsmc_trajectory_outputs_io(const double *table, double *io);
 ASTFTSMC_API void astftsmc_disturbance_outputs_io(const double *profiles, double *io);
 ASTFTSMC_API void astftsmc_reference_outputs_io(const double *harmonics, double *io);
 
