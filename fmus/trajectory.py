@@ -17,6 +17,7 @@ from math import isfinite, pi
 
 from astftsmc import trajectories
 from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.step_kernels import PYTHON
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import String
 
@@ -28,6 +29,8 @@ _LISSAJOUS = (("A", 1.0, "amplitude on x", "m"), ("B", 1.0, "amplitude on y", "m
               ("b", 1.0, "angular frequency on y", "rad/s"),
               ("delta", 0.0, "phase of x", "rad"), ("x_offset", 0.0, "x offset", "m"),
               ("y_offset", 0.0, "y offset", "m"), ("height", 0.0, "constant z", "m"))
+_T = trajectories
+_table = trajectories.table
 _DESCRIPTIONS = ("reference position", "reference velocity", "reference acceleration",
                  "reference jerk", "reference snap")
 
@@ -62,6 +65,7 @@ class Trajectory(DeclaredSlave):
                        "segment's middle", "rad/s")
         self._vector("minsnap_v", "_start", (0.0, 0.0, 0.0), "start velocity {}", "m/s")
         self._vector("minsnap_v", "_end", (0.0, 0.0, 0.0), "end velocity {}", "m/s")
+        self.declare_kernel()
         for i, name in enumerate(trajectories.OUTPUTS):
             if i < 15:
                 unit = trajectories.ORDERS[i // 3][2]
@@ -72,9 +76,9 @@ class Trajectory(DeclaredSlave):
                 text = f"reference {text}"
             self.declare(name, "output", text, unit, vector_index=i)
         self._time = 0.0
-        self._function = None    # fixed at the end of initialization
+        self._table = None       # fixed at the end of initialization
         self._outputs = None     # (time, output_vector() at that time)
-        self._draft = None       # (parameter values, their function) before that
+        self._draft = None       # (parameter values, their table) before that
 
     def _vector(self, prefix, suffix, values, text, unit):
         for axis, value in zip("xyz", values):
@@ -84,7 +88,7 @@ class Trajectory(DeclaredSlave):
         return tuple(getattr(self, f"{prefix}{axis}{suffix}") for axis in "xyz")
 
     def _build(self):
-        """(the trajectory function, or None, and why not)."""
+        """(the trajectory's table (trajectories.table), or None, and why not)."""
         if self.kind not in KINDS:
             return None, [f"kind={self.kind!r} must be one of " + ", ".join(
                 repr(k) for k in KINDS)]
@@ -94,17 +98,17 @@ class Trajectory(DeclaredSlave):
         if bad:
             return None, bad
         if self.kind == "hover":
-            return trajectories.hover(self._triple("hover_"), self.yaw), []
+            return _table(_T.HOVER, self._triple("hover_"), self.yaw), []
         if self.kind == "step":
-            return trajectories.step(self._triple("step_", "0"), self._triple("step_", "1"),
-                                     self.step_time, self.yaw), []
+            return _table(_T.STEP, self._triple("step_", "0"), self._triple("step_", "1"),
+                          self.step_time, self.yaw), []
         if self.kind == "circle":
-            return trajectories.circle(self._triple("circle_center_"),
-                                       self._triple("circle_radius_"),
-                                       self._triple("circle_freq_"), self.yaw), []
+            return _table(_T.CIRCLE, self._triple("circle_center_"),
+                          self._triple("circle_radius_"), self._triple("circle_freq_"),
+                          self.yaw), []
         if self.kind == "lissajous":
-            return trajectories.lissajous(*(getattr(self, f"lissajous_{n}")
-                                            for n, *_ in _LISSAJOUS), self.yaw), []
+            return _table(_T.LISSAJOUS, *(getattr(self, f"lissajous_{n}")
+                                          for n, *_ in _LISSAJOUS), self.yaw), []
         return self._minsnap()
 
     def _minsnap(self):
@@ -116,34 +120,38 @@ class Trajectory(DeclaredSlave):
         if reasons:
             return None, reasons
         try:
-            return trajectories.MinSnap(
+            return _table(_T.MINSNAP, trajectories.MinSnap(
                 points, self.minsnap_v_avg, self.minsnap_v_max, self.minsnap_yaw_rate_max,
-                self._triple("minsnap_v", "_start"), self._triple("minsnap_v", "_end")), []
+                self._triple("minsnap_v", "_start"), self._triple("minsnap_v", "_end"))), []
         except ValueError as e:
             return None, [f"waypoints={self.waypoints!r}: no minimum-snap solution ({e})"]
 
     def output_vector(self):
-        """The 18 outputs at the current time (trajectories.OUTPUTS' order)."""
-        if self._function is None:      # initialization: the parameters as set
+        """The 18 outputs at the current time (trajectories.OUTPUTS' order), one
+        kernel call (step_kernels.trajectory_outputs)."""
+        if self._table is None:         # initialization: the parameters as set
             key = tuple(v.getter() for v in self.vars.values()
                         if v.causality.name == "parameter")
             if self._draft is None or self._draft[0] != key:   # a min-snap takes ms
                 self._draft = (key, self._build()[0])
-            function = self._draft[1]
-            return function(self._time) if function else (0.0,) * 18
+            table = self._draft[1]
+            return PYTHON.trajectory_outputs(table, self._time) if table else (0.0,) * 18
         if self._outputs is None or self._outputs[0] != self._time:
-            self._outputs = (self._time, self._function(self._time))
+            self._outputs = (self._time,
+                             self.kernels.trajectory_outputs(self._table, self._time))
         return self._outputs[1]
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._time = start_time
 
     def exit_initialization_mode(self):
-        function, reasons = self._build()
+        table, reasons = self._build()
+        reasons = reasons + self.kernel_problems()
         if reasons:
             self.refuse(reasons)
-        self._function = function
+        self._table = table
         self._outputs = None
+        self.choose_kernels()
 
     def do_step(self, current_time, step_size):
         self._time = current_time + step_size
