@@ -305,6 +305,41 @@ def test_position_loop_fmu_filter_mode_compiled_and_python(fmu_paths):
     np.testing.assert_array_equal(compiled_rows, python_rows)
 
 
+def test_trajectory_kernels_agree(C):
+    """Every kind with random arguments, at random times and at the edges: a step's
+    time, a min-snap's segment boundaries, before its start and after its end."""
+    from astftsmc import trajectories as T
+    rng = np.random.default_rng(22)
+
+    def r(k, scale=2.0):
+        return tuple(float(v) for v in rng.uniform(-scale, scale, k))
+    snap = T.MinSnap(T.parse_waypoints("0 0 0 0; 1 0 0.25 0.5; 1 1 0.5 1; 0 1 1 0; "
+                                       "0 2 1.25 -1; 2 2 1.5 0"), 1.3, 1.0)
+    for k in range(N_RANDOM // 5):
+        tables = (T.table(T.HOVER, r(3), r(1)[0]),
+                  T.table(T.STEP, r(3), r(3), 1.0, r(1)[0]),
+                  T.table(T.CIRCLE, r(3), r(3), r(3, 0.5), r(1)[0]),
+                  T.table(T.LISSAJOUS, *r(9)), T.table(T.MINSNAP, snap))
+        times = list(r(4, 12.0)) + [1.0, -1.0, snap.starts[-1] + 1.0,
+                                    snap.starts[k % len(snap.starts)]]
+        for table in tables:
+            for t in times:
+                assert_agree(P.trajectory_outputs(table, t),
+                             C.trajectory_outputs(table, t), ("trajectory", table[0], t))
+
+
+@pytest.mark.parametrize("kind", ["circle", "lissajous", "minsnap", "step"])
+def test_trajectory_fmu_compiled_and_python(fmu_paths, kind):
+    """The Trajectory FMU: 100 steps of 0.05 s, compiled and Python, bit for bit."""
+    values = {"kind": kind, "step_time": 2.0}
+    compiled_rows, messages = run_fmu(fmu_paths["Trajectory"], values, h=0.05)
+    python_rows, _ = run_fmu(fmu_paths["Trajectory"], {**values, "kernel": "python"},
+                             h=0.05)
+    assert _fallbacks(messages) == []
+    assert np.ptp(compiled_rows, axis=0).max() > 0, "the run must move"
+    np.testing.assert_array_equal(compiled_rows, python_rows)
+
+
 def test_signal_kernels_agree(C):
     """Disturbance profiles with every term (step, schedule, noise of several seeds,
     negative ones included) and harmonic references, at random times (negative ones,
