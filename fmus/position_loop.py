@@ -12,7 +12,9 @@ trajectory's yaw, yaw rate and yaw acceleration in both. The thrust is |F| (the
 norm, not RotorPy's projection on the measured body z: the loop takes no attitude).
 The String parameter ``vehicle`` loads the mass of a set of astftsmc.vehicles.VEHICLES
 (default "hummingbird"), and a mass the host sets overrides it (as the Multirotor's
-constants: astftsmc.fmu_support.DeclaredSlave.declare_vehicle). Default gains:
+constants: astftsmc.fmu_support.DeclaredSlave.declare_vehicle). The outputs and the
+filter's step are one kernel call each, compiled or Python (parameter ``kernel``:
+step_kernels.position_loop_*, csrc/flatness.c). Default gains:
 RotorPy's SE3Control position gains (rotorpy/controllers/quadrotor_control.py).
 """
 

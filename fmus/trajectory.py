@@ -9,7 +9,10 @@ ThreeDCircularTraj: circle_center_*, circle_radius_*, circle_freq_* per axis),
 through ``waypoints``, a String "x y z [yaw]; x y z [yaw]; ...": numbers separated by
 spaces or commas, waypoints by semicolons, yaw (rad) on every waypoint or on none,
 then 0; segment times |p_i+1 - p_i| / minsnap_v_avg). Yaw is the constant ``yaw``
-except for "minsnap". Defaults are RotorPy's (the min-snap waypoints are those of
+except for "minsnap". The trajectory is fixed as a table when initialization ends
+(trajectories.table) and each evaluation is one kernel call, compiled or Python
+(parameter ``kernel``: step_kernels.trajectory_outputs, csrc/trajectories.c).
+Defaults are RotorPy's (the min-snap waypoints are those of
 rotorpy/trajectories/minsnap.py's example).
 """
 
