@@ -90,8 +90,11 @@ PARAMETERS = (tuple(f"rotor_{a}_{i}" for a in "xy" for i in range(1, 5))
               + ("rotor_speed_min", "rotor_speed_max"))
 #: the length of :meth:`Mixer.table` (csrc/mixer.c's ASTF_MIXER_TABLE)
 TABLE = 31
-#: Newton iterations on the yaw moment of a polynomial curve at most (it converges
-#: in 3 to 5 from the quadratic fit's allocation on every vehicle set)
+#: Newton on the yaw moment of a polynomial curve stops when the yaw error is within
+#: this much of the sum of the rotors' |torques| (their rounding), or after
+#: NEWTON_ITERATIONS (a saturated command whose clipped rotors do not move). Measured
+#: over 3000 fitting cf2x_L250 commands: 2 or 3 Newton steps
+NEWTON_TOLERANCE = 1e-15
 NEWTON_ITERATIONS = 12
 
 
@@ -253,15 +256,15 @@ class Mixer:
         for _ in range(NEWTON_ITERATIONS):
             speeds = self._speeds_of_thrusts([v + lam * z for v, z in zip(f, bz)])
             rpm = [w * RPM_PER_RAD_S for w in speeds]
-            error = sum(d_i * _polynomial(self.torque, n) for d_i, n in zip(d, rpm)) - yaw
+            torques = [d_i * _polynomial(self.torque, n) for d_i, n in zip(d, rpm)]
+            error = sum(torques) - yaw
+            if abs(error) <= NEWTON_TOLERANCE * sum(abs(v) for v in torques):
+                break
             slope = sum(d_i * z * (b_q + 2.0 * c_q * n) / (b + 2.0 * c * n)
                         for d_i, z, n in zip(d, bz, rpm))
             if not slope > 0.0:
                 break
-            step = error / slope
-            lam = lam - step
-            if abs(step) <= 1e-15 * abs(lam):
-                break
+            lam = lam - error / slope
         return self._speeds_of_thrusts([v + lam * z for v, z in zip(f, bz)])
 
     def _thrust_range(self, base):

@@ -215,7 +215,7 @@ def test_mixer_fmu_refuses_bad_vehicle_constants(fmu_paths):
 
 #: measured over 500 speed vectors per set in [5 %, 95 %] of the speed range: 1.46e-15
 #: of w_max (hummingbird, paper), 1.38e-15 (crazyflie; the squared speeds' rounding),
-#: 3.7e-16 (cf2x_L250, Newton on the polynomials); 1e-14 allowed (margin 6.8x)
+#: 6.6e-16 (cf2x_L250, Newton on the polynomials); 1e-14 allowed (margin 6.8x)
 VEHICLE_ROUND_TRIP = 1e-14
 #: measured: the hover speeds within 1.3e-16 relative of the closed forms on every
 #: set (margin 3x)

@@ -15,8 +15,8 @@ enum {
 #define MAX2(a, b) ((b) > (a) ? (b) : (a))
 #define MIN2(a, b) ((b) < (a) ? (b) : (a))
 
-/* mixer._BIG and mixer.NEWTON_ITERATIONS */
-static const double big = 1e100;
+/* mixer._BIG, NEWTON_TOLERANCE and NEWTON_ITERATIONS */
+static const double big = 1e100, newton_tolerance = 1e-15;
 enum { NEWTON_ITERATIONS = 12 };
 /* vehicles.RPM_PER_RAD_S */
 static const double rpm_per_rad_s = 60.0 / (2.0 * ASTF_PI);
@@ -65,19 +65,20 @@ static void polynomial_speeds(const double *t, const double f[4], double yaw,
     double b = t[T_THRUST + 1], c = t[T_THRUST + 2], lam = 0.0, g[4], rpm[4];
     int it, i;
     for (it = 0; it < NEWTON_ITERATIONS; it++) {
-        double error = 0.0, slope = 0.0, step;
+        double error = 0.0, slope = 0.0, scale = 0.0, torques[4];
         for (i = 0; i < 4; i++) g[i] = f[i] + lam * bz[i];
         speeds_of_thrusts(t, g, out);
         for (i = 0; i < 4; i++) rpm[i] = out[i] * rpm_per_rad_s;
-        for (i = 0; i < 4; i++) error = error + d[i] * polynomial(q, rpm[i]);
+        for (i = 0; i < 4; i++) torques[i] = d[i] * polynomial(q, rpm[i]);
+        for (i = 0; i < 4; i++) error = error + torques[i];
         error = error - yaw;
+        for (i = 0; i < 4; i++) scale = scale + fabs(torques[i]);
+        if (fabs(error) <= newton_tolerance * scale) break;
         for (i = 0; i < 4; i++)
             slope = slope + d[i] * bz[i] * (q[1] + 2.0 * q[2] * rpm[i])
                 / (b + 2.0 * c * rpm[i]);
         if (!(slope > 0.0)) break;
-        step = error / slope;
-        lam = lam - step;
-        if (fabs(step) <= 1e-15 * fabs(lam)) break;
+        lam = lam - error / slope;
     }
     for (i = 0; i < 4; i++) g[i] = f[i] + lam * bz[i];
     speeds_of_thrusts(t, g, out);
