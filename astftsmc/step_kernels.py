@@ -443,7 +443,8 @@ def self_check_calls(n=8, seed=1):
         command = (weight * rnd.uniform(-0.1, 1.5),) + tuple(
             weight * v for v in values(3, 0.02 if k < len(mixers) else 0.5))
         calls.append(("mixer_outputs", (table, command)))
-        loop = (rnd.uniform(0.03, 1.0),) + tuple(rnd.uniform(0.0, 20.0) for _ in range(6)) \
+        loop = (rnd.uniform(0.03, 1.0),) \
+            + tuple(rnd.uniform(0.0, 20.0) for _ in range(6)) \
             + (float(k % 2), rnd.uniform(5.0, 30.0), rnd.uniform(0.5, 1.5))
         flat = values(24, 1.5)
         calls.append(("position_loop_start", (loop, flat)))

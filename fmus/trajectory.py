@@ -123,9 +123,10 @@ class Trajectory(DeclaredSlave):
         if reasons:
             return None, reasons
         try:
-            return _table(_T.MINSNAP, trajectories.MinSnap(
+            path = trajectories.MinSnap(
                 points, self.minsnap_v_avg, self.minsnap_v_max, self.minsnap_yaw_rate_max,
-                self._triple("minsnap_v", "_start"), self._triple("minsnap_v", "_end"))), []
+                self._triple("minsnap_v", "_start"), self._triple("minsnap_v", "_end"))
+            return _table(_T.MINSNAP, path), []
         except ValueError as e:
             return None, [f"waypoints={self.waypoints!r}: no minimum-snap solution ({e})"]
 
