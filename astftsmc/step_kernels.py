@@ -16,13 +16,15 @@ kernels read.
 """
 
 from functools import lru_cache
-from math import cos, pi
+from math import cos, isfinite, pi
 
+from . import flatness, trajectories
 from .baselines import (ASTNTSMCGains, ASTSMCGains, PIDGains, astntsmc_law,
                         astsmc_law, pid_law)
 from .control import OBSERVER_TORQUES, ASTFTSMCGains, astftsmc_law, held_torque_rates
 from .dynamics import body_rates, plant_rates
 from .integrate import rk4_step, substeps
+from .mixer import Mixer
 from .multirotor import P as MULTIROTOR, clipped, multirotor_outputs, multirotor_rates
 from .rigid_body import euler_from_quaternion, euler_rates, normalized, rigid_body_rates
 from .signals import DisturbanceProfile, SCHEDULE_POINTS, disturbance, harmonic
@@ -252,6 +254,84 @@ def multirotor_step(x, angles, cmd, wind, d2, params, step, internal_step):
     return x, unwrapped_angles((q[3], q[0], q[1], q[2]), angles)
 
 
+# -- the vehicle's mixer ------------------------------------------------------------------
+
+@lru_cache(maxsize=64)
+def _mixer_of(table):
+    return Mixer.from_table(table)
+
+
+def mixer_outputs(table, command):
+    """(rotor_speed_cmd_1..4, saturation) of the Mixer FMU: astftsmc.mixer.Mixer's
+    allocation of ``command`` (thrust, u_phi, u_theta, u_psi) by the allocation
+    ``table`` (:meth:`astftsmc.mixer.Mixer.table`)."""
+    speeds, saturation, _ = _mixer_of(table).allocate(*command)
+    return (*speeds, saturation)
+
+
+# -- the vehicle's position loop ----------------------------------------------------------
+
+#: PositionLoop ``derivatives`` modes, numbered as the C kernels know them
+POSITION_FLATNESS, POSITION_FILTER = 0, 1
+#: the loop's flat parameters: mass, kp_x..z, kd_x..z, mode, filter_omega, filter_zeta
+POSITION_PARAMETERS = 10
+
+
+def _position_split(params, inputs):
+    """(mass, kp, kd), (position, velocity, the 15 flat references, yaw, yaw',
+    yaw'') of the flat parameters and the 24 inputs (x .. vz, trajectories.OUTPUTS)."""
+    return ((params[0], params[1:4], params[4:7]),
+            (inputs[:3], inputs[3:6], inputs[6:21], inputs[21:24]))
+
+
+def position_loop_start(params, inputs):
+    """The command filter's start, at rest on the command: (phi, 0, theta, 0)."""
+    gains, (position, velocity, ref, yaw) = _position_split(params, inputs)
+    _, phi, theta = flatness.tilt_commands(*gains, position, velocity, ref, yaw[0])
+    return (phi, 0.0, theta, 0.0)
+
+
+def position_loop_outputs(params, inputs, x):
+    """The PositionLoop's 10 outputs (flatness.OUTPUTS): the flatness references, or
+    in the filter mode the filter's state ``x`` (phi, phi', theta, theta') with its
+    accelerations, the trajectory's yaw in both; never NaN."""
+    gains, (position, velocity, ref, yaw) = _position_split(params, inputs)
+    if params[7] == POSITION_FLATNESS:
+        return flatness.references(*gains, position, velocity, ref, yaw)
+    thrust, *commands = flatness.tilt_commands(*gains, position, velocity, ref, yaw[0])
+    rates = flatness.filter_rates(x, commands, params[8], params[9])
+    out = (thrust, x[0], x[2], yaw[0], x[1], x[3], yaw[1], rates[1], rates[3], yaw[2])
+    return tuple(v if isfinite(v) else 0.0 for v in out)
+
+
+def position_loop_step(params, inputs, x, t, step, internal_step):
+    """The command filter's state after [t, t + step], the command held: RK4 in
+    :func:`~astftsmc.integrate.substeps` equal substeps."""
+    gains, (position, velocity, ref, yaw) = _position_split(params, inputs)
+    _, *commands = flatness.tilt_commands(*gains, position, velocity, ref, yaw[0])
+    omega, zeta = params[8], params[9]
+
+    def rates(tau, x):
+        return flatness.filter_rates(x, commands, omega, zeta)
+    n = substeps(step, internal_step)
+    for k in range(n):
+        x = rk4_step(rates, t + k * step / n, x, step / n)
+    return x
+
+
+# -- the vehicle's trajectory -------------------------------------------------------------
+
+@lru_cache(maxsize=64)
+def _trajectory_of(table):
+    return trajectories.from_table(table)
+
+
+def trajectory_outputs(table, t):
+    """The Trajectory FMU's 18 outputs (trajectories.OUTPUTS) at t of the trajectory
+    ``table`` (:func:`astftsmc.trajectories.table`)."""
+    return tuple(_trajectory_of(table)(t))
+
+
 # -- signals -----------------------------------------------------------------------------
 
 def disturbance_outputs(t, profiles):
@@ -280,6 +360,11 @@ class PythonKernels:
     quaternion_outputs = staticmethod(quaternion_outputs)
     multirotor_step = staticmethod(multirotor_step)
     multirotor_outputs = staticmethod(multirotor_outputs)
+    mixer_outputs = staticmethod(mixer_outputs)
+    position_loop_start = staticmethod(position_loop_start)
+    position_loop_outputs = staticmethod(position_loop_outputs)
+    position_loop_step = staticmethod(position_loop_step)
+    trajectory_outputs = staticmethod(trajectory_outputs)
     disturbance_outputs = staticmethod(disturbance_outputs)
     reference_outputs = staticmethod(reference_outputs)
 
@@ -288,7 +373,9 @@ PYTHON = PythonKernels()
 
 __all__ = ["D2_HOLD", "KERNELS", "LAWS", "PYTHON", "DisturbanceProfile", "SCHEDULE_POINTS",
            "controller_outputs", "controller_step", "disturbance_outputs",
-           "input_ramp", "law_parameters", "multirotor_outputs", "multirotor_step",
+           "input_ramp", "law_parameters", "mixer_outputs", "multirotor_outputs",
+           "multirotor_step", "position_loop_outputs", "position_loop_start",
+           "position_loop_step", "trajectory_outputs",
            "plant_outputs", "plant_step",
            "quaternion_outputs", "quaternion_step", "reference_outputs",
            "unwrapped_angles"]
@@ -301,11 +388,14 @@ def self_check_calls(n=8, seed=1):
     reference (a changed equation on one side only) is never shipped."""
     import random
     from .paper import ASTSMC_ROBUSTNESS, CASE2, astntsmc_settings, pid_settings
+    from .mixer import arguments as mixer_arguments
     from .multirotor import parameter_vector, vehicle_values
     from .vehicles import VEHICLES
     rnd = random.Random(seed)
     J = CASE2.J_controller
     multirotor_vehicles = [parameter_vector(vehicle_values(v)) for v in VEHICLES]
+    mixers = [(Mixer(*mixer_arguments(vehicle_values(v))).table(),
+               VEHICLES[v]["mass"] * 9.81) for v in VEHICLES]
     laws = ((ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True)),
             (ASTFTSMC_LAW, law_parameters(ASTFTSMC_LAW, CASE2.gains, J, True,
                                           "applied")),
@@ -316,6 +406,13 @@ def self_check_calls(n=8, seed=1):
     def values(k, scale=0.5):
         return tuple(rnd.uniform(-scale, scale) for _ in range(k))
 
+    T = trajectories
+    paths = (T.table(T.HOVER, values(3), 0.3),
+             T.table(T.STEP, values(3), values(3), 1.0, 0.2),
+             T.table(T.CIRCLE, values(3), values(3), values(3), 0.1),
+             T.table(T.LISSAJOUS, *values(9)),
+             T.table(T.MINSNAP, T.MinSnap(T.parse_waypoints(
+                 "0 0 0 0; 1 0 0.25 0.5; 1 1 0.5 1; 0 1 1 0; 0 2 1.25 -1"))))
     profiles = tuple(DisturbanceProfile(*values(4), step_time=0.5, step_height=0.1,
                                         schedule=((1.0, 0.2),), noise_std=0.01,
                                         noise_seed=i) for i in range(6))
@@ -342,6 +439,19 @@ def self_check_calls(n=8, seed=1):
         calls.append(("multirotor_step", (s, x[:3], cmd, values(3, 3.0), d2, mr, 1e-3,
                                           1e-4)))
         calls.append(("multirotor_outputs", (s, x[:3])))
+        table, weight = mixers[k % len(mixers)]     # each set unsaturated, then not
+        command = (weight * rnd.uniform(-0.1, 1.5),) + tuple(
+            weight * v for v in values(3, 0.02 if k < len(mixers) else 0.5))
+        calls.append(("mixer_outputs", (table, command)))
+        loop = (rnd.uniform(0.03, 1.0),) \
+            + tuple(rnd.uniform(0.0, 20.0) for _ in range(6)) \
+            + (float(k % 2), rnd.uniform(5.0, 30.0), rnd.uniform(0.5, 1.5))
+        flat = values(24, 1.5)
+        calls.append(("position_loop_start", (loop, flat)))
+        calls.append(("position_loop_outputs", (loop, flat, values(4) if k % 2 else None)))
+        calls.append(("position_loop_step", (loop, flat, values(4), 0.01, 1e-3, 3e-4)))
+        for path in paths:
+            calls.append(("trajectory_outputs", (path, rnd.uniform(-1.0, 12.0))))
         t = rnd.uniform(0.0, 2.0)
         calls.append(("disturbance_outputs", (t, profiles)))
         calls.append(("reference_outputs", (t, harmonics)))

@@ -253,6 +253,94 @@ def test_quaternion_kernels_agree_on_random_states(C):
                      ("quaternion_outputs", k))
 
 
+def test_mixer_kernels_agree_on_random_commands(C):
+    """Every vehicle set's allocation (the rpm polynomial's Newton too): commands that
+    fit, that saturate each priority, and NaN, infinities and huge values."""
+    from astftsmc.mixer import Mixer, arguments
+    from astftsmc.multirotor import vehicle_values
+    from astftsmc.vehicles import VEHICLES
+    rng = np.random.default_rng(20)
+    odd = (float("nan"), float("inf"), -float("inf"), 1e300, -0.0)
+    for name in VEHICLES:
+        table = Mixer(*arguments(vehicle_values(name))).table()
+        weight = VEHICLES[name]["mass"] * 9.81
+        for k in range(N_RANDOM):
+            scale = (0.01, 0.2, 2.0)[k % 3]
+            command = [float(weight * rng.uniform(-0.2, 2.0))] + \
+                [float(weight * scale * v) for v in rng.uniform(-1.0, 1.0, 3)]
+            if k % 7 == 0:
+                command[k % 4] = odd[k % len(odd)]
+            assert_agree(P.mixer_outputs(table, command),
+                         C.mixer_outputs(table, command), ("mixer_outputs", name, k))
+
+
+def test_position_loop_kernels_agree_on_random_states(C):
+    """Both modes: flatness references (also a thrust that is not upward: free fall
+    and f_x = f_z = 0), the command filter's start, outputs and RK4 step."""
+    rng = np.random.default_rng(21)
+    for k in range(N_RANDOM):
+        params = (float(rng.uniform(0.03, 1.0)), *map(float, rng.uniform(0, 20, 6)),
+                  float(k % 2), float(rng.uniform(5, 30)), float(rng.uniform(0.5, 1.5)))
+        inputs = [float(v) for v in rng.normal(0.0, 2.0, 24)]
+        if k % 5 == 0:        # the loop asks for -g (free fall), or for a sideways
+            inputs[:21] = [0.0] * 21            # thrust: f_x = f_z = 0
+            inputs[14] = -9.81                  # az_ref
+            inputs[13] = 0.0 if k % 10 == 0 else 3.0    # ay_ref
+            inputs[21] = 0.0                    # yaw
+        inputs = tuple(inputs)    # as the FMU passes them
+        x = tuple(float(v) for v in rng.normal(0.0, 0.5, 4))
+        step = (1e-3, 1e-2)[k % 2]
+        for name, args in (("position_loop_start", (params, inputs)),
+                           ("position_loop_outputs", (params, inputs, x)),
+                           ("position_loop_step", (params, inputs, x, 0.1, step, 3e-4))):
+            assert_agree(getattr(P, name)(*args), getattr(C, name)(*args), (name, k))
+
+
+def test_position_loop_fmu_filter_mode_compiled_and_python(fmu_paths):
+    """The PositionLoop FMU in its filter mode (state, RK4), 100 steps both ways."""
+    compiled_rows, messages = run_fmu(fmu_paths["PositionLoop"], {"derivatives": "filter"})
+    python_rows, _ = run_fmu(fmu_paths["PositionLoop"], {"derivatives": "filter",
+                                                        "kernel": "python"})
+    assert _fallbacks(messages) == []
+    assert np.ptp(compiled_rows, axis=0).max() > 0, "the run must move"
+    np.testing.assert_array_equal(compiled_rows, python_rows)
+
+
+def test_trajectory_kernels_agree(C):
+    """Every kind with random arguments, at random times and at the edges: a step's
+    time, a min-snap's segment boundaries, before its start and after its end."""
+    from astftsmc import trajectories as T
+    rng = np.random.default_rng(22)
+
+    def r(k, scale=2.0):
+        return tuple(float(v) for v in rng.uniform(-scale, scale, k))
+    snap = T.MinSnap(T.parse_waypoints("0 0 0 0; 1 0 0.25 0.5; 1 1 0.5 1; 0 1 1 0; "
+                                       "0 2 1.25 -1; 2 2 1.5 0"), 1.3, 1.0)
+    for k in range(N_RANDOM // 5):
+        tables = (T.table(T.HOVER, r(3), r(1)[0]),
+                  T.table(T.STEP, r(3), r(3), 1.0, r(1)[0]),
+                  T.table(T.CIRCLE, r(3), r(3), r(3, 0.5), r(1)[0]),
+                  T.table(T.LISSAJOUS, *r(9)), T.table(T.MINSNAP, snap))
+        times = list(r(4, 12.0)) + [1.0, -1.0, snap.starts[-1] + 1.0,
+                                    snap.starts[k % len(snap.starts)]]
+        for table in tables:
+            for t in times:
+                assert_agree(P.trajectory_outputs(table, t),
+                             C.trajectory_outputs(table, t), ("trajectory", table[0], t))
+
+
+@pytest.mark.parametrize("kind", ["circle", "lissajous", "minsnap", "step"])
+def test_trajectory_fmu_compiled_and_python(fmu_paths, kind):
+    """The Trajectory FMU: 100 steps of 0.05 s, compiled and Python, bit for bit."""
+    values = {"kind": kind, "step_time": 2.0}
+    compiled_rows, messages = run_fmu(fmu_paths["Trajectory"], values, h=0.05)
+    python_rows, _ = run_fmu(fmu_paths["Trajectory"], {**values, "kernel": "python"},
+                             h=0.05)
+    assert _fallbacks(messages) == []
+    assert np.ptp(compiled_rows, axis=0).max() > 0, "the run must move"
+    np.testing.assert_array_equal(compiled_rows, python_rows)
+
+
 def test_signal_kernels_agree(C):
     """Disturbance profiles with every term (step, schedule, noise of several seeds,
     negative ones included) and harmonic references, at random times (negative ones,
@@ -415,7 +503,7 @@ def python_kernel_run(path):
 FALLBACK_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "Disturbance")
 KERNEL_MODELS = ("QuadrotorAttitude", "ASTFTSMC", "ASTSMC", "ASTNTSMC", "CascadedPID",
                  "Disturbance", "AttitudeReference", "QuaternionAttitude",
-                 "Multirotor")
+                 "Multirotor", "Mixer", "PositionLoop")
 
 
 def _fallbacks(messages):
