@@ -194,8 +194,6 @@ def cmd_reproduce(args):
 def cmd_compare(args):
     from orchestrator.scenario import ScenarioError, load
 
-    from . import plots
-    from .metrics import control_metrics
     from .study import RunSpec, run_campaign
 
     try:
@@ -227,8 +225,29 @@ def cmd_compare(args):
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         return _fail(f"{out}: cannot make the output folder: {e.strerror or e}")
-    names = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
-             "effort", "chattering")
+    table, usable = _compare_table(outcomes, args.after)
+    (out / "metrics.md").write_text("\n".join(table) + "\n")
+    print("\n".join(table))
+    if usable:
+        written = _compare_figures(usable, system, out)
+        print(f"wrote {out}/metrics.md and {', '.join(written)}")
+    else:
+        print(f"wrote {out}/metrics.md (no run gave rows to plot)")
+    return 1 if any(o.error for o in outcomes) else 0
+
+
+#: compare's columns: the attitude metrics (control_metrics) of runs that record
+#: the angles and their references, then those of NAMED_METRICS
+_ATTITUDE_METRICS = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
+                     "effort", "chattering")
+
+
+def _compare_table(outcomes, after):
+    """(the lines of metrics.md, {label: rows} of the runs that gave rows). Each
+    metric over t >= ``after``; n/a where a run lacks the columns it needs."""
+    from . import plots
+    from .metrics import NAMED_METRICS, control_metrics, named_metrics
+    names = _ATTITUDE_METRICS + tuple(NAMED_METRICS)
     table = ["| controller | " + " | ".join(names) + " |",
              "|---|" + "---|" * len(names)]
     usable = {}
@@ -241,23 +260,60 @@ def cmd_compare(args):
                          + " |")
             continue
         usable[o.spec.label] = o.rows
-        m = control_metrics(o.rows)
+        m = {} if plots.can_draw_closed_loop(o.rows) else \
+            {k: v[1] for k, v in control_metrics(o.rows, start=after).items()}
+        m.update(named_metrics(o.rows, start=after))
         table.append(f"| {o.spec.label} | " + " | ".join(
-            f"{m[n][1]:.4g}" if n in m else "n/a" for n in names) + " |")
-    (out / "metrics.md").write_text("\n".join(table) + "\n")
-    print("\n".join(table))
-    if usable:
-        for name, quantity, title, more in (
-                ("angle", "angle", "attitude and reference", {}),
-                ("error", "abs_error", "|tracking error|, log scale", {}),
-                ("torque", "torque", "control torques", {"steady_after": 2.0})):
-            plots.save(plots.overlay_figure(usable, quantity,
-                                            f"{system.name}: {title}", **more),
-                       out / f"{name}.png")
-        print(f"wrote {out}/metrics.md and angle.png, error.png, torque.png")
-    else:
-        print(f"wrote {out}/metrics.md (no run gave rows to plot)")
-    return 1 if any(o.error for o in outcomes) else 0
+            "n/a" if m.get(n) is None else f"{m[n]:.4g}" for n in names) + " |")
+    return table, usable
+
+
+def _compare_figures(usable, system, out):
+    """The figures of the runs ({label: rows}) that have the columns of each: the
+    attitude overlays, and the 3-D path, position error and rotor speeds (with the
+    bounds rotor_speed_min/max the scenario declares). The file names written."""
+    from . import plots
+    written = []
+    attitude = {k: r for k, r in usable.items() if not plots.can_draw_closed_loop(r)}
+    figures = [(name, lambda q=quantity, t=title, m=more: plots.overlay_figure(
+        attitude, q, f"{system.name}: {t}", **m)) for name, quantity, title, more in (
+            ("angle", "angle", "attitude and reference", {}),
+            ("error", "abs_error", "|tracking error|, log scale", {}),
+            ("torque", "torque", "control torques", {"steady_after": 2.0}))] \
+        if attitude else []
+    if any(not plots.can_draw_path(r) for r in usable.values()):
+        bounds = declared_bounds(system, "rotor_speed")
+        figures += [("path", lambda: plots.path_figure(usable, f"{system.name}: path")),
+                    ("position_error", lambda: plots.position_error_figure(
+                        usable, f"{system.name}: position error")),
+                    ("rotor_speeds", lambda: plots.rotor_speed_figure(
+                        usable, f"{system.name}: rotor speeds", bounds))]
+    for name, draw in figures:
+        plots.save(draw(), out / f"{name}.png")
+        written.append(f"{name}.png")
+    return written
+
+
+def declared_bounds(system, name):
+    """(low, high) of the parameters ``name``_min and ``name``_max: the values the
+    scenario sets on any component, else the start values of the first FMU that
+    declares them; None where neither has one."""
+    from fmpy import read_model_description
+    found = {}
+    for end in ("min", "max"):
+        key = f"{name}_{end}"
+        for c in system.components.values():
+            if key in c.values:
+                found[end] = float(c.values[key])
+                break
+    for c in system.components.values():
+        if len(found) == 2:
+            break
+        starts = {v.name: v.start for v in read_model_description(str(c.fmu)).modelVariables}
+        for end in ("min", "max"):
+            if end not in found and starts.get(f"{name}_{end}") is not None:
+                found[end] = float(starts[f"{name}_{end}"])
+    return found.get("min"), found.get("max")
 
 
 SCHEDULER_HELP = ("run on the workers of an existing Dask cluster (e.g. "
@@ -302,6 +358,8 @@ def add_commands(sub):
                          help="comma-separated: the scenario's controller FMU name "
                               "(e.g. ASTFTSMC) and/or variant labels")
     compare.add_argument("--stop-time", type=_finite, help="override the stop time (s)")
+    compare.add_argument("--after", type=_finite, default=None, metavar="T",
+                         help="every metric over t >= T only (s; after the transient)")
     compare.add_argument("--output-dir", help="folder of metrics.md and the figures "
                                               "(default: results/compare-<scenario>)")
     _add_where_to_run(compare)

@@ -238,3 +238,69 @@ class StreamedControlMetrics:
                 per["effort"].append(s["effort"])
                 per["chattering"].append(s["tv"] / duration)
         return _summary(per)
+
+
+# -- metrics of named columns (compare) --------------------------------------------------
+
+def _window(result, start):
+    t = result["time"]
+    return np.ones(len(t), bool) if start is None else t >= start - 1e-12
+
+
+def norm_rms(result, columns, references, start=None):
+    """Root mean square over the rows at or after ``start`` of the Euclidean norm of
+    the differences of the named ``columns`` from the named ``references``."""
+    rows = _window(result, start)
+    squares = sum((result[c][rows] - result[r][rows]) ** 2
+                  for c, r in zip(columns, references))
+    return float(np.sqrt(np.mean(squares)))
+
+
+def time_where_positive(result, column, start=None):
+    """Time (s) at or after ``start`` during which the named column is above 0: the
+    intervals between rows that begin at such a row (a sampled-and-held signal)."""
+    rows = _window(result, start)
+    t, v = result["time"][rows], result[column][rows]
+    return float(np.sum(np.diff(t)[v[:-1] > 0]))
+
+
+def integral_of_powers(result, columns, power, start=None):
+    """The time integral (trapezoidal) at or after ``start`` of the sum over the named
+    columns of column ** power."""
+    rows = _window(result, start)
+    total = sum(np.abs(result[c][rows]) ** power for c in columns)
+    return float(np.trapezoid(total, result["time"][rows]))
+
+
+_ROTORS = tuple(f"rotor_speed_{i}" for i in range(1, 5))
+#: compare's metrics of named columns: name -> (function, its arguments after the
+#: result, what it is). A run whose rows lack a column a metric names has none of it.
+NAMED_METRICS = {
+    "position_rms": (norm_rms, (("x", "y", "z"), ("x_ref", "y_ref", "z_ref")),
+                     "RMS of |p - p_ref| (m)"),
+    "attitude_rms": (norm_rms, (("phi", "theta", "psi"),
+                                ("phi_ref", "theta_ref", "psi_ref")),
+                     "RMS of the norm of the Euler angle errors (rad)"),
+    "saturated_time": (time_where_positive, ("saturation",),
+                       "time with the mixer's saturation > 0 (s)"),
+    "rotor_energy": (integral_of_powers, (_ROTORS, 3),
+                     "integral of sum w_i^3 (rad3/s2): the rotors' aerodynamic "
+                     "energy over k_m (P = k_m w^3)"),
+}
+
+
+def _names(spec_args):
+    for a in spec_args:
+        if isinstance(a, str):
+            yield a
+        elif isinstance(a, tuple):
+            yield from _names(a)
+
+
+def named_metrics(result, start=None):
+    """{name: value, or None when the rows lack a column it needs} of NAMED_METRICS
+    over the rows at or after ``start``."""
+    have = set(result.dtype.names)
+    return {name: function(result, *args, start=start)
+            if set(_names(args)) <= have else None
+            for name, (function, args, _) in NAMED_METRICS.items()}

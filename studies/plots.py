@@ -10,6 +10,10 @@ needed); the front ends (``run --plot``, ``reference --plot``, ``compare``,
   events (disturbance steps) marked.
 - :func:`overlay_figure`: several runs overlaid, one quantity per axis, optionally
   with a second column after the transient.
+- :func:`path_figure`, :func:`position_error_figure`, :func:`rotor_speed_figure`:
+  several runs of a vehicle (columns x, y, z with x_ref, y_ref, z_ref, and
+  rotor_speed_1..4): the 3-D path against the reference, |p - p_ref| on a log
+  scale, the rotor speeds with their bounds.
 - :func:`outputs_figure`: any result (columns ``component.variable`` or port
   names): every recorded output against time, one panel per component and unit.
 
@@ -352,6 +356,77 @@ def outputs_figure(result, title="", units=None, max_panels=40):
     for k in range(len(groups) % cols or cols, cols):     # a hidden last-row panel
         ax[-2, k].xaxis.set_tick_params(labelbottom=True)
         ax[-2, k].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+#: the columns the vehicle figures need
+PATH_COLUMNS = ("time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
+ROTORS = tuple(f"rotor_speed_{i}" for i in range(1, 5))
+
+
+def can_draw_path(result):
+    """The columns the path figures need that ``result`` lacks (empty: it can)."""
+    names = set(result.dtype.names or ())
+    return [c for c in PATH_COLUMNS if c not in names]
+
+
+def path_figure(results, title=""):
+    """The 3-D path of each run ({label: result}) against the reference of the first."""
+    fig = plt.figure(figsize=(8, 7), constrained_layout=True)
+    panel = fig.add_subplot(projection="3d")
+    drawn = {k: r for k, r in results.items() if not can_draw_path(r)}
+    first = next(iter(drawn.values()), None)
+    if first is not None:
+        panel.plot(first["x_ref"], first["y_ref"], first["z_ref"], color="k", lw=1.6,
+                   alpha=0.35, label="reference")
+    for i, (label, r) in enumerate(drawn.items()):
+        panel.plot(r["x"], r["y"], r["z"], lw=0.9, label=label,
+                   ls=STYLES[i % len(STYLES)])
+    panel.set_xlabel("x (m)")
+    panel.set_ylabel("y (m)")
+    panel.set_zlabel("z (m)")
+    panel.legend(loc="upper left", fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def position_error_figure(results, title=""):
+    """|p - p_ref| of each run against time, on a log scale."""
+    fig, panel = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+    values = []
+    drawn = {k: r for k, r in results.items() if not can_draw_path(r)}
+    for i, (label, r) in enumerate(drawn.items()):
+        e = np.sqrt(sum((r[a] - r[f"{a}_ref"]) ** 2 for a in "xyz"))
+        panel.plot(r["time"], e, lw=0.9, label=label, **_run_style(i, len(drawn)))
+        values.append(e)
+    _abs_log(panel, values)
+    panel.set_ylabel("|p - p_ref| (m)")
+    panel.set_xlabel("time (s)")
+    panel.grid(True, alpha=0.3)
+    _legend_beside(panel)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def rotor_speed_figure(results, title="", bounds=(None, None)):
+    """Each rotor's speed (one panel per rotor) of each run that records it, with
+    the bounds (low, high; None: not drawn) as dashed lines."""
+    fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True, constrained_layout=True)
+    drawn = {k: r for k, r in results.items() if set(ROTORS) <= set(r.dtype.names)}
+    for panel, rotor in zip(ax, ROTORS):
+        for i, (label, r) in enumerate(drawn.items()):
+            panel.plot(r["time"], r[rotor], lw=0.8, label=label, **_run_style(i, len(drawn)))
+        for bound, text in zip(bounds, ("min", "max")):
+            if bound is not None:
+                panel.axhline(bound, color="k", ls="--", lw=0.9, label=f"speed {text}")
+        panel.set_ylabel(f"rotor {rotor[-1]} (rad/s)")
+        panel.grid(True, alpha=0.3)
+    ax[-1].set_xlabel("time (s)")
+    _figure_legend(fig, ax[0])
     if title:
         fig.suptitle(title)
     return fig
