@@ -45,9 +45,10 @@ import numpy as np
 from orchestrator.scenario import ScenarioError
 
 #: The metrics a campaign may ask for (studies.metrics.control_metrics, mean of the
-#: three angles); larger is worse for each of them.
+#: three angles, then studies.metrics.NAMED_METRICS); larger is worse for each of
+#: them. A run without the columns a metric needs has nan for it.
 METRICS = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling", "effort",
-           "chattering")
+           "chattering", "position_rms", "attitude_rms", "saturated_time", "rotor_energy")
 #: More runs than this need --yes (or --limit): a typo in a grid should not start a
 #: week of computing.
 CONFIRM_ABOVE = 10_000
@@ -462,7 +463,6 @@ def execute(task):
         from orchestrator.master import Master
         from orchestrator.recording import unqualified
 
-        from .metrics import control_metrics
         system = apply_overrides(_system(scenario, fmu_dir, variant), values=values,
                                  **experiment)
         master = Master(system)
@@ -489,14 +489,23 @@ def execute(task):
                 row["error"] = f"{bad[0]} is not finite from t=" \
                     f"{rows['time'][~np.isfinite(rows[bad[0]])][0]:.9g} s"
             else:
-                m = control_metrics(unqualified(rows))
+                m = _metrics(unqualified(rows))
                 for name in metrics:
-                    row[name] = m[name][1] if name in m else math.nan
+                    row[name] = math.nan if m.get(name) is None else m[name]
     except Exception as e:  # noqa: BLE001 - a run's failure is data, never the end
         row["status"], row["error"] = "failed", f"{type(e).__name__}: " \
             + " ".join(str(e).split())
     row["wall_time"] = time.perf_counter() - started
     return row
+
+
+def _metrics(rows):
+    """{name: value or None} of every metric of METRICS the rows have the columns
+    of (the attitude ones need the angles and their references)."""
+    from .metrics import AXES, control_metrics, named_metrics
+    attitude = all(c in rows.dtype.names for a in AXES for c in (a, f"{a}_ref"))
+    m = {k: v[1] for k, v in control_metrics(rows).items()} if attitude else {}
+    return m | named_metrics(rows)
 
 
 def _write_trace(path, rows):
