@@ -69,6 +69,7 @@ FMUS = {
     "PositionLoop": "position_loop.py",
     "Trajectory": "trajectory.py",
     "Multirotor": "multirotor.py",
+    "Wind": "wind.py",
 }
 
 #: Third-party FMUs (fmus/thirdparty/): our code adapts the ports, their maths are
@@ -88,7 +89,7 @@ CORE_MODULES = ("__init__.py", "sig.py", "dynamics.py", "observer.py", "control.
                 "fmu_controller.py", "baselines.py", "rigid_body.py", "step_kernels.py",
                 "compiled.py", "pythonfmu_exit.py",
                 "vehicles.py", "multirotor.py", "mixer.py", "flatness.py", "trajectories.py",
-                ) + tuple(f"csrc/{s}" for s in compiled.SOURCES)
+                "wind.py") + tuple(f"csrc/{s}" for s in compiled.SOURCES)
 CORE_MODULES += ("third_party.py",)     # the third-party FMUs' shared ports
 
 #: build_fmu's default: compile the kernels of ``core_dir`` (once per process and

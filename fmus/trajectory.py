@@ -13,10 +13,10 @@ except for "minsnap". Defaults are RotorPy's (the min-snap waypoints are those o
 rotorpy/trajectories/minsnap.py's example).
 """
 
-from math import isfinite, pi
+from math import pi
 
 from astftsmc import trajectories
-from astftsmc.fmu_support import DeclaredSlave
+from astftsmc.fmu_support import DeclaredSlave, not_one_of
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.variables import String
 
@@ -85,12 +85,7 @@ class Trajectory(DeclaredSlave):
 
     def _build(self):
         """(the trajectory function, or None, and why not)."""
-        if self.kind not in KINDS:
-            return None, [f"kind={self.kind!r} must be one of " + ", ".join(
-                repr(k) for k in KINDS)]
-        bad = [f"{v.name}={v.getter()!r} must be finite" for v in self.vars.values()
-               if v.causality.name == "parameter" and isinstance(v.getter(), float)
-               and not isfinite(v.getter())]
+        bad = not_one_of("kind", self.kind, KINDS) or self.non_finite_parameters()
         if bad:
             return None, bad
         if self.kind == "hover":
