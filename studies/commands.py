@@ -68,7 +68,9 @@ def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
 def report_run(rows, name, plot, title, controller="ASTFTSMC", units=None, changed=()):
     """Metrics and figure of a result. A closed-loop result with port-named columns
     (the angles and their references) gets the paper's metrics and the closed-loop
-    figure; any other result with ``plot`` gets every recorded output against time,
+    figure (a vehicle's, with positions and their references too, its path, position
+    error and rotor speeds in ``plot`` and the closed-loop figure beside it,
+    "-attitude" added to the name); any other result with ``plot`` gets every recorded output against time,
     and a note saying why. Columns may be "component.variable" or port names."""
     try:
         ports, why = unqualified(rows), None
@@ -87,7 +89,12 @@ def report_run(rows, name, plot, title, controller="ASTFTSMC", units=None, chang
     from . import plots  # matplotlib only for what draws: run starts faster
     Path(plot).parent.mkdir(parents=True, exist_ok=True)
     try:
-        if closed_loop:
+        if closed_loop and not plots.can_draw_path(ports):
+            attitude = Path(plot).with_name(f"{Path(plot).stem}-attitude{Path(plot).suffix}")
+            plots.save(plots.vehicle_figure(ports, title), plot)
+            plots.save_closed_loop_figure(ports, attitude, title)
+            print(f"wrote {attitude} (attitude)")
+        elif closed_loop:
             plots.save_closed_loop_figure(ports, plot, title)
         else:
             reason = why or ("the closed-loop figure needs the columns "

@@ -10,8 +10,9 @@ needed); the front ends (``run --plot``, ``reference --plot``, ``compare``,
   events (disturbance steps) marked.
 - :func:`overlay_figure`: several runs overlaid, one quantity per axis, optionally
   with a second column after the transient.
-- :func:`path_figure`, :func:`position_error_figure`, :func:`rotor_speed_figure`:
-  several runs of a vehicle (columns x, y, z with x_ref, y_ref, z_ref, and
+- :func:`vehicle_figure`: one vehicle run, its path, position error and rotor
+  speeds in one figure; :func:`path_figure`, :func:`position_error_figure`,
+  :func:`rotor_speed_figure`: several runs of a vehicle (columns x, y, z with x_ref, y_ref, z_ref, and
   rotor_speed_1..4): the 3-D path against the reference, |p - p_ref| on a log
   scale, the rotor speeds with their bounds.
 - :func:`outputs_figure`: any result (columns ``component.variable`` or port
@@ -372,11 +373,13 @@ def can_draw_path(result):
     return [c for c in PATH_COLUMNS if c not in names]
 
 
-def path_figure(results, title=""):
-    """The 3-D path of each run ({label: result}) against the reference of the first."""
-    fig = plt.figure(figsize=(8, 7), constrained_layout=True)
-    panel = fig.add_subplot(projection="3d")
-    drawn = {k: r for k, r in results.items() if not can_draw_path(r)}
+def _vehicle_runs(results):
+    return {k: r for k, r in results.items() if not can_draw_path(r)}
+
+
+def _draw_path(panel, results):
+    """The 3-D path of each run against the reference of the first, on ``panel``."""
+    drawn = _vehicle_runs(results)
     first = next(iter(drawn.values()), None)
     if first is not None:
         panel.plot(first["x_ref"], first["y_ref"], first["z_ref"], color="k", lw=1.6,
@@ -388,16 +391,12 @@ def path_figure(results, title=""):
     panel.set_ylabel("y (m)")
     panel.set_zlabel("z (m)")
     panel.legend(loc="upper left", fontsize="small")
-    if title:
-        fig.suptitle(title)
-    return fig
 
 
-def position_error_figure(results, title=""):
-    """|p - p_ref| of each run against time, on a log scale."""
-    fig, panel = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+def _draw_position_error(panel, results):
+    """|p - p_ref| of each run against time on ``panel``, on a log scale."""
     values = []
-    drawn = {k: r for k, r in results.items() if not can_draw_path(r)}
+    drawn = _vehicle_runs(results)
     for i, (label, r) in enumerate(drawn.items()):
         e = np.sqrt(sum((r[a] - r[f"{a}_ref"]) ** 2 for a in "xyz"))
         panel.plot(r["time"], e, lw=0.9, label=label, **_run_style(i, len(drawn)))
@@ -406,6 +405,39 @@ def position_error_figure(results, title=""):
     panel.set_ylabel("|p - p_ref| (m)")
     panel.set_xlabel("time (s)")
     panel.grid(True, alpha=0.3)
+
+
+def _draw_rotors(panel, results, rotors, bounds):
+    """The speeds of ``rotors`` of each run that records them, with the bounds
+    (low, high; None: not drawn) as dashed lines."""
+    drawn = {k: r for k, r in results.items() if set(rotors) <= set(r.dtype.names)}
+    for i, (label, r) in enumerate(drawn.items()):
+        for rotor in rotors:
+            name = label if len(rotors) == 1 else f"{label}: rotor {rotor[-1]}"
+            panel.plot(r["time"], r[rotor], lw=0.8, label=name,
+                       **_run_style(i * len(rotors) + int(rotor[-1]) - 1,
+                                    len(drawn) * len(rotors)))
+    for bound, text in zip(bounds, ("min", "max")):
+        if bound is not None:
+            panel.axhline(bound, color="k", ls="--", lw=0.9, label=f"speed {text}")
+    panel.set_ylabel("rotor speed (rad/s)" if len(rotors) > 1
+                     else f"rotor {rotors[0][-1]} (rad/s)")
+    panel.grid(True, alpha=0.3)
+
+
+def path_figure(results, title=""):
+    """The 3-D path of each run ({label: result}) against the reference of the first."""
+    fig = plt.figure(figsize=(8, 7), constrained_layout=True)
+    _draw_path(fig.add_subplot(projection="3d"), results)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def position_error_figure(results, title=""):
+    """|p - p_ref| of each run against time, on a log scale."""
+    fig, panel = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+    _draw_position_error(panel, results)
     _legend_beside(panel)
     if title:
         fig.suptitle(title)
@@ -416,17 +448,27 @@ def rotor_speed_figure(results, title="", bounds=(None, None)):
     """Each rotor's speed (one panel per rotor) of each run that records it, with
     the bounds (low, high; None: not drawn) as dashed lines."""
     fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True, constrained_layout=True)
-    drawn = {k: r for k, r in results.items() if set(ROTORS) <= set(r.dtype.names)}
     for panel, rotor in zip(ax, ROTORS):
-        for i, (label, r) in enumerate(drawn.items()):
-            panel.plot(r["time"], r[rotor], lw=0.8, label=label, **_run_style(i, len(drawn)))
-        for bound, text in zip(bounds, ("min", "max")):
-            if bound is not None:
-                panel.axhline(bound, color="k", ls="--", lw=0.9, label=f"speed {text}")
-        panel.set_ylabel(f"rotor {rotor[-1]} (rad/s)")
-        panel.grid(True, alpha=0.3)
+        _draw_rotors(panel, results, (rotor,), bounds)
     ax[-1].set_xlabel("time (s)")
     _figure_legend(fig, ax[0])
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def vehicle_figure(result, title="", bounds=(None, None)):
+    """One vehicle run: its 3-D path against the reference, |p - p_ref| on a log
+    scale, and its four rotor speeds with the bounds (None: not drawn)."""
+    fig = plt.figure(figsize=(14, 8), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2)
+    runs = {"vehicle": result}
+    _draw_path(fig.add_subplot(grid[:, 0], projection="3d"), runs)
+    _draw_position_error(fig.add_subplot(grid[0, 1]), runs)
+    rotors = fig.add_subplot(grid[1, 1])
+    _draw_rotors(rotors, runs, ROTORS, bounds)
+    rotors.set_xlabel("time (s)")
+    _legend_beside(rotors)
     if title:
         fig.suptitle(title)
     return fig

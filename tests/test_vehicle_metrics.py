@@ -87,3 +87,18 @@ def test_vehicle_figures(tmp_path):
         plots.plt.close("all")
     for name in ("path", "error", "rotors"):
         assert (tmp_path / f"{name}.png").stat().st_size > 20_000
+
+
+def test_vehicle_figure_of_one_run(tmp_path):
+    """run --plot's figure of a vehicle: the 3-D path, the position error (log) and
+    the four rotor speeds in one panel, with the bounds when given."""
+    try:
+        fig = plots.vehicle_figure(vehicle_rows(), "circle", bounds=(None, 1500.0))
+        three_d, error, rotors = fig.axes
+        assert three_d.name == "3d" and error.get_yscale() == "log"
+        labels = [ln.get_label() for ln in rotors.get_lines()]
+        assert labels == [f"vehicle: rotor {i}" for i in range(1, 5)] + ["speed max"]
+        plots.save(fig, tmp_path / "vehicle.png")
+    finally:
+        plots.plt.close("all")
+    assert (tmp_path / "vehicle.png").stat().st_size > 20_000
