@@ -178,3 +178,31 @@ def test_a_step_that_saturates_the_rotors_keeps_attitude_and_says_so(flights):
         error = rows[f"plant.{axis}"] - rows[f"position.{axis}_ref"]
         assert np.abs(error[saturated]).max() < bound, axis
     assert np.abs(rows["position.theta_ref"][saturated]).max() > 0.09  # it was tilting
+
+
+@pytest.mark.parametrize("scenario, variants", [
+    ("hover.toml", ()),
+    ("circle.toml", ("RotorPyPlant", "SE3", "ASTNTSMC", "CascadedPID")),
+    ("gust.toml", ("RotorPyPlant", "SE3", "ASTNTSMC", "CascadedPID")),
+    ("circle_crazyflie.toml", ("Mellinger", "ASTNTSMC", "CascadedPID"))])
+def test_vehicle_scenarios_and_their_variants_load(fmus, scenario, variants):
+    """Each scenario of scenarios/vehicle/ with every variant it names, checked
+    against its FMUs (ports, values, connections) without running."""
+    from orchestrator.api import apply_overrides
+    with load_system(f"{ROOT}/{scenario}", fmus) as system:
+        assert tuple(system.variants) == variants
+        assert set(system.components) >= {"trajectory", "position", "controller",
+                                           "mixer", "plant"}
+        for label in variants:
+            apply_overrides(system.with_variant(label), None, None, None, None, None)
+
+
+def test_the_vehicle_campaign_file_is_valid(fmus):
+    """scenarios/campaigns/vehicle_gusts.toml reads and checks against gust.toml's
+    FMUs and variants: 4 controllers x 40 samples, the named-column metrics."""
+    from studies.campaign import load_campaign
+    campaign = load_campaign("scenarios/campaigns/vehicle_gusts.toml", fmus)
+    assert list(campaign.variants) == ["ASTFTSMC", "ASTNTSMC", "CascadedPID", "SE3"]
+    assert campaign.metrics == ("position_rms", "attitude_rms", "saturated_time",
+                                "rotor_energy")
+    assert campaign.samples == 40
