@@ -97,8 +97,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
+CIRCLE = REPO / "scenarios" / "vehicle" / "circle.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMNRS"
+FIGURES = "ABCDEMNRSV"
 RSS_RUNS = (100, 1000, 2000)       # R: RSS read after this many runs
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
@@ -839,6 +840,98 @@ def figure_n(s: Settings):
     return rows
 
 
+# -- V: the whole quadrotor ------------------------------------------------------------------
+
+def vehicle_native_dir(s: Settings):
+    """A folder of every FMU the circle and its variants name: the native twin of
+    each that has one (of the stack: the Multirotor and the ASTFTSMC today), the
+    pythonfmu build of the others. (the folder, the stack's native ones)"""
+    from fmus.build import DEFAULT_OUTPUT
+    native = native_fmus(s)
+    out = s.tmp / "vehicle-native"
+    out.mkdir(exist_ok=True)
+    for fmu in Path(DEFAULT_OUTPUT).resolve().glob("*.fmu"):
+        twin = native / fmu.name
+        (out / fmu.name).symlink_to(twin if twin.exists() else fmu)
+    stack = ("Trajectory", "PositionLoop", "ASTFTSMC", "Mixer", "Multirotor")
+    return out, [name for name in stack if (native / f"{name}.fmu").exists()]
+
+
+def rotorpy_circle(stop_time, step=1e-3):
+    """Wall time of rotorpy.simulate with its SE3Control on its Hummingbird over the
+    circle.toml trajectory (start on it), at the same step."""
+    os.environ.setdefault("SCIPY_ARRAY_API", "1")
+    import numpy as np
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.estimators.nullestimator import NullEstimator
+    from rotorpy.sensors.external_mocap import MotionCapture
+    from rotorpy.sensors.imu import Imu
+    from rotorpy.simulate import simulate
+    from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
+    from rotorpy.vehicles.hummingbird_params import quad_params
+    from rotorpy.vehicles.multirotor import Multirotor
+    from rotorpy.wind.default_winds import NoWind
+    from rotorpy.world import World
+    start = {"x": np.array([1.0, 0, 1]), "v": np.array([0, 2 * np.pi * 0.2, 0]),
+             "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3), "wind": np.zeros(3),
+             "rotor_speeds": np.full(4, 469.2042233735731)}
+    traj = ThreeDCircularTraj(center=np.array([0, 0, 1.0]), radius=np.array([1.0, 1, 0]),
+                              freq=np.array([0.2, 0.2, 0]))
+    wall, _ = timed(simulate, World.empty((-3, 3, -3, 3, -3, 3)), start,
+                    Multirotor(quad_params, initial_state=start), SE3Control(quad_params),
+                    traj, NoWind(), Imu(sampling_rate=1 / step),
+                    MotionCapture(sampling_rate=1 / step), NullEstimator(), stop_time,
+                    step, 0.25, False, terminate=False)
+    return wall
+
+
+def _circle_rtf(fmu_dir, stop_time, warmup):
+    from orchestrator.api import run
+    run(CIRCLE, fmu_dir=fmu_dir, stop_time=warmup)
+    wall, result = timed(run, CIRCLE, fmu_dir=fmu_dir, stop_time=stop_time)
+    if result.error is not None:
+        raise RuntimeError(f"circle stopped early: {result.error}")
+    return wall
+
+
+def figure_v(s: Settings):
+    """The circle (20 s; --quick 2 s): real-time factor with the pythonfmu FMUs and
+    with the native twins that exist, and RotorPy's own simulate (SE3 on its
+    Hummingbird, the same trajectory and step) in the same run, as a ratio."""
+    stop = 20.0 if not s.quick else 2.0
+    what = f"circle ({stop:g} s) of the whole quadrotor, real-time factor"
+    rows, walls = [], {}
+    try:
+        from fmus.build import DEFAULT_OUTPUT
+        walls["py"] = _circle_rtf(DEFAULT_OUTPUT, stop, s.warmup_time)
+        rows.append(Row("V.pythonfmu", f"{what}, pythonfmu FMUs, warm", stop / walls["py"],
+                        "x", (">=", 8)))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("V.pythonfmu", f"{what}, pythonfmu FMUs", "x",
+                       f"{type(e).__name__}: {e}", (">=", 8)))
+    try:
+        folder, chosen = vehicle_native_dir(s)
+        walls["native"] = _circle_rtf(folder, stop, s.warmup_time)
+        rows.append(Row("V.native", f"{what}, native {' and '.join(chosen)} (the others "
+                        "pythonfmu), warm", stop / walls["native"], "x", (">=", 30)))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("V.native", f"{what}, native twins", "x",
+                       f"{type(e).__name__}: {e}", (">=", 30)))
+    try:
+        walls["rotorpy"] = rotorpy_circle(stop)
+        rows.append(Row("V.rotorpy", f"{what}, rotorpy.simulate (SE3, its Hummingbird, "
+                        "RK45 per step)", stop / walls["rotorpy"], "x"))
+        for key, label in (("py", "pythonfmu"), ("native", "native")):
+            if key in walls:
+                rows.append(Row(f"V.ratio.{label}", f"rotorpy.simulate wall over ours "
+                                f"({label})", walls["rotorpy"] / walls[key], "x"))
+    except Exception as e:  # noqa: BLE001
+        rows.append(na("V.rotorpy", f"{what}, rotorpy.simulate", "x",
+                       f"{type(e).__name__}: {e}"))
+    s.details["V"] = {"stop_time_s": stop, "walls_s": walls}
+    return rows
+
+
 # -- table and main --------------------------------------------------------------------
 
 def fmt(value):
@@ -892,7 +985,8 @@ def main(argv=None):
         if path not in sys.path:
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
-               "M": figure_m, "N": figure_n, "R": figure_r, "S": figure_s}
+               "M": figure_m, "N": figure_n, "R": figure_r, "S": figure_s,
+               "V": figure_v}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]
