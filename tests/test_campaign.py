@@ -7,6 +7,7 @@ worker starts. Short runs (0.1-0.3 s simulated) keep it cheap."""
 
 import contextlib
 import itertools
+import math
 import os
 import re
 import signal
@@ -24,7 +25,7 @@ from orchestrator.api import run
 from orchestrator.recording import unqualified
 from studies import campaign as campaign_module
 from studies.campaign import METRICS, load_campaign, run_campaign
-from studies.metrics import control_metrics
+from studies.metrics import control_metrics, named_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "robustness.toml"
@@ -99,10 +100,13 @@ plant.phi0 = {{ linear = [0.2, 1.0, 3] }}
         single = run(SCENARIO, fmu_dir, stop_time=0.1, values={
             "controller.lam": r["controller.lam"], "plant.phi0": r["plant.phi0"]})
         assert single.error is None
-        m = control_metrics(unqualified(single.rows))
+        m = {k: v[1] for k, v in control_metrics(unqualified(single.rows)).items()}
+        # the named-column metrics of a run without their columns are nan
+        m |= {k: math.nan if v is None else v
+              for k, v in named_metrics(unqualified(single.rows)).items()}
         assert r["status"] == "ok"
         bits = lambda x: np.float64(x).tobytes()  # noqa: E731 - bit for bit, nan too
-        assert {k: bits(r[k]) for k in METRICS} == {k: bits(m[k][1]) for k in METRICS}
+        assert {k: bits(r[k]) for k in METRICS} == {k: bits(m[k]) for k in METRICS}
 
 
 def test_monte_carlo_is_reproducible_and_independent_of_the_workers(
