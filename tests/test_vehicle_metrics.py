@@ -102,3 +102,28 @@ def test_vehicle_figure_of_one_run(tmp_path):
     finally:
         plots.plt.close("all")
     assert (tmp_path / "vehicle.png").stat().st_size > 20_000
+
+
+def test_compare_table_has_each_metric_where_its_columns_are():
+    """compare's metrics.md: with --after 1, the named metrics are their closed
+    forms (position RMS 0.5 m, 0.5 s saturated); a run without the attitude
+    references and the mixer (SE3's) shows n/a for the attitude metrics and the
+    saturated time and still has its position RMS."""
+    from studies.commands import _ATTITUDE_METRICS, _compare_table
+    from studies.study import Outcome, RunSpec
+    rows = vehicle_rows()
+    se3 = rows[[n for n in rows.dtype.names
+                if n not in ("phi_ref", "theta_ref", "psi_ref", "saturation")]]
+    outcomes = [Outcome(RunSpec("s.toml", None, "ASTFTSMC"), rows, None, 1.0),
+                Outcome(RunSpec("s.toml", "SE3", "SE3"), se3, None, 1.0)]
+    table, usable = _compare_table(outcomes, after=1.0)
+    header = [c.strip() for c in table[0].strip("|").split("|")]
+    cells = {line.split("|")[1].strip(): dict(zip(header, (c.strip() for c in
+             line.strip("|").split("|")))) for line in table[2:]}
+    assert list(usable) == ["ASTFTSMC", "SE3"]
+    assert cells["ASTFTSMC"]["position_rms"] == "0.5"
+    assert cells["ASTFTSMC"]["saturated_time"] == "0.5"
+    assert cells["ASTFTSMC"]["MSE"] == f"{0.02 ** 2 / 3:.4g}"    # phi off by 0.02 only
+    assert cells["SE3"]["position_rms"] == "0.5"
+    assert all(cells["SE3"][m] == "n/a" for m in _ATTITUDE_METRICS
+               + ("attitude_rms", "saturated_time"))
