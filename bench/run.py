@@ -840,7 +840,7 @@ def figure_n(s: Settings):
     return rows
 
 
-# -- V: the whole quadrotor ------------------------------------------------------------------
+# -- V: the whole quadrotor --------------------------------------------------------------
 
 def vehicle_native_dir(s: Settings):
     """A folder of every FMU the circle and its variants name: the native twin of
@@ -904,8 +904,8 @@ def figure_v(s: Settings):
     try:
         from fmus.build import DEFAULT_OUTPUT
         walls["py"] = _circle_rtf(DEFAULT_OUTPUT, stop, s.warmup_time)
-        rows.append(Row("V.pythonfmu", f"{what}, pythonfmu FMUs, warm", stop / walls["py"],
-                        "x", (">=", 8)))
+        rows.append(Row("V.pythonfmu", f"{what}, pythonfmu FMUs, warm",
+                        stop / walls["py"], "x", (">=", 8)))
     except Exception as e:  # noqa: BLE001
         rows.append(na("V.pythonfmu", f"{what}, pythonfmu FMUs", "x",
                        f"{type(e).__name__}: {e}", (">=", 8)))

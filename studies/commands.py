@@ -68,10 +68,11 @@ def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
 def report_run(rows, name, plot, title, controller="ASTFTSMC", units=None, changed=()):
     """Metrics and figure of a result. A closed-loop result with port-named columns
     (the angles and their references) gets the paper's metrics and the closed-loop
-    figure (a vehicle's, with positions and their references too, its path, position
-    error and rotor speeds in ``plot`` and the closed-loop figure beside it,
-    "-attitude" added to the name); any other result with ``plot`` gets every recorded output against time,
-    and a note saying why. Columns may be "component.variable" or port names."""
+    figure (a vehicle's, with positions and their references too: its path, position
+    error and rotor speeds in ``plot``, the closed-loop figure beside it with
+    "-attitude" added to the name); any other result with ``plot`` gets every
+    recorded output against time, and a note saying why. Columns may be
+    "component.variable" or port names."""
     try:
         ports, why = unqualified(rows), None
     except ValueError as e:
@@ -90,7 +91,8 @@ def report_run(rows, name, plot, title, controller="ASTFTSMC", units=None, chang
     Path(plot).parent.mkdir(parents=True, exist_ok=True)
     try:
         if closed_loop and not plots.can_draw_path(ports):
-            attitude = Path(plot).with_name(f"{Path(plot).stem}-attitude{Path(plot).suffix}")
+            path = Path(plot)
+            attitude = path.with_name(f"{path.stem}-attitude{path.suffix}")
             plots.save(plots.vehicle_figure(ports, title), plot)
             plots.save_closed_loop_figure(ports, attitude, title)
             print(f"wrote {attitude} (attitude)")
@@ -316,7 +318,8 @@ def declared_bounds(system, name):
     for c in system.components.values():
         if len(found) == 2:
             break
-        starts = {v.name: v.start for v in read_model_description(str(c.fmu)).modelVariables}
+        described = read_model_description(str(c.fmu)).modelVariables
+        starts = {v.name: v.start for v in described}
         for end in ("min", "max"):
             if end not in found and starts.get(f"{name}_{end}") is not None:
                 found[end] = float(starts[f"{name}_{end}"])

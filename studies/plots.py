@@ -12,9 +12,9 @@ needed); the front ends (``run --plot``, ``reference --plot``, ``compare``,
   with a second column after the transient.
 - :func:`vehicle_figure`: one vehicle run, its path, position error and rotor
   speeds in one figure; :func:`path_figure`, :func:`position_error_figure`,
-  :func:`rotor_speed_figure`: several runs of a vehicle (columns x, y, z with x_ref, y_ref, z_ref, and
-  rotor_speed_1..4): the 3-D path against the reference, |p - p_ref| on a log
-  scale, the rotor speeds with their bounds.
+  :func:`rotor_speed_figure`: several runs of a vehicle (columns x, y, z with
+  x_ref, y_ref, z_ref, and rotor_speed_1..4): the 3-D path against the
+  reference, |p - p_ref| on a log scale, the rotor speeds with their bounds.
 - :func:`outputs_figure`: any result (columns ``component.variable`` or port
   names): every recorded output against time, one panel per component and unit.
 

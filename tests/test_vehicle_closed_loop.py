@@ -124,7 +124,8 @@ def test_se3_on_our_plant_agrees_with_rotorpy_s_simulate(flights):
     traj = ThreeDCircularTraj(center=np.array([0, 0, 1.0]), radius=np.array([1.0, 1, 0]),
                               freq=np.array([0.2, 0.2, 0]))
     time, state, *_ = simulate(
-        World.empty((-3, 3, -3, 3, -3, 3)), start, Multirotor(quad_params, initial_state=start),
+        World.empty((-3, 3, -3, 3, -3, 3)), start,
+        Multirotor(quad_params, initial_state=start),
         SE3Control(quad_params), traj, NoWind(), Imu(sampling_rate=1 / H),
         MotionCapture(sampling_rate=1 / H), NullEstimator(), 3.0, H, 0.25, False,
         terminate=False)

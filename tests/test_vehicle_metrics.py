@@ -79,8 +79,8 @@ def test_vehicle_figures(tmp_path):
         plots.save(fig, tmp_path / "error.png")
         fig = plots.rotor_speed_figure(runs, bounds=(0.0, 1500.0))
         assert len(fig.axes) == 4
-        dashed = [ln.get_ydata()[0] for ln in fig.axes[3].get_lines() if ln.get_ls() == "--"
-                  and ln.get_label().startswith("speed")]
+        dashed = [ln.get_ydata()[0] for ln in fig.axes[3].get_lines()
+                  if ln.get_ls() == "--" and ln.get_label().startswith("speed")]
         assert dashed == [0.0, 1500.0]
         plots.save(fig, tmp_path / "rotors.png")
     finally:
