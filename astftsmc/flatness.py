@@ -1,6 +1,6 @@
 """The position loop: PD with feedforward on position, collective thrust, and the
 Z-Y-X attitude references with their first and second derivatives from differential
-flatness (docs/vehicle_gnc.md, "Flatness"). Pure Python on ``math`` (bundled in the
+flatness (docs/vehicle.md, "Flatness"). Pure Python on ``math`` (bundled in the
 FMUs). World frame z up; R = Rz(psi) Ry(theta) Rx(phi), body z = R e3.
 
 Desired acceleration (e = reference - state):

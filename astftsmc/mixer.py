@@ -1,5 +1,5 @@
 """The mixer: collective thrust and body torques to rotor speeds, with a priority rule
-when the rotors saturate (docs/vehicle_gnc.md, "Mixer priority"). Pure Python on
+when the rotors saturate (docs/vehicle.md, "Mixer priority"). Pure Python on
 ``math`` (bundled in the FMUs).
 
 Rotor i sits at (x_i, y_i) in the body frame (RotorPy's: x forward, y left, z up),

@@ -1,7 +1,7 @@
 """Mixer: collective thrust and body torques to four rotor speed commands, as an FMI
 2.0 CS FMU (astftsmc.mixer: the allocation from the rotors' geometry, inverted, and
 the priority rule when rotors saturate: roll and pitch first, then yaw, then
-collective thrust; docs/vehicle_gnc.md, "Mixer priority").
+collective thrust; docs/vehicle.md, "Mixer priority").
 
 The vehicle's constants are those of the Multirotor plant, of the same names
 (astftsmc.mixer.PARAMETERS): the String parameter ``vehicle`` loads a set of

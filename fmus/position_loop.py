@@ -1,6 +1,6 @@
 """PositionLoop: PD with feedforward on position, giving the collective thrust and
 the attitude references (Z-Y-X) with their first and second derivatives, as an FMI
-2.0 CS FMU (astftsmc.flatness; docs/vehicle_gnc.md, "Flatness").
+2.0 CS FMU (astftsmc.flatness; docs/vehicle.md, "Flatness").
 
 The String parameter ``derivatives`` says where the references' derivatives come
 from: "flatness" (default; from the trajectory's jerk and snap, exact along a motion
