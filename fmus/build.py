@@ -28,6 +28,7 @@ a C compiler.
 
 import argparse
 import atexit
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -344,10 +345,28 @@ def build_each(models, output_dir: Path = DEFAULT_OUTPUT, library=AUTO, native_d
     from concurrent.futures import ProcessPoolExecutor
     # spawn: a fresh interpreter per builder (pythonfmu imports each FMU's script;
     # a fork would copy the threads of a host such as a pytest-xdist worker)
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with _without_fmu_resources(), ProcessPoolExecutor(
+            jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         built = list(pool.map(_build_or_error, models, [output_dir] * len(models),
                               [library] * len(models), [native_dir] * len(models)))
     return list(zip(models, built))
+
+
+@contextlib.contextmanager
+def _without_fmu_resources():
+    """sys.path without the resources/ folders of pythonfmu FMUs, while the builders
+    start: a spawned process takes its parent's sys.path, and pythonfmu's binary puts
+    each FMU's resources/ (which carries a copy of the pythonfmu package, without its
+    binaries) first on it at every instantiation, for good. A builder started by a
+    process that ran pythonfmu FMUs then imported pythonfmu.builder from an FMU's
+    copy and wrote FMUs without pythonfmu's binaries (a build after runs in one
+    pytest worker)."""
+    saved = list(sys.path)
+    sys.path[:] = [p for p in saved if not os.path.isfile(os.path.join(p, "slavemodule.txt"))]
+    try:
+        yield
+    finally:
+        sys.path[:] = saved
 
 
 def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS),

@@ -15,7 +15,7 @@ from fmpy.validation import validate_fmu
 
 from astftsmc.paper import CASE2
 from astftsmc.reference_sim import simulate
-from fmus.build import FMUS, build_fmu, core_package_name
+from fmus.build import FMUS, build_each, build_fmu, core_package_name
 from orchestrator.slave import FMUError, Slave
 
 from independent import fmpy_cli, refusal, same_instant_reactions
@@ -153,6 +153,28 @@ def test_two_instances_of_one_fmu_keep_their_own_state(fmu_paths):
     finally:
         a.free()
         b.free()
+
+
+def test_a_build_in_a_process_that_ran_pythonfmu_fmus_has_their_binaries(fmu_paths,
+                                                                       tmp_path):
+    """pythonfmu's binary puts each FMU's resources/ (a copy of the pythonfmu package,
+    without its binaries) first on sys.path, for good; builders spawned by such a
+    process (a pytest worker, a notebook) imported pythonfmu.builder from there and
+    wrote FMUs without pythonfmu's binary, which no host can load."""
+    import fmpy
+    s = Slave(str(fmu_paths["Disturbance"]), "d")
+    try:
+        s.initialize(0.0)
+    finally:
+        s.free()
+    assert any((Path(p) / "slavemodule.txt").is_file() for p in sys.path)
+    built = dict(build_each(["Disturbance", "AttitudeReference"], tmp_path,
+                            library=None, jobs=2))
+    for model, fmu in built.items():
+        assert not isinstance(fmu, Exception), fmu
+        with zipfile.ZipFile(fmu) as z:
+            assert f"binaries/{fmpy.platform}/{model}{fmpy.sharedLibraryExtension}" \
+                in z.namelist(), model
 
 
 def test_fmus_built_from_different_equation_versions_share_a_process(fmu_paths,
