@@ -35,16 +35,12 @@ FLIGHTS = {
 
 
 @pytest.fixture(scope="module")
-def fmus(fmu_dir, tmp_path_factory):
-    """The session's FMUs and the third-party ones (built here) in one folder."""
+def fmus(fmu_dir):
+    """The session's FMUs, the third-party ones among them where the vehicle extra
+    imports (tests/conftest.py)."""
     needs.module("rotorpy", "the vehicle extra")
     needs.module("drone_controllers", "the vehicle extra")
-    from fmus.build import FMUS, THIRD_PARTY_FMUS, build_all
-    out = tmp_path_factory.mktemp("vehicle_fmus")
-    for name in FMUS:
-        (out / f"{name}.fmu").symlink_to(fmu_dir / f"{name}.fmu")
-    build_all(out, models=tuple(THIRD_PARTY_FMUS))
-    return out
+    return fmu_dir
 
 
 def fly(fmus, scenario, variant, stop_time, values, step=None):
