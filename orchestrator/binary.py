@@ -57,20 +57,24 @@ def _foreign_format(head):
     return None
 
 
-def library_path(md):
+def library_path(md, identifier=None):
     """Where FMPy loads the library of an unpacked FMU from, relative to its folder
-    (FMI 2.0: binaries/linux64, FMI 3.0: binaries/x86_64-linux, on x86_64 Linux)."""
+    (FMI 2.0: binaries/linux64, FMI 3.0: binaries/x86_64-linux, on x86_64 Linux);
+    ``identifier``: the model identifier of the interface used (None: the
+    co-simulation one)."""
     fmi3 = (md.fmiVersion or "").startswith("3.")
+    identifier = identifier or md.coSimulation.modelIdentifier
     return (f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/"
-            f"{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}")
+            f"{identifier}{fmpy.sharedLibraryExtension}")
 
 
-def check_library(unzip_dir, md, fmu, component):
+def check_library(unzip_dir, md, fmu, component, identifier=None, fmu_class=None):
     """Raise BinaryError unless the library FMPy will load for the unpacked FMU in
     ``unzip_dir`` (``md`` its ModelDescription, ``fmu`` its file, ``component``
     the instance's name) fits this process and exports the FMI functions of
-    ``md``'s version; a file checked good is not read again."""
-    relative = library_path(md)
+    ``md``'s version that FMPy's ``fmu_class`` binds (None: its co-simulation
+    class); a file checked good is not read again."""
+    relative = library_path(md, identifier)
     path = os.path.join(unzip_dir, relative)
     try:
         st = os.stat(path)
@@ -88,7 +92,7 @@ def check_library(unzip_dir, md, fmu, component):
     version = "3.0" if (md.fmiVersion or "").startswith("3.") else "2.0"
     exported = _exported(data, elf)
     if exported is not None:
-        _check_functions(exported, version, where)
+        _check_functions(exported, version, where, fmu_class)
     _checked.add(key)
 
 
@@ -167,10 +171,12 @@ def _exported(data, elf):
     return names
 
 
-def _needed(version):
+def _needed(version, cls=None):
     """The functions FMPy binds for an FMU of FMI ``version``: it looks up every
-    fmi2*/fmi3* method of its FMU2Slave/FMU3Slave in the library."""
-    if version == "3.0":
+    fmi2*/fmi3* method of its FMU2Slave/FMU3Slave (or ``cls``) in the library."""
+    if cls is not None:
+        pass
+    elif version == "3.0":
         from fmpy.fmi3 import FMU3Slave as cls
     else:
         from fmpy.fmi2 import FMU2Slave as cls
@@ -178,11 +184,11 @@ def _needed(version):
     return sorted(n for n in dir(cls) if n.startswith(prefix))
 
 
-def _check_functions(exported, version, where):
+def _check_functions(exported, version, where, cls=None):
     """BinaryError naming what is missing for FMI ``version``: the other version's
     binary, or the functions FMPy will not find."""
     prefix, other = ("fmi3", "fmi2") if version == "3.0" else ("fmi2", "fmi3")
-    missing = [n for n in _needed(version) if n not in exported]
+    missing = [n for n in _needed(version, cls) if n not in exported]
     if not missing:
         return
     first = ("fmi3InstantiateCoSimulation" if version == "3.0" else "fmi2Instantiate")

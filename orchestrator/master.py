@@ -72,11 +72,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import pool, stepper
+from . import model_exchange, pool, stepper
 from .recording import OutputError, Recorder
 from .scenario import fmi_value, recorded
-from .slave import FMUError, claim_logger, slave as load_slave
-from .system import Connection, System
+from .slave import FMUError, claim_logger, model_description, slave as load_slave
+from .system import Connection, System, component_kind
 from .timegrid import StepGrid
 
 
@@ -548,6 +548,21 @@ class _Step:
                           component=self.component, multiple=self.m)
 
 
+class _StepME(_Step):
+    """do_step of a model-exchange component (orchestrator.model_exchange), whose
+    integration runs in Python: a system with one runs the Python loop."""
+
+    def __init__(self, slave, multiple, grid):
+        self.slave, self.m, self.grid = slave, multiple, grid
+
+    def run(self, k):
+        t = self.grid.time(k + 1 - self.m)
+        self.slave.do_step(t, self.grid.time(k + 1) - t)
+
+    def c_op(self, keep):
+        return None
+
+
 class _Step3(_Step):
     """fmi3DoStep of one FMI 3.0 component; its terminateSimulation flag is a
     request to end the run, its eventHandlingNeeded and earlyReturn an error."""
@@ -574,6 +589,13 @@ class _Step3(_Step):
         return stepper.Op(kind=stepper.STEP3, function=_address(self.function),
                           component=self.component, multiple=self.m,
                           values=ctypes.addressof(self.slave.step_out))
+
+
+def _step_class(slave):
+    """The step operation of a component, by its kind and FMI version."""
+    if isinstance(slave, model_exchange.ModelExchange):
+        return _StepME
+    return _Step3 if slave.fmi_version == 3 else _Step
 
 
 #: the pseudo component whose "outputs" are the input tables' columns
@@ -769,8 +791,11 @@ class Master:
                                 self.system.experiment.stop_time,
                                 self.system.experiment.step)
         for name, comp in self.system.components.items():
-            self.slaves[name] = (load_slave(comp.fmu, name) if not self.reuse
-                                 else pool.take(comp.fmu, name))
+            if component_kind(comp, model_description(comp.fmu)) == "me":
+                self.slaves[name] = model_exchange.component(comp)   # never pooled
+            else:
+                self.slaves[name] = (load_slave(comp.fmu, name) if not self.reuse
+                                     else pool.take(comp.fmu, name))
 
     def _order(self):
         descriptions = {n: s.model_description for n, s in self.slaves.items()}
@@ -898,7 +923,7 @@ class Master:
                               for n in names}
         self.set_before_step = {port for blocks in self.all_input_ops.values()
                                 for ports, _ in blocks for port in ports}
-        self.step_ops = {n: (_Step3 if self.slaves[n].fmi_version == 3 else _Step)(
+        self.step_ops = {n: _step_class(self.slaves[n])(
             self.slaves[n], c.step_multiple, self.grid)
             for n, c in sys_.components.items()}
         self.multiple = {n: c.step_multiple for n, c in sys_.components.items()}

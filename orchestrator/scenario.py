@@ -63,7 +63,8 @@ from pathlib import Path
 
 import fmpy
 
-from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
+from .system import (ALGORITHMS, KINDS, SOLVER_SETTINGS, SOLVERS, Component, Connection,
+                     Experiment, System, Variant, component_kind)
 from .timegrid import StepGrid
 
 log = logging.getLogger("orchestrator")
@@ -192,29 +193,29 @@ def _checked_description(path, mtime_ns, size):
     except Exception as e:  # noqa: BLE001 - any unreadable description is the FMU's
         return None, f"unreadable modelDescription.xml: {' '.join(str(e).split())}"
     version = root.get("fmiVersion")
-    supported = "this master runs FMI 2.0 and 3.0 co-simulation FMUs"
+    supported = ("this master runs FMI 2.0 and 3.0 co-simulation FMUs and FMI 2.0 "
+                 "model-exchange ones")
     if version != "2.0" and not (version or "").startswith("3."):
         name = {"1.0": "FMI 1.0"}.get(version, f"FMI {version}" if version else
                                        "of no FMI version")
         return None, (f"is an {name} FMU; {supported}"
                       if version else "declares no fmiVersion")
-    if root.find("CoSimulation") is None:
-        return None, (f"is a model-exchange-only FMU; {supported}"
-                      if root.find("ModelExchange") is not None
-                      else "declares neither co-simulation nor model exchange")
+    if root.find("CoSimulation") is None and root.find("ModelExchange") is None:
+        return None, "declares neither co-simulation nor model exchange"
     try:
         md = model_description(path)
     except Exception as e:  # noqa: BLE001 - any unreadable FMU is the user's to fix
         return None, f"invalid modelDescription.xml: {' '.join(str(e).split())}"
-    if md.coSimulation is None:
-        return None, f"is a model-exchange-only FMU; {supported}"
     fmi3 = version.startswith("3.")
+    if fmi3 and md.coSimulation is None:
+        return None, f"is an FMI 3.0 model-exchange-only FMU; {supported}"
     if fmi3:
         why = _fmi3_unsupported(md)
         if why:
             return None, why
+    interface = md.coSimulation or md.modelExchange
     binary = (f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/"
-              f"{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}")
+              f"{interface.modelIdentifier}{fmpy.sharedLibraryExtension}")
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names
                        if n.startswith("binaries/") and n.count("/") >= 2 and
@@ -451,7 +452,8 @@ def _component(name, spec, where, folder, fmu_dir):
         raise ScenarioError(f"{where} must be a table with 'fmu', not "
                             f"{kind_of(spec)}" if not isinstance(spec, dict) else
                             f"{where} needs 'fmu'")
-    unknown = set(spec) - {"fmu", "parameters", "step_multiple"}
+    unknown = set(spec) - {"fmu", "parameters", "step_multiple", "kind",
+                           *SOLVER_SETTINGS}
     if unknown:
         raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
     fmu = _find_fmu(spec["fmu"], folder, fmu_dir, where)
@@ -460,8 +462,44 @@ def _component(name, spec, where, folder, fmu_dir):
             not 1 <= multiple <= MAX_STEPS:
         raise ScenarioError(f"{where} step_multiple must be a whole number >= 1, not "
                             f"{kind_of(multiple)}")
-    return (Component(name, fmu, _parameters(spec.get("parameters", {}), where), multiple),
-            _model_description(fmu, where))
+    md = _model_description(fmu, where)
+    comp = Component(name, fmu, _parameters(spec.get("parameters", {}), where), multiple,
+                     kind=spec.get("kind"),
+                     solver={k: spec[k] for k in SOLVER_SETTINGS if k in spec})
+    check_kind(where, comp, md)
+    return comp, md
+
+
+def check_kind(where, comp, md):
+    """Refuse, in one line naming ``where``, a ``kind`` the FMU does not offer and
+    solver settings that are not those of a model-exchange component
+    (:mod:`orchestrator.model_exchange`)."""
+    if comp.kind is not None and comp.kind not in KINDS:
+        raise ScenarioError(f"{where} kind must be one of "
+                            f"{', '.join(map(repr, KINDS))}, not "
+                            f"{kind_of(comp.kind)}")
+    kind = component_kind(comp, md)
+    offered = md.modelExchange if kind == "me" else md.coSimulation
+    if offered is None:
+        raise ScenarioError(f"{where} kind = {kind!r}: {comp.fmu.name} is not a "
+                            f"{'model-exchange' if kind == 'me' else 'co-simulation'} FMU")
+    if kind == "me" and (md.fmiVersion or "").startswith("3."):
+        raise ScenarioError(f"{where} kind = 'me': FMI 3.0 model exchange is not "
+                            "supported (FMI 2.0 model exchange is)")
+    if comp.solver and kind != "me":
+        raise ScenarioError(f"{where} {', '.join(sorted(comp.solver))}: solver settings "
+                            "apply to a model-exchange component (kind = 'me'); this "
+                            "one is co-simulation")
+    solver = comp.solver.get("solver", "cvode")
+    if solver not in SOLVERS:
+        raise ScenarioError(f"{where} solver must be one of "
+                            f"{', '.join(map(repr, SOLVERS))}, not "
+                            f"{kind_of(solver)}")
+    for key in ("rtol", "atol", "max_step"):
+        value = comp.solver.get(key)
+        if value is not None and not (is_number(value) and finite(value) and value > 0):
+            raise ScenarioError(f"{where} {key} must be a finite number > 0, not "
+                                f"{kind_of(value)}")
 
 
 def _connections(entries, source, components, descriptions):
@@ -919,6 +957,7 @@ def check(system: System, descriptions=None):
             raise ScenarioError(f"{src}: [components.{name}] step_multiple must be a "
                                 f"whole number >= 1, not {comp.step_multiple!r}")
         _check_divides(f"{src}: [components.{name}]", comp.step_multiple, grid, exp)
+        check_kind(f"{src}: [components.{name}]", comp, descriptions[name])
         for var, value in comp.values.items():
             check_value(f"{src}: [components.{name}.parameters]", comp.fmu.name,
                         variables[name].get(var), var, value)

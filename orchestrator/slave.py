@@ -220,8 +220,11 @@ class Slave:
              "Boolean": "Boolean", "String": "String"}
     CASTS = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
+    #: FMPy's class of the instance, and the model description's interface element
+    FMU_CLASS, INTERFACE = FMU2Slave, "coSimulation"
+
     def __init__(self, path, instance_name=None, unzip_dir=None):
-        self._open(FMU2Slave, path, instance_name, unzip_dir)
+        self._open(self.FMU_CLASS, path, instance_name, unzip_dir)
         self._environment = next(_environments)
         _by_environment[self._environment] = self
         _by_name[self.name] = self
@@ -254,17 +257,20 @@ class Slave:
         (FMU2Slave or FMU3Slave) of it; nothing instantiated yet."""
         self.path = str(path)
         self.model_description = md = model_description(self.path)
-        if md.coSimulation is None:
-            raise ValueError(f"{self.path}: not a co-simulation FMU")
+        interface = getattr(md, self.INTERFACE)
+        if interface is None:
+            kind = "co-simulation" if self.INTERFACE == "coSimulation" else "model-exchange"
+            raise ValueError(f"{self.path}: not a {kind} FMU")
         self.name = instance_name or md.modelName
         self.variables = {v.name: v for v in md.modelVariables}
         self.unzip_dir = (extract(self.path, unzipdir=unzip_dir) if unzip_dir
                           else extracted(self.path))
-        check_library(self.unzip_dir, md, self.path, self.name)   # before FMPy loads it
+        check_library(self.unzip_dir, md, self.path, self.name,   # before FMPy loads it
+                      interface.modelIdentifier, fmu_class)
         self.messages = []          # (status, text) logged since the last check
         self._fmu = _bound_once(fmu_class)(
             guid=md.guid, unzipDirectory=self.unzip_dir,
-            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+            modelIdentifier=interface.modelIdentifier, instanceName=self.name)
 
     def check(self, status, call):
         """Act on the status of ``call``: return it if ok or warning (a warning, and

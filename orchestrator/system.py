@@ -9,6 +9,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
+#: component kinds: co-simulation (orchestrator.slave), model exchange
+#: (orchestrator.model_exchange), and a model-exchange component's solvers and
+#: settings with their defaults (None: see orchestrator.model_exchange)
+KINDS = ("cs", "me")
+SOLVERS = ("cvode", "euler")
+SOLVER_SETTINGS = {"solver": "cvode", "rtol": 1e-5, "atol": None, "max_step": None}
 
 
 @dataclass
@@ -18,6 +24,19 @@ class Component:
     fmu: Path
     values: dict = field(default_factory=dict)   # parameters and start values by name
     step_multiple: int = 1                       # steps every k base steps
+    #: "cs" | "me" (orchestrator.model_exchange); None: co-simulation if the FMU
+    #: offers it, else model exchange
+    kind: str | None = None
+    #: a model-exchange component's solver settings (solver, rtol, atol, max_step)
+    solver: dict = field(default_factory=dict)
+
+
+def component_kind(component, md):
+    """"me" or "cs": the component's ``kind``, or by default co-simulation if its FMU
+    (FMPy's ModelDescription ``md``) offers it, else model exchange."""
+    if component.kind is not None:
+        return component.kind
+    return "cs" if md.coSimulation is not None else "me"
 
 
 @dataclass(frozen=True)
