@@ -867,8 +867,10 @@ def _rewrite_fmu(src, dst, edit=None, drop=None):
      ["invalid modelDescription.xml"]),           # FMI 2.0 elements under FMI 3.0
     ("fmi1", lambda d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"'), None,
      ["FMI 1.0 FMU"]),
+    # (model exchange runs: tests/test_model_exchange.py; a co-simulation element
+    # renamed is not a valid one)
     ("me", lambda d: d.replace(b"<CoSimulation", b"<ModelExchange"), None,
-     ["model-exchange-only FMU"]),
+     ["invalid modelDescription.xml", "'canInterpolateInputs' is not allowed"]),
     ("nobin", None, "binaries/linux64", ["no binary for this platform",
                                          "binaries/linux64/QuadrotorAttitude.so",
                                          "it has win64"]),
