@@ -38,7 +38,7 @@ def _run(fmu, stop, step=0.01, values=None, **solver):
     ("VanDerPol", 10.0, {}),
     ("BouncingBall", 2.5, {}),                 # before the Zeno point (see below)
     ("Decay", 3.0, {}),
-    ("Staircase", 3.0, {"period": 0.13, "reset_at": 2.0}),   # time and step events
+    ("Staircase", 3.0, {"period": 0.123, "reset_at": 2.0}),   # time and step events
 ])
 def test_ours_equals_fmpy_simulate_fmu(me_fmus, model, stop, values):
     """CVODE with the same tolerance and maximum step, FMPy's output interval our
@@ -98,15 +98,15 @@ def test_decay_against_exp(me_fmus):
 
 
 def test_staircase_steps_at_its_time_events(me_fmus):
-    """Time events every 0.13 s, between communication points: y = floor(t / 0.13)
+    """Time events every 0.123 s, between communication points: y = floor(t / 0.123)
     at every point, and x = the integral of y, which is exact only if each step of
     y happened at its own time (at the next communication point instead: errors up
-    to 0.01 per step). Measured: 2.2e-15."""
-    r = _run(me_fmus["Staircase"], 2.0, values={"period": 0.13})
+    to 0.01 per step). Measured: 7.1e-15."""
+    r = _run(me_fmus["Staircase"], 2.0, values={"period": 0.123})
     t = r.rows["time"]
-    n = np.floor(t / 0.13 + 1e-9)
+    n = np.floor(t / 0.123 + 1e-9)
     assert np.array_equal(r.rows["a.y"], n) and np.array_equal(r.rows["a.n"], n)
-    integral = 0.13 * n * (n - 1) / 2 + n * (t - 0.13 * n)
+    integral = 0.123 * n * (n - 1) / 2 + n * (t - 0.123 * n)
     assert np.max(np.abs(r.rows["a.x"] - integral)) < 1e-12
 
 
