@@ -31,7 +31,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from .scenario import ScenarioError
+from .errors import ScenarioError
 
 MB = 1024 * 1024
 

@@ -22,7 +22,7 @@ import sys
 
 import fmpy
 
-from .scenario import ScenarioError
+from .errors import ScenarioError
 
 
 class BinaryError(ScenarioError):

@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .scenario import ScenarioError
+from .errors import ScenarioError
 from .system import System
 
 

@@ -63,6 +63,7 @@ from pathlib import Path
 
 import fmpy
 
+from .errors import ScenarioError  # noqa: F401  (re-exported: scenario.ScenarioError)
 from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
 from .timegrid import StepGrid
 
@@ -75,10 +76,6 @@ FMU_BUILDS = {"python": DEFAULT_FMU_DIR,
 #: more base steps than this is refused (a row each: 1e9 rows is a 1 TB CSV)
 MAX_STEPS = 10**9
 INT32 = (-2**31, 2**31 - 1)
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot run, with the file and the key at fault."""
 
 
 # -- the types a TOML value may have ----------------------------------------------------

@@ -10,7 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 ENGINE = ("system", "scenario", "ssp", "master", "slave", "recording", "stepper",
-          "archive", "container", "api", "timegrid", "cli")
+          "archive", "container", "api", "timegrid", "cli", "errors", "exchange",
+          "dependencies", "algorithm.fixed_step")
 
 
 def test_engine_imports_no_study_code():
@@ -24,6 +25,19 @@ def test_engine_imports_no_study_code():
     assert "orchestrator.master" in loaded          # the check sees what it imports
     leaked = [m for m in loaded if m.split(".")[0] in ("studies", "astftsmc")]
     assert leaked == []
+
+
+def test_archive_does_not_import_scenario():
+    """No import circle archive <-> scenario: the archive checks import the shared
+    exceptions (orchestrator.errors), not the scenario loader that uses them."""
+    script = ("import json, sys\nimport orchestrator.archive\n"
+              "print(json.dumps(sorted(sys.modules)))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True,
+                          text=True, cwd=ROOT, timeout=120)
+    assert done.returncode == 0, done.stderr
+    loaded = json.loads(done.stdout)
+    assert "orchestrator.archive" in loaded and "orchestrator.errors" in loaded
+    assert "orchestrator.scenario" not in loaded
 
 
 def test_command_line_still_has_the_study_commands():
