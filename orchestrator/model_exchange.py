@@ -36,6 +36,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model
 from fmpy.simulation import ForwardEuler
 
+from .exchange import _Step
 from .slave import ERROR, OK, FMUError, Slave, _reached_end
 from .system import SOLVER_SETTINGS
 
@@ -276,3 +277,19 @@ class ModelExchange(Slave):
 def component(comp):
     """The ModelExchange slave of a :class:`~orchestrator.system.Component`."""
     return ModelExchange(comp.fmu, comp.name, comp.solver)
+
+
+class StepME(_Step):
+    """The master's step of a model-exchange component: :meth:`ModelExchange.do_step`
+    from t_(k+1-m) over m base steps. Its integration runs in Python (no C
+    operation): a system with a model-exchange component runs the Python loop."""
+
+    def __init__(self, slave, multiple, grid):
+        self.slave, self.m, self.grid = slave, multiple, grid
+
+    def run(self, k):
+        t = self.grid.time(k + 1 - self.m)
+        self.slave.do_step(t, self.grid.time(k + 1) - t)
+
+    def c_op(self, keep):
+        return None
