@@ -81,6 +81,13 @@ R  many runs in one process (orchestrator.pool): Case 2 over 0.05 s run 2000 tim
    of M (1 worker, in this process) with pool.policy "none" and with the default
    ("known"): throughput of each and their ratio. --quick: 400 reused and 150 fresh
    runs, 40 campaign runs.
+X  model-exchange FMUs (tests/me_fmus.py's C FMUs, built here): BouncingBall over
+   2.5 s (before its Zeno point) with a row every 1 ms, VanDerPol over 20 s with a
+   row every 10 ms, each by ``orchestrator.api.run`` (kind = "me", CVODE, rtol 1e-6)
+   and by FMPy's ``simulate_fmu`` (ModelExchange, CVODE, rtol 1e-6, the same output
+   interval, record_events=False: the same rows), interleaved, after a warm-up run of
+   each; wall time of each whole call (loading included), fastest of at least 3, and
+   ours / FMPy's (no target).
 """
 
 import argparse
@@ -99,7 +106,7 @@ REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 CIRCLE = REPO / "scenarios" / "vehicle" / "circle.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMNRSV"
+FIGURES = "ABCDEMNRSVX"
 RSS_RUNS = (100, 1000, 2000)       # R: RSS read after this many runs
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
@@ -840,6 +847,78 @@ def figure_n(s: Settings):
     return rows
 
 
+# -- X: model-exchange FMUs, ours against FMPy's simulate_fmu ------------------------------
+
+#: (label, model, stop time, communication step / FMPy's output interval, start values)
+ME_CASES = (("ball", "BouncingBall", 2.5, 1e-3, {}),   # 2.5 s: before the Zeno point
+            ("vdp", "VanDerPol", 20.0, 1e-2, {}))
+
+
+def me_fmus(s: Settings):
+    """tests/me_fmus.py's model-exchange C FMUs, built once per benchmark run."""
+    if "me_fmus" not in s.cache:
+        tests = str(REPO / "tests")
+        if tests not in sys.path:
+            sys.path.insert(0, tests)
+        from me_fmus import build_me_fmus
+        out = s.tmp / "me_fmus"
+        out.mkdir()
+        s.cache["me_fmus"] = build_me_fmus(out)
+    return s.cache["me_fmus"]
+
+
+def _me_pair(fmu, stop, step, values, rtol=1e-6):
+    """(ours, FMPy's): two calls running the ME FMU over ``stop`` s with CVODE at
+    ``rtol``, a row every ``step`` (FMPy: record_events=False, as our rows)."""
+    from fmpy import simulate_fmu
+    from orchestrator.api import run
+    from orchestrator.system import Component, Experiment, System
+    system = System(name="me", source="<bench>", connections=[],
+                    components={"m": Component("m", fmu, dict(values), kind="me",
+                                               solver={"rtol": rtol})},
+                    experiment=Experiment(stop_time=stop, step=step))
+
+    def ours():
+        result = run(system)
+        if result.error is not None:
+            raise RuntimeError(f"our run stopped early: {result.error}")
+        return len(result.rows)
+
+    def theirs():
+        return len(simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=stop,
+                                output_interval=step, relative_tolerance=rtol,
+                                start_values=dict(values), record_events=False))
+    return ours, theirs
+
+
+def figure_x(s: Settings):
+    """Each ME FMU run by ours and by FMPy's simulate_fmu (CVODE, rtol 1e-6, the
+    same rows), interleaved ``repeats`` times after one warm-up run of each; the
+    fastest repeat of each counts, wall time of the whole call (loading included)."""
+    rows = []
+    for label, model, stop, step, values in ME_CASES:
+        what = f"ME {model} over {stop:g} s, a row every {step:g} s"
+        try:
+            ours, theirs = _me_pair(me_fmus(s)[model], stop, step, values)
+            if ours() != theirs():
+                raise RuntimeError("ours and FMPy's give different numbers of rows")
+            walls = {"ours": [], "fmpy": []}
+            for _ in range(max(s.repeats, 3)):
+                walls["ours"].append(timed(ours)[0])
+                walls["fmpy"].append(timed(theirs)[0])
+            best = {k: min(v) for k, v in walls.items()}
+            s.details[f"X_{label}"] = walls
+            rows += [Row(f"X.{label}.ours", f"{what}: ours", best["ours"], "s"),
+                     Row(f"X.{label}.fmpy", f"{what}: FMPy simulate_fmu", best["fmpy"],
+                         "s"),
+                     Row(f"X.{label}.ratio", f"{what}: ours / FMPy",
+                         best["ours"] / best["fmpy"], "x")]
+        except Exception as e:  # noqa: BLE001
+            rows.append(na(f"X.{label}.ratio", f"{what}: ours / FMPy", "x",
+                           f"{type(e).__name__}: {e}"))
+    return rows
+
+
 # -- V: the whole quadrotor --------------------------------------------------------------
 
 def vehicle_native_dir(s: Settings):
@@ -960,7 +1039,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R,S)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R,S,V,X)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -972,7 +1051,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R, S)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R, S, V, X)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -986,7 +1065,7 @@ def main(argv=None):
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
                "M": figure_m, "N": figure_n, "R": figure_r, "S": figure_s,
-               "V": figure_v}
+               "V": figure_v, "X": figure_x}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]
