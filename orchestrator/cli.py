@@ -394,6 +394,8 @@ def _describe_fmu(path):
 
 def _describe(system):
     from fmpy import read_model_description
+
+    from .system import SOLVER_SETTINGS, component_kind
     exp = system.experiment
     print(f"{system.name} ({system.source})")
     print(f"experiment: {exp.start_time:g} to {exp.stop_time:g} s, step {exp.step:g} s, "
@@ -401,6 +403,10 @@ def _describe(system):
     for name, comp in system.components.items():
         md = read_model_description(str(comp.fmu))
         rate = f", every {comp.step_multiple} steps" if comp.step_multiple > 1 else ""
+        if component_kind(comp, md) == "me":
+            settings = {**SOLVER_SETTINGS, **comp.solver}
+            rate += ", model exchange (" + ", ".join(
+                f"{k} {v}" for k, v in settings.items() if v is not None) + ")"
         print(f"\n{name}: {md.modelName} ({comp.fmu}){rate}")
         for causality in ("input", "output"):
             ports = [v for v in md.modelVariables if v.causality == causality]

@@ -23,6 +23,8 @@ def description(system: System, outputs):
     bad = [c for c in system.connections if c.transform]
     bad += [n for n, c in system.components.items() if c.step_multiple != 1]
     bad += [f"the input table of {t.component}" for t in system.inputs]
+    bad += [f"{n} (kind = {c.kind!r}, solver settings)" for n, c in system.components.items()
+            if c.kind is not None or c.solver]
     if bad:
         raise ScenarioError(f"{system.source}: a container cannot carry "
                             + ", ".join(map(str, bad)))

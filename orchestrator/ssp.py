@@ -185,6 +185,13 @@ def _item_name(v, value):
 def export(system: System, path) -> Path:
     """Write ``system`` as an SSP archive at ``path``; returns the path."""
     path = Path(path)
+    # our annotation does not carry a component's kind nor its solver settings
+    # (orchestrator.model_exchange): refused rather than lost
+    chosen = [n for n, c in system.components.items() if c.kind is not None or c.solver]
+    if chosen:
+        raise ScenarioError(f"{system.source}: [components.{chosen[0]}] kind and solver "
+                            "settings (kind, solver, rtol, atol, max_step) do not carry "
+                            "over to an SSP yet: export without them")
     descriptions = {n: read_model_description(str(c.fmu))
                     for n, c in system.components.items()}
     root = etree.Element(_q("ssd", "SystemStructureDescription"),

@@ -183,3 +183,17 @@ def test_bad_settings_are_refused_in_one_line(me_fmus, tmp_path, model, extra, w
         assert p.returncode == 1 and "Traceback" not in p.stderr
         assert [line for line in p.stderr.splitlines() if line.startswith("error:")] \
             == [f"error: {e.value}"]
+
+
+def test_export_refuses_what_it_cannot_carry(me_fmus, tmp_path):
+    """An SSP (our annotation) and a container carry no kind nor solver settings:
+    refused naming the component, rather than lost."""
+    from orchestrator import container, ssp
+    path = tmp_path / "coupled.toml"
+    path.write_text(SCENARIO.format(fmu=me_fmus["Decay"]))
+    system = load(path)
+    with pytest.raises(ScenarioError, match=r"\[components.me\] kind and solver settings"):
+        ssp.export(system, tmp_path / "c.ssp")
+    with pytest.raises(ScenarioError, match=r"a container cannot carry me \(kind = 'me'"):
+        container.description(system, [])
+    assert not (tmp_path / "c.ssp").exists()
