@@ -18,6 +18,13 @@
     [components.plant]
     fmu = "QuadrotorAttitude.fmu"      # relative to this file, else to the FMU folder
     step_multiple = 1                  # steps every k base steps
+    # kind = "me"                      # "cs" | "me" (default: co-simulation if the
+                                       # FMU has it, else model exchange); an ME
+                                       # component's solver (orchestrator.model_exchange):
+    # solver = "cvode"                 # or "euler"
+    # rtol = 1e-5                      # CVODE's relative tolerance
+    # atol = 1e-8                      # absolute (default: rtol x each nominal)
+    # max_step = 0.01                  # default (stop - start) / 50; Euler's sub-step
     [components.plant.parameters]      # parameters and start values, set before init
     theta0 = 0.1
     [inputs]                           # unconnected inputs from a table:
@@ -49,7 +56,8 @@ Values may be of every FMI type: numbers, booleans, strings, and an Enumeration'
 item by name ("Fast") or by value; each is checked against the variable's type, its
 declared min/max and items. An FMI 3.0 co-simulation FMU is a component like any
 other (Float64, Int32, Boolean and String variables; what else it has is refused by
-name). Every mistake is reported as a :class:`ScenarioError` naming the file and the
+name); so is an FMI 2.0 model-exchange FMU (``kind``, solver settings refused on a
+co-simulation component). Every mistake is reported as a :class:`ScenarioError` naming the file and the
 key.
 """
 
