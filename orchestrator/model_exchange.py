@@ -1,7 +1,7 @@
-"""A model-exchange FMU as a component: the interface of a co-simulation slave
-(:class:`~orchestrator.slave.Slave`: variables by name, checked calls, the FMU's
-messages kept) whose ``do_step`` integrates the FMU's equations from one
-communication point to the next.
+"""A model-exchange FMU (FMI 2.0, and 3.0 through FMPy's FMU3Model) as a component:
+the interface of a co-simulation slave (:class:`~orchestrator.slave.Slave`:
+variables by name, checked calls, the FMU's messages kept) whose ``do_step``
+integrates the FMU's equations from one communication point to the next.
 
 Between two points the FMU's continuous states are integrated by FMPy's SUNDIALS
 CVODE (``fmpy.sundials.CVodeSolver``: BDF, dense Newton, root finding on the event
@@ -37,7 +37,7 @@ from fmpy.fmi2 import FMU2Model
 from fmpy.simulation import ForwardEuler
 
 from .exchange import _Step
-from .slave import ERROR, OK, FMUError, Slave, _reached_end
+from .slave import ERROR, OK, FMUError, Slave, Slave3, _reached_end, model_description
 from .system import SOLVER_SETTINGS
 
 #: events within one communication step beyond which the run stops (Zeno)
@@ -115,7 +115,8 @@ class ModelExchange(Slave):
     """An instantiated FMI 2.0 model-exchange FMU, stepped as a co-simulation slave."""
 
     FMU_CLASS, INTERFACE = FMU2Model, "modelExchange"
-    kind = "me"
+    #: the event iteration's FMI function, and FMPy's method for it
+    DISCRETE_STATES = ("fmi2NewDiscreteStates", "newDiscreteStates")
 
     def __init__(self, path, instance_name=None, settings=None):
         super().__init__(path, instance_name)
@@ -142,15 +143,18 @@ class ModelExchange(Slave):
         super().exit_initialization()
         self._next_event = None
         self._update_discrete_states(self.start_time)
-        self._call("fmi2EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
+        self._call(f"{self.PREFIX}EnterContinuousTimeMode",
+                   self._fmu.enterContinuousTimeMode)
         self._solver = self._inputs = None      # made at the first step
 
     # -- the solver ---------------------------------------------------------------
 
     def _make_solver(self, time):
         fmu, s = self._fmu, self.settings
+        get_dx = (fmu.getContinuousStateDerivatives if self.fmi_version == 3
+                  else fmu.getDerivatives)
         common = dict(nx=self.nx, nz=self.nz, get_x=fmu.getContinuousStates,
-                      set_x=fmu.setContinuousStates, get_dx=fmu.getDerivatives,
+                      set_x=fmu.setContinuousStates, get_dx=get_dx,
                       get_z=fmu.getEventIndicators, input=_NoInput())
         if s["solver"] == "euler":
             return _Euler(set_time=fmu.setTime, **common)
@@ -203,7 +207,7 @@ class ModelExchange(Slave):
             if _close(target, end):
                 target = end
             state_event, t = self._integrate(t, target)
-            self._call("fmi2SetTime", self._fmu.setTime, t)
+            self._call(f"{self.PREFIX}SetTime", self._fmu.setTime, t)
             step_event = self._completed_step(t, time, end)
             timed = timed and (_close(t, target) or t >= target)
             if state_event or timed or step_event:
@@ -220,35 +224,38 @@ class ModelExchange(Slave):
         mode; a request to terminate ends the run there."""
         if not self.needs_completed_step:
             return False
-        enter, terminate = self._call("fmi2CompletedIntegratorStep",
-                                      self._fmu.completedIntegratorStep)
+        call = f"{self.PREFIX}CompletedIntegratorStep"
+        enter, terminate = self._call(call, self._fmu.completedIntegratorStep)
         if terminate:
-            self._terminate_request("fmi2CompletedIntegratorStep", t, start, end)
+            self._terminate_request(call, t, start, end)
         return enter
 
     def _event(self, t, start, end):
         """Event mode at t: the discrete states settled, then continuous time again
         and the solver restarted from the states there."""
         self.time = t
-        self._call("fmi2EnterEventMode", self._fmu.enterEventMode)
+        self._call(f"{self.PREFIX}EnterEventMode", self._fmu.enterEventMode)
         self._update_discrete_states(t, start, end)
-        self._call("fmi2EnterContinuousTimeMode", self._fmu.enterContinuousTimeMode)
+        self._call(f"{self.PREFIX}EnterContinuousTimeMode",
+                   self._fmu.enterContinuousTimeMode)
         self._solver.reset(t)
         self._inputs = self._current_inputs()
         self.event_times.append(t)
 
     def _update_discrete_states(self, t, start=None, end=None):
-        """fmi2NewDiscreteStates until no new discrete states are needed; keeps the
-        next time event; a request to terminate ends the run at t."""
+        """fmi2NewDiscreteStates (fmi3UpdateDiscreteStates) until no new discrete
+        states are needed; keeps the next time event; a request to terminate ends
+        the run at t."""
+        call, update = self.DISCRETE_STATES
         for _ in range(MAX_EVENTS):
             needed, terminate, _, _, defined, next_time = self._call(
-                "fmi2NewDiscreteStates", self._fmu.newDiscreteStates)
+                call, getattr(self._fmu, update))
             if terminate:
-                self._terminate_request("fmi2NewDiscreteStates", t, start, end)
+                self._terminate_request(call, t, start, end)
             if not needed:
                 self._next_event = next_time if defined else None
                 return
-        raise FMUError(self.name, "fmi2NewDiscreteStates", t, ERROR, self.messages + [(
+        raise FMUError(self.name, call, t, ERROR, self.messages + [(
             ERROR, f"the event iteration did not settle in {MAX_EVENTS} iterations")])
 
     def _terminate_request(self, call, t, start, end):
@@ -274,9 +281,20 @@ class ModelExchange(Slave):
         super().free()
 
 
+class ModelExchange3(ModelExchange, Slave3):
+    """An instantiated FMI 3.0 model-exchange FMU (FMPy's FMU3Model), stepped as
+    :class:`ModelExchange` steps an FMI 2.0 one: Float64, Int32, Boolean and String
+    variables (Slave3's), no clocks."""
+
+    FMU3_CLASS, INSTANTIATE = "FMU3Model", "fmi3InstantiateModelExchange"
+    DISCRETE_STATES = ("fmi3UpdateDiscreteStates", "updateDiscreteStates")
+
+
 def component(comp):
-    """The ModelExchange slave of a :class:`~orchestrator.system.Component`."""
-    return ModelExchange(comp.fmu, comp.name, comp.solver)
+    """The model-exchange slave of a :class:`~orchestrator.system.Component`, by its
+    FMU's FMI version."""
+    fmi3 = (model_description(comp.fmu).fmiVersion or "").startswith("3.")
+    return (ModelExchange3 if fmi3 else ModelExchange)(comp.fmu, comp.name, comp.solver)
 
 
 class StepME(_Step):

@@ -56,8 +56,8 @@ Values may be of every FMI type: numbers, booleans, strings, and an Enumeration'
 item by name ("Fast") or by value; each is checked against the variable's type, its
 declared min/max and items. An FMI 3.0 co-simulation FMU is a component like any
 other (Float64, Int32, Boolean and String variables; what else it has is refused by
-name); so is an FMI 2.0 model-exchange FMU (``kind``, solver settings refused on a
-co-simulation component). Every mistake is reported as a :class:`ScenarioError` naming the file and the
+name); so is an FMI 2.0 or 3.0 model-exchange FMU (``kind``, solver settings
+refused on a co-simulation component). Every mistake is reported as a :class:`ScenarioError` naming the file and the
 key.
 """
 
@@ -198,8 +198,7 @@ def _checked_description(path, mtime_ns, size):
     except Exception as e:  # noqa: BLE001 - any unreadable description is the FMU's
         return None, f"unreadable modelDescription.xml: {' '.join(str(e).split())}"
     version = root.get("fmiVersion")
-    supported = ("this master runs FMI 2.0 and 3.0 co-simulation FMUs and FMI 2.0 "
-                 "model-exchange ones")
+    supported = "this master runs FMI 2.0 and 3.0 co-simulation and model-exchange FMUs"
     if version != "2.0" and not (version or "").startswith("3."):
         name = {"1.0": "FMI 1.0"}.get(version, f"FMI {version}" if version else
                                        "of no FMI version")
@@ -212,8 +211,6 @@ def _checked_description(path, mtime_ns, size):
     except Exception as e:  # noqa: BLE001 - any unreadable FMU is the user's to fix
         return None, f"invalid modelDescription.xml: {' '.join(str(e).split())}"
     fmi3 = version.startswith("3.")
-    if fmi3 and md.coSimulation is None:
-        return None, f"is an FMI 3.0 model-exchange-only FMU; {supported}"
     if fmi3:
         why = _fmi3_unsupported(md)
         if why:
@@ -488,9 +485,6 @@ def check_kind(where, comp, md):
     if offered is None:
         raise ScenarioError(f"{where} kind = {kind!r}: {comp.fmu.name} is not a "
                             f"{'model-exchange' if kind == 'me' else 'co-simulation'} FMU")
-    if kind == "me" and (md.fmiVersion or "").startswith("3."):
-        raise ScenarioError(f"{where} kind = 'me': FMI 3.0 model exchange is not "
-                            "supported (FMI 2.0 model exchange is)")
     if comp.solver and kind != "me":
         raise ScenarioError(f"{where} {', '.join(sorted(comp.solver))}: solver settings "
                             "apply to a model-exchange component (kind = 'me'); this "

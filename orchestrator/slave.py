@@ -479,9 +479,13 @@ class Slave3(Slave):
              "String": "String"}
     CASTS = {"Float64": float, "Int32": int, "Boolean": bool, "String": str}
 
+    #: FMPy's class of the instance (in fmpy.fmi3, imported when first used) and the
+    #: function that instantiates it
+    FMU3_CLASS, INSTANTIATE = "FMU3Slave", "fmi3InstantiateCoSimulation"
+
     def __init__(self, path, instance_name=None, unzip_dir=None):
-        from fmpy.fmi3 import FMU3Slave
-        self._open(FMU3Slave, path, instance_name, unzip_dir)
+        from fmpy import fmi3
+        self._open(getattr(fmi3, self.FMU3_CLASS), path, instance_name, unzip_dir)
         me = weakref.ref(self)
 
         def log_message(environment, status, category, message):
@@ -492,7 +496,7 @@ class Slave3(Slave):
         self.start_time = 0.0
         self.stop_time = None
         self._fatal = False
-        self._call("fmi3InstantiateCoSimulation", self._fmu.instantiate, loggingOn=True,
+        self._call(self.INSTANTIATE, self._fmu.instantiate, loggingOn=True,
                    logMessage=log_message)
         self.raw = self._fmu._functions
         self.component = self._fmu.component
@@ -506,7 +510,7 @@ class Slave3(Slave):
         except FMICallException as e:
             self.check(e.status, call)
         except Exception as e:          # FMPy raises a bare Exception on instantiation
-            if call == "fmi3InstantiateCoSimulation":
+            if call == self.INSTANTIATE:
                 raise FMUError(self.name, call, None, ERROR, self.messages + [
                     (ERROR, str(e))]) from None
             raise

@@ -98,3 +98,58 @@ def build_me_fmus(out):
         paths[model] = pack(Path(out) / f"{model}.fmu", model_description(model), lib,
                             model)
     return paths
+
+
+# -- FMI 3.0: the bouncing ball of tests/fmus/c/me3.c ------------------------------------
+
+#: (name, type, causality, variability, value reference, start, derivative of)
+BALL3_VARIABLES = [
+    ("time", "Float64", "independent", "continuous", 0, None, None),
+    ("h", "Float64", "output", "continuous", 1, "1.0", None),
+    ("der(h)", "Float64", "local", "continuous", 2, None, 1),
+    ("v", "Float64", "output", "continuous", 3, "0.0", None),
+    ("der(v)", "Float64", "local", "continuous", 4, None, 3),
+    ("g", "Float64", "parameter", "fixed", 5, "9.81", None),
+    ("e", "Float64", "parameter", "tunable", 6, "0.7", None),
+    ("v_min", "Float64", "parameter", "fixed", 7, "0.0", None),
+    ("last_bounce", "Float64", "output", "discrete", 8, None, None),
+    ("bounces", "Int32", "output", "discrete", 9, None, None),
+]
+
+
+def ball3_model_description():
+    rows = []
+    for name, kind, causality, variability, vr, start, of in BALL3_VARIABLES:
+        attrs = f' start="{start}"' if start is not None else ""
+        if of is not None:
+            attrs += f' derivative="{of}"'
+        if causality in ("output", "local"):
+            attrs += ' initial="exact"' if start is not None else ' initial="calculated"'
+        rows.append(f'<{kind} name="{name}" valueReference="{vr}" causality="{causality}" '
+                    f'variability="{variability}"{attrs}/>')
+    outputs = [v for v in BALL3_VARIABLES if v[2] == "output"]
+    structure = "".join(f'<Output valueReference="{v[4]}" dependencies=""/>'
+                        for v in outputs)
+    structure += '<ContinuousStateDerivative valueReference="2"/>' \
+                 '<ContinuousStateDerivative valueReference="4"/>'
+    structure += "".join(f'<InitialUnknown valueReference="{v[4]}"/>'
+                         for v in BALL3_VARIABLES if v[6] is not None
+                         or (v[2] == "output" and v[5] is None))
+    structure += '<EventIndicator valueReference="1"/>'
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription '
+            f'fmiVersion="3.0" modelName="BouncingBall3" '
+            f'instantiationToken="{{3e9e5000-0000-4000-8000-0000000000b3}}" '
+            f'generationTool="a C toolchain">'
+            f'<ModelExchange modelIdentifier="BouncingBall3" '
+            f'needsCompletedIntegratorStep="false"/>'
+            f'<ModelVariables>{"".join(rows)}</ModelVariables>'
+            f'<ModelStructure>{structure}</ModelStructure>'
+            f'</fmiModelDescription>')
+
+
+def build_ball3(out):
+    """The FMI 3.0 ME ball at out/BouncingBall3.fmu."""
+    import fmpy
+    lib = compile_library(C_SOURCES / "me3.c", out, "BouncingBall3")
+    return pack(Path(out) / "BouncingBall3.fmu", ball3_model_description(), lib,
+                "BouncingBall3", platform=fmpy.platform_tuple)

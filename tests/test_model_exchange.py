@@ -1,5 +1,5 @@
 """Model-exchange FMUs as components (orchestrator/model_exchange.py): our C ME FMUs
-(tests/fmus/c/me.c) against FMPy's own simulate_fmu of the same FMU, analytic
+(tests/fmus/c/me.c, FMI 2.0; me3.c, the ball in FMI 3.0) against FMPy's own simulate_fmu of the same FMU, analytic
 solutions (bounce times, exp(-k t), a staircase's integral, a sampled linear system's
 exact recurrence) and one-line refusals of bad settings."""
 
@@ -14,7 +14,7 @@ from orchestrator.scenario import ScenarioError, load
 from orchestrator.system import Component, Experiment, System
 
 from independent import orchestrator_cli
-from me_fmus import build_me_fmus
+from me_fmus import build_ball3, build_me_fmus
 
 G, E, H0 = 9.81, 0.7, 1.0                     # the ball's defaults (me.c)
 T1 = math.sqrt(2 * H0 / G)                    # the first bounce
@@ -23,7 +23,8 @@ T_ZENO = T1 * (1 + E) / (1 - E)               # where the bounces close in
 
 @pytest.fixture(scope="module")
 def me_fmus(tmp_path_factory):
-    return build_me_fmus(tmp_path_factory.mktemp("me_fmus"))
+    out = tmp_path_factory.mktemp("me_fmus")
+    return {**build_me_fmus(out), "BouncingBall3": build_ball3(out)}
 
 
 def _run(fmu, stop, step=0.01, values=None, **solver):
@@ -37,6 +38,7 @@ def _run(fmu, stop, step=0.01, values=None, **solver):
 @pytest.mark.parametrize("model, stop, values", [
     ("VanDerPol", 10.0, {}),
     ("BouncingBall", 2.5, {}),                 # before the Zeno point (see below)
+    ("BouncingBall3", 2.5, {}),                # the same ball, FMI 3.0
     ("Decay", 3.0, {}),
     ("Staircase", 3.0, {"period": 0.123, "reset_at": 2.0}),   # time and step events
 ])
@@ -56,11 +58,12 @@ def test_ours_equals_fmpy_simulate_fmu(me_fmus, model, stop, values):
         assert ref["resets"][-1] >= 1          # the step event happened
 
 
-def test_bounce_times_are_the_analytic_ones(me_fmus):
+@pytest.mark.parametrize("model", ["BouncingBall", "BouncingBall3"])
+def test_bounce_times_are_the_analytic_ones(me_fmus, model):
     """t_1 = sqrt(2 h0 / g), t_(n+1) = t_n + 2 e^n t_1: the times CVODE's root
     finding located (the FMU keeps each in last_bounce) within 1e-6 s (measured:
-    1.4e-8 s at most over the 11 bounces before t = 2.5 s)."""
-    r = _run(me_fmus["BouncingBall"], 2.5, step=1e-3, rtol=1e-8, atol=1e-10)
+    1.4e-8 s at most over the 11 bounces before t = 2.5 s), FMI 2.0 and 3.0."""
+    r = _run(me_fmus[model], 2.5, step=1e-3, rtol=1e-8, atol=1e-10)
     assert r.error is None                      # (1 ms: a row between bounces)
     located = np.unique(r.rows["a.last_bounce"][r.rows["a.bounces"] > 0])
     analytic = T1 + np.concatenate(([0.0], np.cumsum(2 * T1 * E ** np.arange(1, 40))))
@@ -72,29 +75,31 @@ def test_bounce_times_are_the_analytic_ones(me_fmus):
 def test_zeno_point_stops_the_run_naming_it(me_fmus):
     """At the Zeno point (t = t_1 (1 + e) / (1 - e) = 2.5586 s) the events close in:
     the run stops after MAX_EVENTS events in one step, naming the component and
-    the time, with the rows before it kept. FMPy 0.3.32's simulate_fmu goes on and
-    the ball falls through the floor (the trap this compares before)."""
+    the time, with the rows before it kept. (FMPy 0.3.32's simulate_fmu goes on and
+    its ball falls through the floor, h = -1.03 at 3 s: the trap the comparison
+    above stops before; not run here, it takes 8 s.)"""
     r = _run(me_fmus["BouncingBall"], 3.0, rtol=1e-8, atol=1e-10)
     assert str(r.error).startswith("a: do_step at t=2.558")
     assert "more than 1000 events between t=2.55 s and t=2.56 s (Zeno" in str(r.error)
     stopped = float(str(r.error).split("t=")[1].split(" ")[0])
     assert T_ZENO - 1e-4 < stopped <= T_ZENO + 1e-9        # measured: 5.7e-5 before
     assert r.rows["time"][-1] == pytest.approx(2.55)
-    fmpy_h = simulate_fmu(str(me_fmus["BouncingBall"]), fmi_type="ModelExchange",
-                          stop_time=3.0, output_interval=0.01, record_events=False)["h"]
-    assert fmpy_h[-1] < -0.5
 
 
 def test_decay_against_exp(me_fmus):
-    """x' = -k x, x(0) = 1, k = 2: x = exp(-k t) at every point; CVODE within 1e-8
-    (measured 1.6e-9 at rtol 1e-9), explicit Euler (max_step 1e-4) within its
-    first-order error h k^2 t exp(-k t) / 2 (measured 3.7e-5, bound 4e-5)."""
-    for solver, bound in (({"rtol": 1e-9}, 1e-8),
-                          ({"solver": "euler", "max_step": 1e-4}, 4e-5)):
-        r = _run(me_fmus["Decay"], 2.0, **solver)
-        assert r.error is None
-        error = np.max(np.abs(r.rows["a.x"] - np.exp(-2.0 * r.rows["time"])))
-        assert error < bound, (solver, error)
+    """x' = -k x, x(0) = 1, k = 2: CVODE gives x = exp(-k t) within 2e-9 at every
+    point (measured 9.1e-10 at rtol 1e-10, atol 1e-12); explicit Euler with
+    max_step 1e-3 gives its own recurrence x_n = (1 - k h)^n exactly (measured
+    4.4e-16), 3.7e-4 from exp(-k t), its first-order error."""
+    r = _run(me_fmus["Decay"], 1.0, rtol=1e-10, atol=1e-12)
+    assert r.error is None
+    assert np.max(np.abs(r.rows["a.x"] - np.exp(-2.0 * r.rows["time"]))) < 2e-9
+    # atol reaches CVODE: a loose one (1e-2) costs accuracy (measured 3.3e-4)
+    r = _run(me_fmus["Decay"], 1.0, rtol=1e-10, atol=1e-2)
+    assert np.max(np.abs(r.rows["a.x"] - np.exp(-2.0 * r.rows["time"]))) > 1e-5
+    r = _run(me_fmus["Decay"], 1.0, solver="euler", max_step=1e-3)
+    n = np.arange(len(r.rows)) * 10                 # 10 sub-steps per 10 ms step
+    assert np.max(np.abs(r.rows["a.x"] - (1 - 2.0 * 1e-3) ** n)) < 1e-14
 
 
 def test_staircase_steps_at_its_time_events(me_fmus):
