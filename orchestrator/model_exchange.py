@@ -183,6 +183,9 @@ class ModelExchange(Slave):
                 raise failure from None
             if isinstance(failure, FMICallException):
                 self.check(failure.status, str(failure).split(" ")[0] or "an FMI call")
+            if failure is None and solver.error_info is not None:
+                code, function, _, text = solver.error_info   # FMPy's message muddles them
+                failure = f"CVODE's {function} failed (code {code}): {text}"
             raise FMUError(self.name, "CVode", t, ERROR,
                            self.messages + [(ERROR, str(failure or e))]) from None
         return bool(found), reached

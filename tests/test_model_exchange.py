@@ -202,3 +202,14 @@ def test_export_refuses_what_it_cannot_carry(me_fmus, tmp_path):
     with pytest.raises(ScenarioError, match=r"a container cannot carry me \(kind = 'me'"):
         container.description(system, [])
     assert not (tmp_path / "c.ssp").exists()
+
+
+def test_a_cvode_failure_stops_the_run_naming_it(me_fmus):
+    """max_step 1e-7 on 10 ms steps: CVODE's 500 internal steps per call run out
+    in the first step; the run stops naming the component, the time and CVODE's
+    own message, with the first row kept."""
+    r = _run(me_fmus["VanDerPol"], 1.0, max_step=1e-7)
+    assert str(r.error).startswith("a: CVode at t=0 s returned error: CVODE's CVode "
+                                   "failed (code -1): At t = ")
+    assert "mxstep steps taken before reaching tout" in str(r.error)
+    assert len(r.rows) == 1
