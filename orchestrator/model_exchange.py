@@ -30,6 +30,7 @@ FMPy's default), ``atol`` (default: rtol times each state's nominal, FMPy's),
 ``max_step`` (default: (stop - start) / 50, FMPy's; Euler: the communication step).
 """
 
+import functools
 import math
 
 from fmpy.fmi1 import FMICallException
@@ -56,6 +57,7 @@ class _NoInput:
         pass
 
 
+@functools.cache
 def _cvode_class():
     """FMPy's CVodeSolver with FMU failures inside its callbacks reported (ctypes
     prints and drops an exception raised in a callback: the right-hand side then
@@ -130,8 +132,8 @@ class ModelExchange(Slave):
         self._read_inputs = self.accessor(inputs)[0] if inputs else None
         self._solver = None
         self.start_time = self.stop_time = None
-        #: the times of the events handled (state, time and step events), in order
-        self.event_times = []
+        #: how many events it handled (time, state, step and input events)
+        self.events = 0
 
     def setup(self, start_time=0.0, stop_time=None):
         super().setup(start_time, stop_time)
@@ -243,7 +245,7 @@ class ModelExchange(Slave):
                    self._fmu.enterContinuousTimeMode)
         self._solver.reset(t)
         self._inputs = self._current_inputs()
-        self.event_times.append(t)
+        self.events += 1
 
     def _update_discrete_states(self, t, start=None, end=None):
         """fmi2NewDiscreteStates (fmi3UpdateDiscreteStates) until no new discrete
@@ -276,7 +278,7 @@ class ModelExchange(Slave):
 
     def reset(self):
         self._solver = None
-        self.event_times = []
+        self.events = 0
         return super().reset()
 
     def free(self):
