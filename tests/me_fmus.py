@@ -5,8 +5,9 @@ for the co-simulation ones; their modelDescription.xml is written here.
 - ``BouncingBall``: a state event (event indicator h) at every bounce;
 - ``VanDerPol``: two states, no events;
 - ``Decay``: x' = -k x + u, model exchange and co-simulation in one FMU;
-- ``Staircase``: time events (nextEventTime) every ``period``, x' = y, and a step
-  event (completedIntegratorStep) once x >= reset_at.
+- ``Staircase``: time events (nextEventTime) every ``period``, x' = y, a step
+  event (completedIntegratorStep) once x >= reset_at, and a request to terminate
+  once n reaches stop_n.
 """
 
 from pathlib import Path
@@ -45,7 +46,8 @@ VARIABLES = {
         ("height", "Real", "parameter", "fixed", 4, "1.0", None),
         ("reset_at", "Real", "parameter", "fixed", 5, "1e300", None),
         ("n", "Integer", "output", "discrete", 0, None, None),
-        ("resets", "Integer", "output", "discrete", 1, None, None)],
+        ("resets", "Integer", "output", "discrete", 1, None, None),
+        ("stop_n", "Integer", "parameter", "fixed", 2, "1073741824", None)],
 }
 EVENT_INDICATORS = {"BouncingBall": 1, "VanDerPol": 0, "Decay": 0, "Staircase": 0}
 COMPLETED_STEP = {"Staircase"}        # completedIntegratorStepNotNeeded false

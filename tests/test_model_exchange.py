@@ -213,3 +213,13 @@ def test_a_cvode_failure_stops_the_run_naming_it(me_fmus):
                                    "failed (code -1): At t = ")
     assert "mxstep steps taken before reaching tout" in str(r.error)
     assert len(r.rows) == 1
+
+
+def test_a_request_to_terminate_ends_the_run_cleanly(me_fmus):
+    """The staircase asks to terminate at its third time event, t = 3 x 0.123 =
+    0.369 s, inside the step from 0.36 s: the run ends cleanly at the last point
+    before it, saying who asked and when."""
+    r = _run(me_fmus["Staircase"], 1.0, values={"period": 0.123, "stop_n": 3})
+    assert r.error is None
+    assert r.terminated.startswith("a asked to terminate at t=0.369 s")
+    assert r.rows["time"][-1] == pytest.approx(0.36) and r.rows["a.n"][-1] == 2

@@ -11,7 +11,8 @@
  *   MODEL_STAIRCASE     y = height * n with n += 1 at the time events t = n period;
  *                       x' = y; a step event (fmi2CompletedIntegratorStep asks for
  *                       event mode) once x >= reset_at, at which x is set to 0 and
- *                       resets += 1
+ *                       resets += 1; once n reaches stop_n the FMU asks to terminate
+ *                       (fmi2NewDiscreteStates' terminateSimulation)
  * Value references: Reals from 0, Integers from 0, as tests/me_fmus.py lists them. */
 #include <float.h>
 #include <math.h>
@@ -47,6 +48,7 @@ static int event(double *r, int *i, Extra *x, double t, int step_event) {
 }
 static double next_event(const double *r, const int *i) { (void)r; (void)i; return -1.0; }
 static int step_event(const double *r) { (void)r; return 0; }
+static int terminate(const double *r, const int *i) { (void)r; (void)i; return 0; }
 #elif defined(MODEL_VANDERPOL)
 /* r: 0 x0, 1 x1, 2 der(x0), 3 der(x1), 4 mu */
 #define NX 2
@@ -63,6 +65,7 @@ static int event(double *r, int *i, Extra *x, double t, int s) {
 }
 static double next_event(const double *r, const int *i) { (void)r; (void)i; return -1.0; }
 static int step_event(const double *r) { (void)r; return 0; }
+static int terminate(const double *r, const int *i) { (void)r; (void)i; return 0; }
 #elif defined(MODEL_DECAY)
 /* r: 0 x, 1 der(x), 2 u, 3 k */
 #define NX 1
@@ -80,14 +83,16 @@ static int event(double *r, int *i, Extra *x, double t, int s) {
 }
 static double next_event(const double *r, const int *i) { (void)r; (void)i; return -1.0; }
 static int step_event(const double *r) { (void)r; return 0; }
+static int terminate(const double *r, const int *i) { (void)r; (void)i; return 0; }
 #elif defined(MODEL_STAIRCASE)
-/* r: 0 x, 1 der(x), 2 y, 3 period, 4 height, 5 reset_at; i: 0 n, 1 resets */
+/* r: 0 x, 1 der(x), 2 y, 3 period, 4 height, 5 reset_at; i: 0 n, 1 resets, 2 stop_n */
 #define NX 1
 #define NZ 0
 static const int STATE[NX] = {0}, DER[NX] = {1};
 typedef struct { int unused; } Extra;
 static void start(double *r, int *i) { r[0] = 0.0; r[3] = 0.25; r[4] = 1.0; r[5] = 1e300;
-    i[0] = 0; i[1] = 0; }
+    i[0] = 0; i[1] = 0; i[2] = 1 << 30; }
+static int terminate(const double *r, const int *i) { (void)r; return i[0] >= i[2]; }
 static void derivatives(double *r, const int *i, Extra *x) {
     (void)x; r[2] = r[4] * i[0]; r[1] = r[2];
 }
@@ -196,7 +201,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     update(m);
     double next = next_event(m->r, m->i);
     info->newDiscreteStatesNeeded = fmi2False;
-    info->terminateSimulation = fmi2False;
+    info->terminateSimulation = terminate(m->r, m->i) ? fmi2True : fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
     info->nextEventTimeDefined = next >= 0.0 ? fmi2True : fmi2False;
