@@ -44,8 +44,8 @@ def _run(fmu, stop, step=0.01, values=None, **solver):
 ])
 def test_ours_equals_fmpy_simulate_fmu(me_fmus, model, stop, values):
     """CVODE with the same tolerance and maximum step, FMPy's output interval our
-    communication step: every communication point agrees (measured: 8.4e-15 at
-    most, Van der Pol's x1; the grids' times differ by 1.8e-15)."""
+    communication step: every communication point agrees (measured: 9.9e-15 at
+    most, the staircase's x; the grids' times differ by 1.8e-15)."""
     r = _run(me_fmus[model], stop, values=values, rtol=1e-6)
     ref = simulate_fmu(str(me_fmus[model]), fmi_type="ModelExchange", stop_time=stop,
                        output_interval=0.01, relative_tolerance=1e-6,
