@@ -295,12 +295,12 @@ def cmd_export_ssp(args):
         return _fail(f"-o {args.output}: is the scenario; refusing to overwrite it")
     try:
         with load_system(args.scenario, args.fmu_dir) as system:
-            path = ssp.export(system, args.output)
+            path = ssp.export(system, args.output, args.ssp_version)
     except ScenarioError as e:
         return _fail(str(e))
     except OSError as e:
         return _fail(f"{args.output}: cannot write: {e.strerror or e}")
-    print(f"wrote {path} (validated against the SSP 1.0 schema)")
+    print(f"wrote {path} (SSP {args.ssp_version}, validated against its schemas)")
     return 0
 
 
@@ -541,10 +541,16 @@ def build_parser(prog=None):
 
     export = sub.add_parser("export-ssp", help="write a scenario as an SSP archive",
                             description="Write SystemStructure.ssd (validated against the "
-                                        "SSP 1.0 schema) and the FMUs as an .ssp file.")
+                                        "schemas of its SSP version) and the FMUs as an "
+                                        ".ssp file.")
     export.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
     export.add_argument("-o", "--output", required=True, help="the .ssp file to write")
     export.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    export.add_argument("--ssp-version", choices=("1.0", "2.0"), default="1.0",
+                        help="SSP 2.0 declares FMI 3.0 components' own types "
+                             "(Float32, Int8 ... UInt64, Binary) and arrays; default "
+                             "1.0, as long as libcosim and FMPy (0.3.32) read SSP 1.0 "
+                             "only")
     export.set_defaults(run=cmd_export_ssp)
 
     describe = sub.add_parser(

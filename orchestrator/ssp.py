@@ -1,19 +1,27 @@
-"""SSP 1.0 (System Structure and Parameterization) in and out of the data model.
+"""SSP (System Structure and Parameterization) 1.0 and 2.0 in and out of the data model.
 
 :func:`export` writes a system as an .ssp archive: ``SystemStructure.ssd`` with every
 component's connectors (inputs, outputs and bound parameters, typed, with units),
 inline parameter bindings, the connections with their linear transformations, the
-units, the default experiment, and the FMUs under ``resources/``. What SSP 1.0 cannot
+units, the default experiment, and the FMUs under ``resources/``. What SSP cannot
 say (communication step, algorithm, step multiples, Gauss-Seidel order, recording,
 variants, input tables: their CSV under ``resources/inputs/``) goes into an annotation
 of type ``org.astftsmc-fmi.master`` that other tools ignore. Every component's
 parameter values are one parameter set named ``parameters`` (PARAMETER_SET), so that
 an importer applying sets by name (ecos) applies the whole system's; Enumerations are
-declared with their items. The file validates against the SSP 1.0 schema that FMPy
-ships.
+declared with their items.
 
-:func:`load` reads an .ssp (or a SystemStructure.ssd in a folder) written by any tool
-into the same :class:`~orchestrator.system.System` the TOML scenarios give; parameter
+SSP 1.0 is the default: libcosim and FMPy 0.3.32 read 1.0 only. ``version="2.0"``
+writes an SSP 2.0 file: the same namespaces (2.0 keeps SSP 1.0's), ``version="2.0"``
+on the description and the parameter sets, the connectors of FMI 3.0 components typed
+with FMI 3.0's own types (ssc:Float64, ssc:Int8 ... ssc:UInt64, ssc:Binary) and array
+connectors with their ssc:Dimension. Every file written validates against the schemas
+of its version: SSP 1.0's that FMPy ships, SSP 2.0's vendored in
+``orchestrator/schema/ssp-2.0`` (the Modelica Association's, BSD licence).
+
+:func:`load` reads an .ssp (or a SystemStructure.ssd in a folder) of SSP 1.0 or 2.0
+written by any tool into the same :class:`~orchestrator.system.System` the TOML
+scenarios give, each file validated against its version's schemas; parameter
 bindings (inline or .ssv, with prefix) are applied; every construct we do not support
 is reported by name.
 """
@@ -22,6 +30,7 @@ import functools
 import os
 import re
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -52,23 +61,43 @@ def _text(value):
     return repr(value) if isinstance(value, float) else str(value)
 
 
+#: the SSP versions written and read
+VERSIONS = ("1.0", "2.0")
+#: SSP 2.0's schemas, as the standard publishes them (package data, with its licence)
+SCHEMA_2 = Path(__file__).resolve().parent / "schema" / "ssp-2.0"
+
+
 @functools.lru_cache(maxsize=None)
-def _schema(name):
-    """One of the SSP 1.0 schemas FMPy ships, parsed once."""
+def _schema(name, version="1.0"):
+    """One schema of an SSP version, parsed once: 1.0's as FMPy ships them, 2.0's
+    from SCHEMA_2."""
+    if version == "2.0":
+        return etree.XMLSchema(file=str(SCHEMA_2 / name))
     import fmpy.ssp
     return etree.XMLSchema(file=os.path.join(os.path.dirname(fmpy.ssp.__file__),
                                              "schema", name))
 
 
-def validate(root, source="SystemStructure.ssd", schema="SystemStructureDescription.xsd"):
-    """Raise ScenarioError with the schema's complaints if ``root`` is not SSP 1.0."""
-    checker = _schema(schema)
+def _short(message):
+    """A schema complaint on one line, the SSP namespaces as their prefixes."""
+    for prefix, uri in NS.items():
+        message = message.replace(f"{{{uri}}}", f"{prefix}:")
+    return " ".join(message.split())
+
+
+def validate(root, source="SystemStructure.ssd", schema="SystemStructureDescription.xsd",
+             version=None):
+    """Raise ScenarioError with the schema's complaints if ``root`` is not valid SSP
+    of ``version`` (default: the one its ``version`` attribute declares, 1.0 if none
+    or another)."""
+    if version is None:
+        version = root.get("version") if root.get("version") in VERSIONS else "1.0"
+    checker = _schema(schema, version)
     if not checker.validate(root):
         errors = list(checker.error_log)
-        shown = "; ".join(f"line {e.line}: {' '.join(e.message.split())}"
-                          for e in errors[:3])
+        shown = "; ".join(f"line {e.line}: {_short(e.message)}" for e in errors[:3])
         more = f" (and {len(errors) - 3} more)" if len(errors) > 3 else ""
-        raise ScenarioError(f"{source}: not valid SSP 1.0: {shown}{more}")
+        raise ScenarioError(f"{source}: not valid SSP {version}: {shown}{more}")
 
 
 def _refuse_dtd(root, source):
@@ -118,20 +147,44 @@ def _read(path, shown):
 
 # -- export ---------------------------------------------------------------------------
 
-#: the SSP type of each FMI 2.0 and 3.0 type the master supports
+#: the SSP 1.0 type of each FMI 2.0 and 3.0 type an SSP 1.0 file can carry
 SSP_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer",
             "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
+#: SSP 2.0's types: FMI 2.0's (Real, Integer ...) and FMI 3.0's, each by its own name
+SSP2_TYPES = ("Real", "Integer", "Float64", "Float32", "Int8", "UInt8", "Int16",
+              "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Boolean", "String",
+              "Enumeration", "Binary")
+#: the element types that carry a unit
+_WITH_UNIT = ("Real", "Float64", "Float32")
 #: the one name of every component's parameter set: importers that apply sets by
 #: name (ecos: ``init(parameter_set="parameters")``) apply the whole system's values
 PARAMETER_SET = "parameters"
 
 
-def _typed(parent, ns, variable_type, unit=None, value=None, enumeration=None):
-    """A typed element (ssc:Real, ssv:Enumeration, ...); ``enumeration`` names an
-    ssc:Enumeration of the file's Enumerations (which SSP 1.0 requires)."""
+def ssp_type(v, version, where):
+    """The SSP element type of variable ``v`` in a file of ``version``: in 1.0 the
+    FMI 2.0 names (an FMI 3.0 Float64 is a Real); in 2.0 the variable's own type. A
+    type or an array the version cannot say is refused, naming ``where``."""
+    dimensions = getattr(v, "dimensions", None) or ()
+    if version == "1.0":
+        if v.type not in SSP_TYPE or dimensions:
+            what = f"the array {v.name!r}" if dimensions else \
+                f"{v.name!r} of type {v.type}"
+            raise ScenarioError(f"{where}: SSP 1.0 cannot declare {what}: export "
+                                "with --ssp-version 2.0")
+        return SSP_TYPE[v.type]
+    if v.type not in SSP2_TYPES:
+        raise ScenarioError(f"{where}: {v.name!r} of type {v.type} has no SSP 2.0 "
+                            "connector type this exporter writes")
+    return v.type
+
+
+def _typed(parent, ns, kind, unit=None, value=None, enumeration=None):
+    """A typed element (ssc:Real, ssv:Enumeration, ...) of SSP element type ``kind``;
+    ``enumeration`` names an ssc:Enumeration of the file's Enumerations (which SSP
+    1.0 requires)."""
     attrib = {}
-    kind = SSP_TYPE.get(variable_type, variable_type)
-    if unit and kind == "Real":
+    if unit and kind in _WITH_UNIT:
         attrib["unit"] = unit
     if value is not None:
         attrib["value"] = _text(value)
@@ -182,64 +235,67 @@ def _item_name(v, value):
     return str(value)
 
 
-def export(system: System, path) -> Path:
-    """Write ``system`` as an SSP archive at ``path``; returns the path."""
-    path = Path(path)
-    descriptions = {n: read_model_description(str(c.fmu))
-                    for n, c in system.components.items()}
-    root = etree.Element(_q("ssd", "SystemStructureDescription"),
-                         nsmap={"ssd": SSD, "ssc": SSC, "ssv": SSV},
-                         version="1.0", name=system.name,
-                         generationTool="astftsmc-fmi orchestrator")
-    ssd_system = etree.SubElement(root, _q("ssd", "System"), name=system.name)
-    elements = etree.SubElement(ssd_system, _q("ssd", "Elements"))
-    resources, units, enumerations = {}, {}, _Enumerations()
-    for name, comp in system.components.items():
-        md = descriptions[name]
-        resource = resources.setdefault(comp.fmu.resolve(), f"resources/{comp.fmu.name}")
+class _Export:
+    """What one export collects while it writes the components: the FMUs (and
+    input tables) to pack, by their resource names, the units and the Enumerations
+    to declare."""
+
+    def __init__(self, version):
+        self.version = version
+        self.resources, self.units, self.enumerations = {}, {}, _Enumerations()
+
+    def resource(self, fmu):
+        return self.resources.setdefault(fmu.resolve(), f"resources/{fmu.name}")
+
+    def connector(self, connectors, md, v, where):
+        """One ssd:Connector for ``v``: typed, with its unit, its Enumeration, its
+        dimensions (SSP 2.0)."""
+        kind = ssp_type(v, self.version, where)
+        c = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name,
+                             kind=v.causality)
+        enumeration = self.enumerations.name_of(md, v) if kind == "Enumeration" else None
+        _typed(c, "ssc", kind, v.unit, enumeration=enumeration)
+        # FMPy's shape: each Dimension's start, or its structural parameter's start
+        for size in v.shape if getattr(v, "dimensions", None) else ():
+            etree.SubElement(c, _q("ssc", "Dimension"), size=str(size))
+        if v.unit and kind in _WITH_UNIT:
+            self.units[v.unit] = next((u for u in md.unitDefinitions
+                                       if u.name == v.unit), None)
+
+    def component(self, elements, name, comp, md):
+        """The ssd:Component ``name`` of ``comp``: its connectors and parameter set."""
+        where = f"component {name!r}"
         element = etree.SubElement(elements, _q("ssd", "Component"), name=name,
-                                   type=FMU_TYPE, source=resource)
+                                   type=FMU_TYPE, source=self.resource(comp.fmu))
         connectors = etree.SubElement(element, _q("ssd", "Connectors"))
         variables = {v.name: v for v in md.modelVariables}
         for v in md.modelVariables:
             if v.causality in ("input", "output") or (v.causality == "parameter"
                                                       and v.name in comp.values):
-                c = etree.SubElement(connectors, _q("ssd", "Connector"), name=v.name,
-                                     kind=v.causality)
-                enumeration = enumerations.name_of(md, v) \
-                    if v.type == "Enumeration" else None
-                _typed(c, "ssc", v.type, v.unit, enumeration=enumeration)
-                if v.unit and SSP_TYPE.get(v.type) == "Real":
-                    units[v.unit] = next((u for u in md.unitDefinitions
-                                          if u.name == v.unit), None)
-        if comp.values:
-            bindings = etree.SubElement(element, _q("ssd", "ParameterBindings"))
-            binding = etree.SubElement(bindings, _q("ssd", "ParameterBinding"))
-            values = etree.SubElement(binding, _q("ssd", "ParameterValues"))
-            pset = etree.SubElement(values, _q("ssv", "ParameterSet"), version="1.0",
-                                    name=PARAMETER_SET)
-            params = etree.SubElement(pset, _q("ssv", "Parameters"))
-            for var, value in comp.values.items():
-                p = etree.SubElement(params, _q("ssv", "Parameter"), name=var)
-                v = variables[var]
-                if v.type == "Enumeration":
-                    _typed(p, "ssv", v.type, value=_item_name(v, value),
-                           enumeration=enumerations.name_of(md, v))
-                else:
-                    _typed(p, "ssv", v.type, value=value)
-    connections = etree.SubElement(ssd_system, _q("ssd", "Connections")) \
-        if system.connections else None
-    for c in system.connections:
-        conn = etree.SubElement(connections, _q("ssd", "Connection"),
-                                startElement=c.source, startConnector=c.source_variable,
-                                endElement=c.target, endConnector=c.target_variable)
-        if c.transform:
-            etree.SubElement(conn, _q("ssc", "LinearTransformation"),
-                             factor=repr(c.factor), offset=repr(c.offset))
-    enumerations.write(root)
-    if units:
+                self.connector(connectors, md, v, where)
+        if not comp.values:
+            return
+        bindings = etree.SubElement(element, _q("ssd", "ParameterBindings"))
+        binding = etree.SubElement(bindings, _q("ssd", "ParameterBinding"))
+        values = etree.SubElement(binding, _q("ssd", "ParameterValues"))
+        pset = etree.SubElement(values, _q("ssv", "ParameterSet"), version=self.version,
+                                name=PARAMETER_SET)
+        params = etree.SubElement(pset, _q("ssv", "Parameters"))
+        for var, value in comp.values.items():
+            p = etree.SubElement(params, _q("ssv", "Parameter"), name=var)
+            v = variables[var]
+            kind = ssp_type(v, self.version, where)
+            if kind == "Enumeration":
+                _typed(p, "ssv", kind, value=_item_name(v, value),
+                       enumeration=self.enumerations.name_of(md, v))
+            else:
+                _typed(p, "ssv", kind, value=value)
+
+    def write_units(self, root):
+        if not self.units:
+            return
         units_node = etree.SubElement(root, _q("ssd", "Units"))
-        for unit_name, definition in units.items():
+        for unit_name, definition in self.units.items():
             u = etree.SubElement(units_node, _q("ssc", "Unit"), name=unit_name)
             base = {}
             if definition is not None and definition.baseUnit is not None:
@@ -250,9 +306,25 @@ def export(system: System, path) -> Path:
                 if b.offset not in (None, 0.0):
                     base["offset"] = repr(b.offset)
             etree.SubElement(u, _q("ssc", "BaseUnit"), base)
+
+
+def _export_connections(ssd_system, system):
+    if not system.connections:
+        return
+    connections = etree.SubElement(ssd_system, _q("ssd", "Connections"))
+    for c in system.connections:
+        conn = etree.SubElement(connections, _q("ssd", "Connection"),
+                                startElement=c.source, startConnector=c.source_variable,
+                                endElement=c.target, endConnector=c.target_variable)
+        if c.transform:
+            etree.SubElement(conn, _q("ssc", "LinearTransformation"),
+                             factor=repr(c.factor), offset=repr(c.offset))
+
+
+def _export_master(default, system, out):
+    """Our annotation on ssd:DefaultExperiment: what SSP has no place for. Returns
+    the input tables to pack, {resource name: CSV path}."""
     exp = system.experiment
-    default = etree.SubElement(root, _q("ssd", "DefaultExperiment"),
-                               startTime=repr(exp.start_time), stopTime=repr(exp.stop_time))
     annotations = etree.SubElement(default, _q("ssd", "Annotations"))
     annotation = etree.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION)
     master = etree.SubElement(annotation, _q("m", "Master"), nsmap={"m": MASTER},
@@ -276,21 +348,47 @@ def export(system: System, path) -> Path:
                          source=resource)
     for label, v in system.variants.items():
         if v.replaces_several:
-            _export_several(master, label, v, resources)
+            _export_several(master, label, v, out.resources)
             continue
         var = etree.SubElement(master, _q("m", "Variant"), label=label,
                                component=v.component)
         if v.fmu is not None:
-            var.set("source", resources.setdefault(v.fmu.resolve(),
-                                                   f"resources/{v.fmu.name}"))
+            var.set("source", out.resource(v.fmu))
         _export_values(var, v.values)
-    validate(root)
+    return tables
+
+
+def export(system: System, path, version="1.0") -> Path:
+    """Write ``system`` as an SSP archive of ``version`` (1.0 or 2.0) at ``path``;
+    returns the path. What the version cannot declare (an FMI 3.0 type or array in
+    1.0) is refused, naming the component and variable."""
+    if version not in VERSIONS:
+        raise ScenarioError(f"SSP version {version!r}: this exporter writes "
+                            f"{' or '.join(VERSIONS)}")
+    path = Path(path)
+    out = _Export(version)
+    root = etree.Element(_q("ssd", "SystemStructureDescription"),
+                         nsmap={"ssd": SSD, "ssc": SSC, "ssv": SSV},
+                         version=version, name=system.name,
+                         generationTool="astftsmc-fmi orchestrator")
+    ssd_system = etree.SubElement(root, _q("ssd", "System"), name=system.name)
+    elements = etree.SubElement(ssd_system, _q("ssd", "Elements"))
+    for name, comp in system.components.items():
+        out.component(elements, name, comp, read_model_description(str(comp.fmu)))
+    _export_connections(ssd_system, system)
+    out.enumerations.write(root)
+    out.write_units(root)
+    exp = system.experiment
+    default = etree.SubElement(root, _q("ssd", "DefaultExperiment"),
+                               startTime=repr(exp.start_time), stopTime=repr(exp.stop_time))
+    tables = _export_master(default, system, out)
+    validate(root, version=version)
     path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd",
                    etree.tostring(root, pretty_print=True, xml_declaration=True,
                                   encoding="UTF-8"))
-        for fmu, resource in resources.items():
+        for fmu, resource in out.resources.items():
             z.write(fmu, resource)
         for resource, table in tables.items():
             z.write(table, resource)
@@ -405,12 +503,17 @@ def _boolean(text, where, what="value"):
     return low in ("true", "1")
 
 
+#: SSP's integer types: 1.0's Integer, 2.0's FMI 3.0 ones
+_INTEGERS = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
+             "UInt64")
+
+
 def _value(element, where):
     kind = etree.QName(element).localname
     text = _attr(element, "value", where, required=True)
-    if kind == "Real":
+    if kind in ("Real", "Float64", "Float32"):
         return _real(text, where)
-    if kind == "Integer":
+    if kind in _INTEGERS:
         return _integer(text, where)
     if kind == "Boolean":
         return _boolean(text, where)
@@ -431,6 +534,12 @@ def _unsupported(root, source):
         ".//ssc:IntegerMappingTransformation": "ssc:IntegerMappingTransformation",
         ".//ssc:EnumerationMappingTransformation": "ssc:EnumerationMappingTransformation",
         "ssd:System/ssd:Connectors": "connectors of the top-level system",
+        ".//ssd:Connector/ssc:Clock": "clock connectors (SSP 2.0)",
+        ".//ssd:Connector/ssd:Clock": "connectors associated with clocks (SSP 2.0)",
+        ".//ssc:Dimension[@sizeConnector]":
+            "array sizes given by a connector (ssc:Dimension sizeConnector, SSP 2.0)",
+        ".//ssd:Connection[@startIndices]": "array slices in connections (startIndices)",
+        ".//ssd:Connection[@endIndices]": "array slices in connections (endIndices)",
         "ssd:System/ssd:ParameterBindings": "parameter bindings of the top-level system",
     }
     for xpath, name in checks.items():
@@ -486,70 +595,25 @@ def load(path, step=None) -> System:
 
 
 def _load(folder, data, source, stem, step, workspace) -> System:
-    root = _parse(data, source, f"{source}: SystemStructure.ssd"
-                  if workspace is not None else None)
+    named = f"{source}: SystemStructure.ssd" if workspace is not None else source
+    root = _parse(data, source, named)
     if etree.QName(root).namespace != SSD or \
             etree.QName(root).localname != "SystemStructureDescription":
         raise ScenarioError(f"{source}: not an SSP system structure description (root "
                             f"element {etree.QName(root).localname!r})")
-    if root.get("version") == "1.1" or root.get("version", "").startswith("2."):
+    if root.get("version") not in VERSIONS:
         raise ScenarioError(f"{source}: SSP version {root.get('version')!r} is not "
-                            "supported; this loader reads SSP 1.0")
-    validate(root, source)
+                            f"supported; this loader reads SSP {' and '.join(VERSIONS)}")
+    validate(root, named)
     unsupported = _unsupported(root, source)
     if unsupported:
         raise ScenarioError(f"{source}: not supported: " + "; ".join(unsupported))
-
     components = {}
     for comp in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
-        name = comp.get("name")
-        where = f"{source}: component {name!r}"
-        if not name or "." in name or "->" in name or name != name.strip():
-            raise ScenarioError(f"{where}: a component name must be non-empty, without "
-                                "'.', '->' or surrounding spaces")
-        if name in components:
-            raise ScenarioError(f"{where}: appears twice")
-        fmu = inside(folder, comp.get("source"), where, "source")
-        if not fmu.is_file():
-            raise ScenarioError(f"{where}: no FMU at {comp.get('source')!r} in the "
-                                "archive")
-        values = {}
-        for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            prefix = binding.get("prefix", "")
-            sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
-            if binding.get("source") is not None:
-                reference = binding.get("source")
-                ssv = inside(folder, reference, where, "parameter file")
-                shown = f"{source}: {reference}"
-                if not ssv.is_file():
-                    raise ScenarioError(f"{where}: no parameter file {reference!r} in "
-                                        "the archive")
-                pset = _parse(_read(ssv, shown), shown)
-                validate(pset, shown, "SystemStructureParameterValues.xsd")
-                sets.append(pset)
-            for pset in sets:
-                for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
-                    name_ = p.get("name")
-                    if prefix and name_.startswith(prefix):
-                        name_ = name_[len(prefix):]
-                    typed = [e for e in p if isinstance(e.tag, str)]
-                    if not typed:
-                        raise ScenarioError(f"{where}: parameter {name_!r} has no value")
-                    values[name_] = _value(typed[0], f"{where}: parameter {name_!r}")
-        components[name] = Component(name, fmu, values)
-
-    connections = []
-    for conn in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
-        t = conn.find("ssc:LinearTransformation", NS)
-        ends = [conn.get(k) for k in ("startElement", "startConnector", "endElement",
-                                      "endConnector")]
-        where = f"{source}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}"
-        connections.append(Connection(
-            *ends,
-            _real(t.get("factor", "1.0"), where, "factor") if t is not None else 1.0,
-            _real(t.get("offset", "0.0"), where, "offset") if t is not None else 0.0,
-            t is not None))
-
+        component = _load_component(comp, folder, source, components)
+        components[component.name] = component
+    connections = [_load_connection(conn, source) for conn in
+                   root.findall("ssd:System/ssd:Connections/ssd:Connection", NS)]
     default = root.find("ssd:DefaultExperiment", NS)
     where = f"{source}: ssd:DefaultExperiment"
     start = _real(default.get("startTime", "0.0"), where, "startTime") \
@@ -558,63 +622,145 @@ def _load(folder, data, source, stem, step, workspace) -> System:
         if default is not None else 1.0
     master = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                        f"[@type='{ANNOTATION}']/m:Master", NS)
-    algorithm, order, record, variants, feedthrough = "gauss-seidel", None, None, {}, True
-    interval = 1
-    inputs = []
-    if master is not None:
-        where = f"{source}: annotation {ANNOTATION}"
-        if step is None and master.get("step") is not None:
-            step = _real(master.get("step"), where, "step")
-        algorithm = master.get("algorithm", algorithm)
-        feedthrough = _boolean(master.get("feedthrough", "true"), where, "feedthrough")
-        interval = _integer(master.get("recordInterval", "1"), where, "recordInterval")
-        for m in master.findall("m:Component", NS):
-            if m.get("name") not in components:
-                raise ScenarioError(f"{where}: m:Component names no component: "
-                                    f"{m.get('name')!r}")
-            components[m.get("name")].step_multiple = _integer(
-                _attr(m, "stepMultiple", where, required=True), where,
-                f"stepMultiple of {m.get('name')!r}")
-        order = tuple(_attr(m, "component", where, required=True)
-                      for m in master.findall("m:Order", NS)) or None
-        record = tuple(_attr(m, "variable", where, required=True)
-                       for m in master.findall("m:Record", NS)) or None
-        for m in master.findall("m:Inputs", NS):
-            from .scenario import read_input_table
-            from .system import InputTable
-            comp = _attr(m, "component", where, required=True)
-            if comp not in components:
-                raise ScenarioError(f"{where}: m:Inputs names no component: {comp!r}")
-            table = inside(folder, _attr(m, "source", where, required=True), where,
-                           "input table")
-            inputs.append(InputTable(comp, table, read_input_table(
-                table, f"{source}: input table of {comp!r}")))
-        for v in master.findall("m:Variant", NS):
-            label = _attr(v, "label", where, required=True)
-            vwhere = f"{source}: variant {label!r}"
-            if v.get("component") is None:
-                variants[label] = _load_several(v, label, vwhere, folder, components)
-                continue
-            if v.get("component") not in components:
-                raise ScenarioError(f"{vwhere}: component must be one of "
-                                    f"{list(components)}, not {v.get('component')!r}")
-            fmu = None
-            if v.get("source") is not None:
-                fmu = inside(folder, v.get("source"), vwhere, "source")
-                if not fmu.is_file():
-                    raise ScenarioError(f"{vwhere}: no FMU at {v.get('source')!r} in "
-                                        "the archive")
-            variants[label] = Variant(label, v.get("component"), fmu,
-                                      _load_values(v, vwhere))
-    if step is None:
-        raise ScenarioError(f"{source}: SSP 1.0 gives no communication step and the "
-                            "file has none of ours: pass --step")
+    ours = _load_master(master, source, folder, components, step) \
+        if master is not None else _Master(step)
+    if ours.step is None:
+        raise ScenarioError(f"{source}: SSP {root.get('version')} gives no "
+                            "communication step and the file has none of ours: "
+                            "pass --step")
     system = System(name=root.get("name") or stem, components=components,
                     connections=connections,
-                    experiment=Experiment(start, stop, step, algorithm, order,
-                                          feedthrough),
-                    record=record, source=source, variants=variants,
-                    inputs=tuple(inputs), workspace=workspace, record_interval=interval)
+                    experiment=Experiment(start, stop, ours.step, ours.algorithm,
+                                          ours.order, ours.feedthrough),
+                    record=ours.record, source=source, variants=ours.variants,
+                    inputs=tuple(ours.inputs), workspace=workspace,
+                    record_interval=ours.interval)
     check(system)
     check_variants(system)
     return system
+
+
+def _load_component(comp, folder, source, components):
+    """The Component of an ssd:Component, its parameter bindings applied."""
+    name = comp.get("name")
+    where = f"{source}: component {name!r}"
+    if not name or "." in name or "->" in name or name != name.strip():
+        raise ScenarioError(f"{where}: a component name must be non-empty, without "
+                            "'.', '->' or surrounding spaces")
+    if name in components:
+        raise ScenarioError(f"{where}: appears twice")
+    fmu = inside(folder, comp.get("source"), where, "source")
+    if not fmu.is_file():
+        raise ScenarioError(f"{where}: no FMU at {comp.get('source')!r} in the "
+                            "archive")
+    values = {}
+    for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        values.update(_load_binding(binding, folder, source, where))
+    return Component(name, fmu, values)
+
+
+def _load_binding(binding, folder, source, where):
+    """{parameter: value} of one ssd:ParameterBinding: its inline parameter sets
+    and its .ssv file (validated against the schemas of the version it declares),
+    the binding's prefix taken off the names."""
+    prefix = binding.get("prefix", "")
+    sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
+    if binding.get("source") is not None:
+        reference = binding.get("source")
+        ssv = inside(folder, reference, where, "parameter file")
+        shown = f"{source}: {reference}"
+        if not ssv.is_file():
+            raise ScenarioError(f"{where}: no parameter file {reference!r} in "
+                                "the archive")
+        pset = _parse(_read(ssv, shown), shown)
+        validate(pset, shown, "SystemStructureParameterValues.xsd")
+        sets.append(pset)
+    values = {}
+    for pset in sets:
+        for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+            name = p.get("name")
+            if prefix and name.startswith(prefix):
+                name = name[len(prefix):]
+            typed = [e for e in p if isinstance(e.tag, str)]
+            if not typed:
+                raise ScenarioError(f"{where}: parameter {name!r} has no value")
+            values[name] = _value(typed[0], f"{where}: parameter {name!r}")
+    return values
+
+
+def _load_connection(conn, source):
+    t = conn.find("ssc:LinearTransformation", NS)
+    ends = [conn.get(k) for k in _ENDS]
+    where = f"{source}: connection {ends[0]}.{ends[1]} -> {ends[2]}.{ends[3]}"
+    return Connection(
+        *ends,
+        _real(t.get("factor", "1.0"), where, "factor") if t is not None else 1.0,
+        _real(t.get("offset", "0.0"), where, "offset") if t is not None else 0.0,
+        t is not None)
+
+
+@dataclass
+class _Master:
+    """What our annotation says (the defaults where a file has none)."""
+    step: float | None = None
+    algorithm: str = "gauss-seidel"
+    feedthrough: bool = True
+    interval: int = 1
+    order: tuple | None = None
+    record: tuple | None = None
+    inputs: list = field(default_factory=list)
+    variants: dict = field(default_factory=dict)
+
+
+def _load_master(master, source, folder, components, step):
+    """Our m:Master annotation: the step (``step`` wins over it), algorithm,
+    recording, step multiples (set on ``components``), input tables, variants."""
+    where = f"{source}: annotation {ANNOTATION}"
+    ours = _Master(step)
+    if step is None and master.get("step") is not None:
+        ours.step = _real(master.get("step"), where, "step")
+    ours.algorithm = master.get("algorithm", ours.algorithm)
+    ours.feedthrough = _boolean(master.get("feedthrough", "true"), where, "feedthrough")
+    ours.interval = _integer(master.get("recordInterval", "1"), where, "recordInterval")
+    for m in master.findall("m:Component", NS):
+        if m.get("name") not in components:
+            raise ScenarioError(f"{where}: m:Component names no component: "
+                                f"{m.get('name')!r}")
+        components[m.get("name")].step_multiple = _integer(
+            _attr(m, "stepMultiple", where, required=True), where,
+            f"stepMultiple of {m.get('name')!r}")
+    ours.order = tuple(_attr(m, "component", where, required=True)
+                       for m in master.findall("m:Order", NS)) or None
+    ours.record = tuple(_attr(m, "variable", where, required=True)
+                        for m in master.findall("m:Record", NS)) or None
+    for m in master.findall("m:Inputs", NS):
+        from .scenario import read_input_table
+        from .system import InputTable
+        comp = _attr(m, "component", where, required=True)
+        if comp not in components:
+            raise ScenarioError(f"{where}: m:Inputs names no component: {comp!r}")
+        table = inside(folder, _attr(m, "source", where, required=True), where,
+                       "input table")
+        ours.inputs.append(InputTable(comp, table, read_input_table(
+            table, f"{source}: input table of {comp!r}")))
+    for v in master.findall("m:Variant", NS):
+        label = _attr(v, "label", where, required=True)
+        ours.variants[label] = _load_variant(v, label, f"{source}: variant {label!r}",
+                                             folder, components)
+    return ours
+
+
+def _load_variant(v, label, where, folder, components):
+    """The Variant of an m:Variant: one component in its place, or several."""
+    if v.get("component") is None:
+        return _load_several(v, label, where, folder, components)
+    if v.get("component") not in components:
+        raise ScenarioError(f"{where}: component must be one of "
+                            f"{list(components)}, not {v.get('component')!r}")
+    fmu = None
+    if v.get("source") is not None:
+        fmu = inside(folder, v.get("source"), where, "source")
+        if not fmu.is_file():
+            raise ScenarioError(f"{where}: no FMU at {v.get('source')!r} in "
+                                "the archive")
+    return Variant(label, v.get("component"), fmu, _load_values(v, where))
