@@ -19,24 +19,37 @@ from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p, cast
 import numpy as np
 
 from . import stepper
+from .fmitypes import BINARY
 
 
 # -- the values the master moves --------------------------------------------------
 
-#: per FMI version, FMI type -> the typed bus its values live on (Enumeration is an
-#: fmi2Integer; FMI 3.0's Boolean is a C bool, a bus of its own)
+#: the buses of FMI 3.0's other scalar types, each named after its type
+_FMI3_ONLY = {"Float32": (np.float32, ctypes.c_float), "Int8": (np.int8, ctypes.c_int8),
+              "UInt8": (np.uint8, ctypes.c_uint8), "Int16": (np.int16, ctypes.c_int16),
+              "UInt16": (np.uint16, ctypes.c_uint16),
+              "UInt32": (np.uint32, ctypes.c_uint32), "Int64": (np.int64, ctypes.c_int64),
+              "UInt64": (np.uint64, ctypes.c_uint64)}
+#: per FMI version, FMI type -> the typed bus its values live on (an FMI 2.0
+#: Enumeration is an fmi2Integer, an FMI 3.0 one an fmi3Int64; FMI 3.0's Boolean is
+#: a C bool, a bus of its own; Float64 and Int32 share FMI 2.0's Real and Integer)
 _BUS_OF = {2: {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
                "Boolean": "Boolean", "String": "String"},
            3: {"Float64": "Real", "Int32": "Integer", "Boolean": "Bool8",
-               "String": "String"}}
+               "String": "String", "Enumeration": "Int64", "Binary": "Binary",
+               **{kind: kind for kind in _FMI3_ONLY}}}
 _BUS_TYPE = {"Real": (np.float64, c_double), "Integer": (np.int32, c_int),
-             "Boolean": (np.int32, c_int), "Bool8": (np.bool_, ctypes.c_bool)}
-#: every bus; "String" is a Python list of str (only the Python loop moves strings)
-BUSES = tuple(_BUS_TYPE) + ("String",)
+             "Boolean": (np.int32, c_int), "Bool8": (np.bool_, ctypes.c_bool),
+             **_FMI3_ONLY}
+#: the buses that are Python lists: str and bytes (only the Python loop moves them)
+LIST_BUSES = ("String", "Binary")
+#: every bus
+BUSES = tuple(_BUS_TYPE) + LIST_BUSES
 #: the type of a recorded column of each bus (FMPy's: int32 for Integer and
-#: Enumeration, bool for Boolean)
+#: Enumeration, bool for Boolean; FMI 3.0's types their own)
 COLUMN_TYPE = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_,
-               "Bool8": np.bool_, "String": object}
+               "Bool8": np.bool_, "String": object, "Binary": BINARY,
+               **{kind: t for kind, (t, _) in _FMI3_ONLY.items()}}
 
 
 class _Bus:
@@ -47,8 +60,9 @@ class _Bus:
 
     def __init__(self, sizes):
         self.arrays = {kind: np.zeros(max(n, 1), _BUS_TYPE[kind][0])
-                       for kind, n in sizes.items() if kind != "String"}
+                       for kind, n in sizes.items() if kind not in LIST_BUSES}
         self.arrays["String"] = [""] * sizes.get("String", 0)
+        self.arrays["Binary"] = [b""] * sizes.get("Binary", 0)
 
     def pointer(self, kind, offset):
         array = self.arrays[kind]
@@ -204,12 +218,18 @@ class _Set:
                 values[:] = bus[index]
             return gather
 
-        def gather():               # a transformation, or sources of other types
+        if self.identity and self.kind not in ("Boolean", "Bool8"):
+            def gather():           # sources of other (narrower) types, cast exactly
+                for kind_bus, mask in zip(self.buses, self.masks):
+                    values[mask] = kind_bus[index[mask]]
+            return gather
+
+        def gather():               # a transformation, or Booleans from numbers
             source = np.empty(self.n)
             for kind_bus, mask in zip(self.buses, self.masks):
                 source[mask] = kind_bus[index[mask]]
             value = self.factors * source + self.offsets
-            if self.kind == "Real":
+            if self.kind in ("Real", "Float32"):
                 values[:] = value
             elif self.kind in ("Boolean", "Bool8"):
                 values[:] = value != 0.0
@@ -300,6 +320,39 @@ class _SetString(_Set):
 
     def c_op(self, keep):
         return None
+
+
+class _GetBinary:
+    """fmi3GetBinary of a block of Binary slots, copied as bytes into the bus's list
+    (FMPy's getBinary; the Python loop only: Binary values are rare and short)."""
+
+    def __init__(self, slave, refs, bus, offset):
+        self.slave, self.refs, self.offset = slave, list(refs), offset
+        self.values = bus.arrays["Binary"]
+
+    def run(self, k):
+        got = self.slave._call("fmi3GetBinary", self.slave._fmu.getBinary, self.refs)
+        self.values[self.offset:self.offset + len(self.refs)] = [bytes(b) for b in got]
+
+    def c_op(self, keep):
+        return None
+
+
+class _SetBinary(_SetString):
+    """fmi3SetBinary of some of one component's Binary inputs from their sources'
+    slots (FMPy's setBinary; no transformation: the loaders refuse one)."""
+
+    def __init__(self, slave, kind, call, refs, bus, sources, factors, offsets):
+        self.spec = (slave, kind, call, refs, bus, sources, factors, offsets)
+        self.slave, self.n, self.kind = slave, len(refs), "Binary"
+        self.refs = list(refs)
+        self.strings = bus.arrays["Binary"]
+        self.source_index = [i for _, i in sources]
+        self.last = None
+
+    def run(self, k):
+        self.slave._call("fmi3SetBinary", self.slave._fmu.setBinary, self.refs,
+                         self.current())
 
 
 def _merge_adjacent_sets(ops):

@@ -28,9 +28,12 @@ FMU2Slave (through :class:`~orchestrator.slave.Slave`).
   made and its row recorded; else the run ends at the last point. RunResult.terminated
   says who, at what time the FMU reached, and why.
 - Values of every FMI 2.0 type move on typed buses (Real; Integer with Enumeration;
-  Boolean; String, in Python), FMI 3.0's Float64, Int32, Boolean and String too; the
-  C loop (csrc/stepper.c) moves Real and Integer values (FMI 2.0 and 3.0) and input
-  tables, and a system with Boolean or String ports runs the Python loop
+  Boolean; String, in Python), and of every FMI 3.0 scalar type (Float64 on Real,
+  Int32 on Integer, each other type on a bus of its own C type; String and Binary
+  in Python lists; connection rules in :mod:`orchestrator.fmitypes`); the C loop
+  (csrc/stepper.c) moves Real/Float64 and Integer/Int32 values and input tables, and
+  a system with ports of any other type (Boolean, String, Float32, the 8-, 16- and
+  64-bit and unsigned integers, Binary, FMI 3.0 Enumerations) runs the Python loop
   (``Master.loop_used``).
 - An input table (``System.inputs``) is a source with no read: its values at every
   grid point are computed once (FMPy's interpolation), loaded after each base step's
@@ -62,7 +65,8 @@ from .dependencies import (AlgebraicLoopError, _output_dependencies,  # noqa: F4
                            exchange_order, exchange_plan)
 from .errors import MasterError
 from .exchange import (BUSES, COLUMN_TYPE, TABLES, _BUS_OF, _Bus,  # noqa: F401
-                       _Get, _GetString, _Set, _SetString, _Step, _Step3, _Table,
+                       _Get, _GetBinary, _GetString, _Set, _SetBinary, _SetString,
+                       _Step, _Step3, _Table,
                        _unchecked, table_values)
 from .recording import OutputError, Recorder
 from .scenario import fmi_value, recorded
@@ -337,6 +341,7 @@ class Master(FixedStep):
                 refs = [slave.variables[v].valueReference for v in mine]
                 offset = self.slot[(name, mine[0])][1]
                 op = (_GetString(slave, refs, self.bus, offset) if kind == "String"
+                      else _GetBinary(slave, refs, self.bus, offset) if kind == "Binary"
                       else _Get(slave, kind, self.calls[(name, mine[0])], refs,
                                 self.bus, offset))
                 ops.append((frozenset((name, v) for v in mine), op))
@@ -352,7 +357,7 @@ class Master(FixedStep):
                            if self._kind(name, c.target_variable)[0] == kind),
                           key=lambda c: self.slot[(c.source, c.source_variable)])
             if mine:
-                cls = _SetString if kind == "String" else _Set
+                cls = {"String": _SetString, "Binary": _SetBinary}.get(kind, _Set)
                 op = cls(slave, kind, self._kind(name, mine[0].target_variable)[1],
                          [slave.variables[c.target_variable].valueReference
                           for c in mine], self.bus,

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .fmitypes import BINARY, column_dtype, column_fmi_type, is_binary
 from .leftovers import tag
 
 
@@ -52,9 +53,18 @@ def chunk_rows(n_columns):
     return max(CHUNK_ROWS[0], min(CHUNK_ROWS[1], CHUNK_BYTES // (8 * max(n_columns, 1))))
 
 
+def _held_apart(t):
+    """Whether a column of numpy type ``t`` is kept in a list beside the float64
+    buffer: Strings and Binaries (objects), and 64-bit integers, which a double
+    does not hold exactly."""
+    t = np.dtype(t)
+    return t.kind == "O" or (t.kind in "iu" and t.itemsize == 8)
+
+
 class Recorder:
-    """Rows in a bounded float64 buffer (Integer and Boolean values are exact in a
-    double), String values in lists, passed on a chunk at a time.
+    """Rows in a bounded float64 buffer (every number of 32 bits or fewer is exact
+    in a double), String, Binary and 64-bit integer values in lists, passed on a
+    chunk at a time.
 
     The master binds it to its bus (:meth:`bind`: where each column's value lives)
     and calls :meth:`sample` once per recorded point; :meth:`row` adds a row of given
@@ -83,7 +93,7 @@ class Recorder:
         self.kept = [] if self.keep is None else [np.empty(self.keep, self.dtype)]
         self._sources = []
         self._strings = []              # (column, the bus's list, its slot)
-        self.strings = {j: [] for j, t in enumerate(self.types) if t is object}
+        self.strings = {j: [] for j, t in enumerate(self.types) if _held_apart(t)}
         self.sinks = tuple(sinks)
         for sink in self.sinks:
             sink.begin(self.dtype)
@@ -108,11 +118,11 @@ class Recorder:
 
     def bind(self, slots, arrays):
         """Column j + 1 is ``arrays[kind][i]`` for slots[j] = (kind, i) (a String
-        bus is a list of str)."""
+        bus is a list of str, a Binary one of bytes)."""
         by_kind = {}
         self._strings = []
         for column, (kind, i) in enumerate(slots, start=1):
-            if isinstance(arrays[kind], list):
+            if column in self.strings:
                 self._strings.append((column, arrays[kind], i))
                 continue
             by_kind.setdefault(kind, ([], []))
@@ -157,10 +167,12 @@ class Recorder:
             return self.buffer[:n].view(self.dtype).reshape(-1)
         out = np.empty(n, self.dtype)
         for j, (name, t) in enumerate(zip(self.columns, self.types)):
-            if t is object:
+            if j in self.strings and np.dtype(t).kind == "O":
                 column = np.empty(n, object)
                 column[:] = self.strings[j][:n]
                 out[name] = column
+            elif j in self.strings:         # 64-bit integers, exact
+                out[name] = np.array(self.strings[j][:n], dtype=t)
             elif t is np.bool_:
                 out[name] = self.buffer[:n, j] != 0.0
             else:
@@ -229,6 +241,8 @@ def _literals(column):
     shortest text that reads back as the same double (repr), an integer as an
     integer, a Boolean as 1 or 0, a String quoted. An iterator over str."""
     kind = column.dtype.kind
+    if is_binary(column.dtype):                  # Binary: quoted hex digits
+        return (_quoted(bytes(v).hex()) for v in column.tolist())
     if kind == "f":
         return map(repr, column.tolist())
     if kind in "iu":
@@ -311,25 +325,32 @@ class _CsvFormat:
         self.file.close()
 
 
-#: a result column's Arrow type, by its numpy kind (object: a String)
-_ARROW_TYPES = {"f": "float64", "i": "int32", "u": "int32", "b": "bool_", "O": "string"}
+#: a result column's Arrow type, by its numpy type (object: a String, or Binary)
+_ARROW_TYPES = {"f8": "float64", "f4": "float32", "i1": "int8", "u1": "uint8",
+                "i2": "int16", "u2": "uint16", "i4": "int32", "u4": "uint32",
+                "i8": "int64", "u8": "uint64", "b1": "bool_"}
+
+
+def _arrow_type(pa, dtype):
+    if dtype.kind == "O":
+        return pa.binary() if is_binary(dtype) else pa.string()
+    return getattr(pa, _ARROW_TYPES[f"{dtype.kind}{dtype.itemsize}"])()
 
 
 class _ParquetFormat:
     """Rows appended to a Parquet file, one row group per chunk, each column of its
-    type (float64, int32, bool, string)."""
+    type (float64, int32, bool, string, FMI 3.0's others as Arrow's own)."""
 
     def __init__(self, path, dtype):
         import pyarrow as pa
         import pyarrow.parquet as pq
         self.pa = pa
-        self.schema = pa.schema([(n, getattr(pa, _ARROW_TYPES[dtype[n].kind])())
-                                 for n in dtype.names])
+        self.schema = pa.schema([(n, _arrow_type(pa, dtype[n])) for n in dtype.names])
         self.writer = pq.ParquetWriter(path, self.schema)
 
     def write(self, chunk):
         pa = self.pa
-        columns = [pa.array(chunk[f.name].tolist() if f.type == pa.string()
+        columns = [pa.array(chunk[f.name].tolist() if f.type in (pa.string(), pa.binary())
                             else chunk[f.name], f.type) for f in self.schema]
         self.writer.write_table(pa.Table.from_arrays(columns, schema=self.schema))
 
@@ -355,13 +376,15 @@ def read_parquet(path):
     type (as :func:`read_csv` gives a CSV's)."""
     import pyarrow.parquet as pq
     table = pq.read_table(path)
-    kinds = {"double": np.float64, "int32": np.int32, "bool": np.bool_,
-             "string": object, "large_string": object}
+    kinds = {"double": np.float64, "float": np.float32, "bool": np.bool_,
+             "string": object, "large_string": object, "binary": BINARY,
+             **{name: np.dtype(name) for name in ("int8", "uint8", "int16", "uint16",
+                                                  "int32", "uint32", "int64", "uint64")}}
     types = [kinds.get(str(f.type), np.float64) for f in table.schema]
     out = np.empty(table.num_rows, np.dtype(list(zip(table.column_names, types))))
     for name, t in zip(table.column_names, types):
         values = table[name].to_numpy(zero_copy_only=False)
-        if t is object:
+        if np.dtype(t).kind == "O":
             column = np.empty(len(values), object)
             column[:] = list(values)
             values = column
@@ -376,7 +399,8 @@ def read_csv(path):
     """A result CSV of ours back as a structured array with each column's type: a
     quoted column as str (object), a column of whole numbers as int32 (Integer,
     Enumeration; a Boolean's 0 and 1 too, unless the JSON beside the CSV lists the
-    column as Boolean in its ``"columns"``), anything else as float64."""
+    column as Boolean in its ``"columns"``), anything else as float64; a column the
+    JSON lists with an FMI 3.0 type as that type (Binary: bytes from its hex)."""
     import csv
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
@@ -400,7 +424,10 @@ def read_csv(path):
     types = []
     for j, name in enumerate(names):
         kind = declared.get(name) if isinstance(declared, dict) else None
-        if kind == "String" or j in quoted:
+        if kind not in (None, "Real", "Integer", "Enumeration", "Boolean", "String") \
+                and column_dtype(kind) is not None:
+            types.append(column_dtype(kind))
+        elif kind == "String" or j in quoted:
             types.append(object)
         elif kind == "Boolean":
             types.append(np.bool_)
@@ -412,10 +439,18 @@ def read_csv(path):
     out = np.empty(len(body), np.dtype(list(zip(names, types))))
     for j, (name, t) in enumerate(zip(names, types)):
         values = [r[j] for r in body]
-        if t is object:
+        if is_binary(t):
+            column = np.empty(len(body), object)
+            column[:] = [bytes.fromhex(v) for v in values]
+            out[name] = column
+        elif t is object:
             column = np.empty(len(body), object)
             column[:] = values
             out[name] = column
+        elif np.dtype(t).kind in "iu" and np.dtype(t) != np.int32:
+            out[name] = [int(v) for v in values]            # 64-bit: exact
+        elif np.dtype(t).kind == "f" and np.dtype(t) != np.float64:
+            out[name] = np.array(values, dtype=np.float64)  # the double of a Float32
         elif t is np.bool_:
             out[name] = [v.strip() not in ("0", "0.0", "false", "False") for v in values]
         else:
@@ -612,12 +647,11 @@ def _conflict_path(csv):
 
 
 def column_types(result):
-    """{column: "Real" | "Integer" | "Boolean" | "String"} of a result (or of its
-    dtype), as the JSON beside its CSV lists them (an Enumeration's values are
-    Integers)."""
+    """{column: "Real" | "Integer" | "Boolean" | "String" | an FMI 3.0 type name
+    (Float32, Int8 ... UInt64, Binary)} of a result (or of its dtype), as the JSON
+    beside its CSV lists them (an Enumeration's values are Integers)."""
     dtype = getattr(result, "dtype", result)
-    kinds = {"f": "Real", "i": "Integer", "u": "Integer", "b": "Boolean"}
-    return {name: kinds.get(dtype[name].kind, "String") for name in dtype.names}
+    return {name: column_fmi_type(dtype[name]) for name in dtype.names}
 
 
 def _refuse_own_metadata(csv, meta):

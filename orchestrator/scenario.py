@@ -64,6 +64,7 @@ from pathlib import Path
 import fmpy
 
 from .errors import ScenarioError  # noqa: F401  (re-exported: scenario.ScenarioError)
+from .fmitypes import CANONICAL_TYPE, FLOAT32_MAX, FMI3_TYPES, INTEGER_RANGE, feeds
 from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
 from .timegrid import StepGrid
 
@@ -221,34 +222,32 @@ def _checked_description(path, mtime_ns, size):
     return md, None
 
 
-#: the FMI 3.0 types this master moves (the Python loop does), and the rest by name
-FMI3_TYPES = ("Float64", "Int32", "Boolean", "String")
-
-
 def _fmi3_unsupported(md):
     """Why an FMI 3.0 co-simulation FMU cannot run here (None: it can): clocks,
-    array ports or parameters, ports and parameters of a type other than Float64,
-    Int32, Boolean and String, and structural parameters, each named; event mode and
-    early return are never used (the master instantiates without them, and an FMU
-    asking for either stops the run saying so)."""
+    array ports or parameters, ports and parameters of a type other than those of
+    :data:`~orchestrator.fmitypes.FMI3_TYPES`, and structural parameters, each kind
+    with every variable of it named; event mode and early return are never used (the
+    master instantiates without them, and an FMU asking for either stops the run
+    saying so)."""
     found = []
     clocks = [v.name for v in md.modelVariables if v.type == "Clock" or v.clocks]
     if clocks:
-        found.append("clocks (" + ", ".join(clocks[:5]) + ")")
+        found.append("clocks (" + ", ".join(clocks) + ")")
     arrays = [v.name for v in md.modelVariables if v.dimensions
               and v.causality in ("input", "output", "parameter")]
     if arrays:
-        found.append("arrays (" + ", ".join(arrays[:5]) + ")")
+        found.append("arrays (" + ", ".join(arrays) + "): the master's buses, "
+                     "connections and recorded columns hold scalars only")
     structural = [v.name for v in md.modelVariables
                   if v.causality == "structuralParameter"]
     if structural:
-        found.append("structural parameters (" + ", ".join(structural[:5]) + ")")
+        found.append("structural parameters (" + ", ".join(structural) + ")")
     typed = [f"{v.name} ({v.type})" for v in md.modelVariables
              if v.causality in ("input", "output", "parameter")
              and v.type not in FMI3_TYPES and v.type != "Clock" and not v.dimensions]
     if typed:
         found.append("variables of types other than " + ", ".join(FMI3_TYPES) + ": "
-                     + ", ".join(typed[:5]))
+                     + ", ".join(typed))
     if not found:
         return None
     return "is an FMI 3.0 FMU with what this master does not support: " + \
@@ -702,12 +701,6 @@ def _unit_definition(md, name):
     return None
 
 
-#: FMI 2.0 and 3.0 types as one: an FMI 3.0 Float64 port connects to a Real one
-CANONICAL_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer",
-                  "Int32": "Integer", "Enumeration": "Enumeration",
-                  "Boolean": "Boolean", "String": "String"}
-
-
 def enumeration_items(v):
     """{item name: value} of an Enumeration variable (empty if none declared)."""
     declared = v.declaredType
@@ -715,10 +708,12 @@ def enumeration_items(v):
 
 
 def _check_types_and_units(src, c, out, inp, out_md, in_md):
-    """Refuse a connection of different types or units (unless it declares a
-    factor/offset); warn when a unit is missing on one side. An Enumeration output
-    may feed an Integer input (its value is an FMI Integer), not the reverse (an
-    Integer need not be an item); two Enumerations must have the same items."""
+    """Refuse a connection of types that do not feed one another (the same type, or
+    a lossless widening: :func:`orchestrator.fmitypes.feeds`) or of different units
+    (unless it declares a factor/offset); warn when a unit is missing on one side. An
+    Enumeration output may feed an Integer input (its value is an FMI Integer), not
+    the reverse (an Integer need not be an item); two Enumerations must have the
+    same items."""
     source, target = f"{c.source}.{c.source_variable}", f"{c.target}.{c.target_variable}"
     kind_out = CANONICAL_TYPE.get(out.type, out.type)
     kind_in = CANONICAL_TYPE.get(inp.type, inp.type)
@@ -727,16 +722,16 @@ def _check_types_and_units(src, c, out, inp, out_md, in_md):
         if a != b:
             raise ScenarioError(f"{src}: connection {c}: {source} and {target} are "
                                 f"Enumerations with different items ({a} and {b})")
-    elif kind_out != kind_in and not (kind_out == "Enumeration" and kind_in == "Integer"):
+    elif not feeds(out.type, inp.type):
         hint = (" (an Integer need not be one of the Enumeration's items: only an "
                 "Enumeration may feed an Integer)" if kind_in == "Enumeration" and
                 kind_out == "Integer" else "")
         raise ScenarioError(f"{src}: connection {c}: {source} is {out.type} but "
                             f"{target} is {inp.type}{hint}")
-    if kind_out != "Real":
+    if kind_out not in ("Real", "Float32") or kind_in not in ("Real", "Float32"):
         if c.transform:
             raise ScenarioError(f"{src}: connection {c}: a factor/offset needs Real "
-                                f"variables, not {out.type}")
+                                f"variables (Float64, Float32), not {out.type}")
         return
     u_out, u_in = _unit(out), _unit(inp)
     if u_out is None or u_in is None:
@@ -763,8 +758,13 @@ def _bound(v, key, kind):
     if text is None:
         return None
     try:
-        return float(text) if kind == "Real" else int(float(text))
-    except (TypeError, ValueError):
+        if kind in ("Real", "Float32"):
+            return float(text)
+        try:                    # exact for 64-bit bounds, which a double rounds
+            return int(text)
+        except ValueError:
+            return int(float(text))
+    except (TypeError, ValueError, OverflowError):
         return None
 
 
@@ -780,18 +780,27 @@ def check_value(where, fmu_name, v, var, value):
         raise ScenarioError(f"{where} {var} is {v.causality}, not a parameter or start "
                             "value")
     kind = CANONICAL_TYPE.get(v.type)
-    kinds = dict(Real=(int, float), Integer=(int,), Enumeration=(int, str),
-                 Boolean=(bool,), String=(str,))
+    kinds = dict(Real=(int, float), Float32=(int, float), Enumeration=(int, str),
+                 Boolean=(bool,), String=(str,), Binary=(bytes,),
+                 **dict.fromkeys(INTEGER_RANGE, (int,)))
     ok = isinstance(value, kinds.get(kind, ())) and \
         not (kind != "Boolean" and isinstance(value, bool))
     if not ok:
         raise ScenarioError(f"{where} {var} is {v.type}, not {kind_of(value)}")
-    if kind == "Real" and not finite(value):
+    if kind in ("Real", "Float32") and not finite(value):
         raise ScenarioError(f"{where} {var} = {value!r} is not a finite number")
+    if kind == "Float32" and abs(value) > FLOAT32_MAX:
+        raise ScenarioError(f"{where} {var} = {value!r} is outside the range of a "
+                            "Float32")
     if kind in ("Integer", "Enumeration") and isinstance(value, int) and \
             not INT32[0] <= value <= INT32[1]:
         raise ScenarioError(f"{where} {var} = {value!r} is outside the 32-bit range of "
                             "an FMI Integer")
+    if kind in INTEGER_RANGE and not INTEGER_RANGE[kind][0] <= value <= \
+            INTEGER_RANGE[kind][1]:
+        low, high = INTEGER_RANGE[kind]
+        raise ScenarioError(f"{where} {var} = {value!r} is outside the range of an "
+                            f"{v.type} ({low} to {high})")
     if kind == "String" and "\x00" in value:
         raise ScenarioError(f"{where} {var} must not contain a NUL character")
     if kind == "Enumeration":
@@ -805,7 +814,7 @@ def check_value(where, fmu_name, v, var, value):
         elif items and value not in items.values():
             raise ScenarioError(f"{where} {var} = {value!r} is not the value of an item "
                                 f"of its Enumeration ({shown})")
-    if kind in ("Real", "Integer", "Enumeration"):
+    if kind not in ("Boolean", "String", "Binary"):
         low, high = _bound(v, "min", kind), _bound(v, "max", kind)
         declared = ", ".join(f"{k} {b!r}" for k, b in (("min", low), ("max", high))
                              if b is not None)

@@ -20,7 +20,7 @@ functions on the FMU's library) and hand the status to :meth:`Slave.check` or
 Every FMI 2.0 type is addressed by name: Real, Integer, Enumeration (through
 fmi2Get/SetInteger, as the standard maps it), Boolean and String (Python str, UTF-8
 in the FMU). :class:`Slave3` is the same interface on an FMI 3.0 co-simulation FMU
-(FMPy's FMU3Slave): Float64, Int32, Boolean and String variables, without event mode,
+(FMPy's FMU3Slave): variables of every FMI 3.0 scalar type, without event mode,
 early return or clocks (:func:`slave` picks the class by the FMU's FMI version).
 """
 
@@ -45,6 +45,7 @@ from fmpy.logging import addLoggerProxy
 
 from .archive import PrivateFolder, safe_extract
 from .binary import check_library
+from .fmitypes import FMI3_TYPES
 from .leftovers import folder_prefix
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -91,10 +92,29 @@ def model_description(path):
     md = _descriptions.get(key)
     if md is None:
         md = read_model_description(str(path))
+        if md.fmiVersion.startswith("3"):
+            _unsigned_bounds(path, md)
         if len(_descriptions) > 256:        # FMUs rebuilt over and over: stay bounded
             _descriptions.clear()
         _descriptions[key] = md
     return md
+
+
+def _unsigned_bounds(path, md):
+    """The min and max of FMI 3.0's UInt8 ... UInt64 variables, which FMPy 0.3.32
+    does not read (it reads them for Float*, Int* and Enumeration only), from the
+    modelDescription.xml (parsed without DTDs, entities or network)."""
+    from lxml import etree
+    import zipfile
+    with zipfile.ZipFile(path) as z:
+        data = z.read("modelDescription.xml")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
+    root = etree.fromstring(data, parser)
+    variables = {v.name: v for v in md.modelVariables}
+    for element in root.iterfind("ModelVariables/*"):
+        v = variables.get(element.get("name"))
+        if v is not None and element.tag in ("UInt8", "UInt16", "UInt32", "UInt64"):
+            v.min, v.max = element.get("min"), element.get("max")
 
 
 def extracted(path):
@@ -457,8 +477,8 @@ def _reached_end(reached, start, end):
 # -- FMI 3.0 -------------------------------------------------------------------------
 
 class Slave3(Slave):
-    """An instantiated FMI 3.0 co-simulation FMU, as :class:`Slave`: Float64, Int32,
-    Boolean and String variables by name, every call checked, the FMU's messages
+    """An instantiated FMI 3.0 co-simulation FMU, as :class:`Slave`: variables of
+    every FMI 3.0 scalar type (:data:`~orchestrator.fmitypes.FMI3_TYPES`) by name, every call checked, the FMU's messages
     kept. It runs without event mode and without early return (instantiated with
     eventModeUsed and earlyReturnAllowed false), so clocks are not supported (the
     loaders refuse them by name, see :mod:`orchestrator.scenario`).
@@ -469,9 +489,12 @@ class Slave3(Slave):
 
     fmi_version = 3
     PREFIX = "fmi3"
-    CALLS = {"Float64": "Float64", "Int32": "Int32", "Boolean": "Boolean",
-             "String": "String"}
-    CASTS = {"Float64": float, "Int32": int, "Boolean": bool, "String": str}
+    #: FMI type -> the fmi3Get/fmi3Set suffix (an Enumeration is an fmi3Int64)
+    CALLS = {**{kind: kind for kind in FMI3_TYPES}, "Enumeration": "Int64"}
+    CASTS = {**dict.fromkeys(("Float32", "Float64"), float), "Boolean": bool,
+             "String": str, "Binary": bytes,
+             **dict.fromkeys(("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
+                              "Int64", "UInt64"), int)}
 
     def __init__(self, path, instance_name=None, unzip_dir=None):
         from fmpy.fmi3 import FMU3Slave

@@ -3,7 +3,8 @@ our own (tests/fmus/c/fmi3.c, built here against the FMI 3.0 headers FMPy ships)
 Float64, Int32, Boolean and String variables, chained between two FMI 2.0 FMUs
 (tests/fmus/c/types.c) in one scenario, against an independent computation and
 against FMPy's own run; its terminate request; its parameters checked; the SSP
-round trip; and what we do not support (clocks, arrays, other types) refused by name."""
+round trip; and what we do not support (clocks, arrays, structural parameters)
+refused by name (every other FMI 3.0 type: tests/test_fmi3_types.py)."""
 
 import zipfile
 
@@ -143,9 +144,6 @@ def test_the_ssp_round_trip_with_an_fmi3_component(fmus, tmp_path):
      'intervalVariability="constant" intervalDecimal="0.1"/>', "clocks (tick)"),
     ('<Float64 name="v" valueReference="21" causality="parameter" variability="fixed" '
      'start="0 0 0"><Dimension start="3"/></Float64>', "arrays (v)"),
-    ('<Float32 name="f" valueReference="22" causality="parameter" variability="fixed" '
-     'start="0"/>', "variables of types other than Float64, Int32, Boolean, String: f "
-                    "(Float32)"),
     ('<UInt64 name="w" valueReference="23" causality="structuralParameter" '
      'variability="fixed" start="3"/>', "structural parameters (w)"),
 ])

@@ -14,7 +14,9 @@
   compiled once per pattern of due components, without the gets and sets that would
   move the very same values again. The compiled loop (csrc/stepper.c) runs those
   lists in C: the fast path; the Python loop is its readable reference, and runs
-  the systems the C loop does not take (Boolean or String ports).
+  the systems the C loop does not take (ports of types other than Real/Float64 and
+  Integer/Int32: Boolean, String, Float32, the 8/16/64-bit and unsigned integers,
+  Binary, FMI 3.0 Enumerations).
 
 :class:`FixedStep` is the Master's part that steps: it works on what
 :meth:`orchestrator.master.Master._plan` laid out (the bus, the prepared
@@ -190,9 +192,10 @@ class FixedStep:
     def _compiled_chain(self, first, advance, limit=4096):
         """The schedules from ``first`` on, until they repeat, as the C loop's
         arrays: (entries, C schedules, what they point to); None if an operation is
-        one the C loop does not take (Boolean or String ports, transformed or
+        one the C loop does not take (ports of types other than Real/Float64 and
+        Integer/Int32: Boolean, String and FMI 3.0's other types, transformed or
         mixed-type Integer sets) or the schedules do not repeat within ``limit``."""
-        if any(kind in ("Boolean", "Bool8", "String") for kind, _ in self.slot.values()):
+        if any(kind not in ("Real", "Integer") for kind, _ in self.slot.values()):
             return None
         entries, index = [], {}
         entry = first
