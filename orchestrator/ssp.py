@@ -179,6 +179,26 @@ def ssp_type(v, version, where):
     return v.type
 
 
+def _refuse_for_ssp1(system, descriptions):
+    """ScenarioError listing every variable of every component that SSP 1.0 cannot
+    declare (an FMI 3.0 type other than Float64 and Int32, an array), if any."""
+    found = []
+    for name, comp in system.components.items():
+        bad = []
+        for v in descriptions[name].modelVariables:
+            if v.causality in ("input", "output") or (v.causality == "parameter"
+                                                      and v.name in comp.values):
+                if getattr(v, "dimensions", None):
+                    bad.append(f"{v.name!r} (an array of {v.type})")
+                elif v.type not in SSP_TYPE:
+                    bad.append(f"{v.name!r} ({v.type})")
+        if bad:
+            found.append(f"component {name!r}: " + ", ".join(bad))
+    if found:
+        raise ScenarioError(f"{system.source}: SSP 1.0 cannot declare " + "; ".join(found)
+                            + ": export with --ssp-version 2.0")
+
+
 def _typed(parent, ns, kind, unit=None, value=None, enumeration=None):
     """A typed element (ssc:Real, ssv:Enumeration, ...) of SSP element type ``kind``;
     ``enumeration`` names an ssc:Enumeration of the file's Enumerations (which SSP
@@ -373,8 +393,12 @@ def export(system: System, path, version="1.0") -> Path:
                          generationTool="astftsmc-fmi orchestrator")
     ssd_system = etree.SubElement(root, _q("ssd", "System"), name=system.name)
     elements = etree.SubElement(ssd_system, _q("ssd", "Elements"))
+    descriptions = {n: read_model_description(str(c.fmu))
+                    for n, c in system.components.items()}
+    if version == "1.0":
+        _refuse_for_ssp1(system, descriptions)
     for name, comp in system.components.items():
-        out.component(elements, name, comp, read_model_description(str(comp.fmu)))
+        out.component(elements, name, comp, descriptions[name])
     _export_connections(ssd_system, system)
     out.enumerations.write(root)
     out.write_units(root)

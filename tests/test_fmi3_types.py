@@ -346,7 +346,27 @@ def test_the_ssp2_round_trip_declares_each_type(fmus, tmp_path):
         assert a.dtype == b.dtype
         for name in a.dtype.names:
             assert a[name].tolist() == b[name].tolist(), name
-    with pytest.raises(ScenarioError, match=r"component 'a': SSP 1.0 cannot declare "
-                                            r"'Float32_in' of type Float32: export with "
-                                            r"--ssp-version 2.0"):
+    with pytest.raises(ScenarioError, match=r"<test>: SSP 1.0 cannot declare component 'a': "
+                                            r"'Float32_in' \(Float32\), 'Float32_out' "
+                                            r"\(Float32\), 'Int8_in' \(Int8\)"):
         ssp.export(system, tmp_path / "c1.ssp")
+
+
+def test_ssp2_declares_the_arrays_and_ssp1_refuses_them(fmus, tmp_path):
+    """The exporter writes an array connector with its ssc:Dimension (valid SSP
+    2.0), though the master does not run the FMU; SSP 1.0 has no arrays."""
+    system = System("arrays", {"c": Component("c", fmus["arrays"])}, [],
+                    Experiment(stop_time=0.005, step=1e-3), source="<test>")
+    path = ssp.export(system, tmp_path / "a.ssp", "2.0")
+    with zipfile.ZipFile(path) as z:
+        root = etree.fromstring(z.read("SystemStructure.ssd"))
+    connector = root.find(".//ssd:Connector[@name='UInt64_aout']", ssp.NS)
+    assert [etree.QName(e).localname for e in connector] == ["UInt64", "Dimension"]
+    assert connector[1].get("size") == "3"
+    with pytest.raises(ScenarioError) as info:
+        ssp.export(system, tmp_path / "a1.ssp")
+    every = [f"'{k}_{s}' ({k})" if s in ("in", "out") else f"'{k}_{s}' (an array of {k})"
+             for k in NAMES for s in ("in", "out", "ain", "aout")
+             if s not in ("in", "out") or k not in ssp.SSP_TYPE]
+    assert str(info.value) == ("<test>: SSP 1.0 cannot declare component 'c': "
+                               + ", ".join(every) + ": export with --ssp-version 2.0")
