@@ -8,6 +8,7 @@ a second instance (the widenings) and through FMI 2.0 components (Real <-> Float
 Integer <-> Int32) against a plain computation; the connection rules and the value
 checks; the SSP 2.0 round trip; and an FMU with arrays refused, naming every one."""
 
+import json
 import zipfile
 
 import numpy as np
@@ -17,6 +18,7 @@ from lxml import etree
 
 import needs
 import typed_fmus
+from independent import orchestrator_cli
 from orchestrator import recording, ssp
 from orchestrator.api import apply_overrides, run
 from orchestrator.master import Master
@@ -181,27 +183,28 @@ def test_every_output_in_its_own_type_equals_fmpy_and_the_c_arithmetic(fmus):
 
 
 def test_the_csv_and_parquet_keep_each_type(fmus, tmp_path):
+    """``run --output-file`` to CSV (types in the JSON beside it) and to Parquet
+    (Arrow's own types): each reads back as the run's rows, in each type."""
     rows = run(alone(fmus)).rows
+    scenario = tmp_path / "all.toml"
+    scenario.write_text(f'[experiment]\nstop_time = 0.005\nstep = 0.001\n'
+                        f'[components.c]\nfmu = "{fmus["all"]}"\n')
     csv, parquet = tmp_path / "r.csv", tmp_path / "r.parquet"
-    recording.write_csv(csv, rows)
-    csv.with_suffix(".json").write_text(
-        '{"columns": %s}' % __import__("json").dumps(recording.column_types(rows)))
-    from orchestrator.recording import _ParquetFormat
-    sink = _ParquetFormat(parquet, rows.dtype)
-    sink.write(rows)
-    sink.close()
+    for out in (csv, parquet):
+        p = orchestrator_cli("run", scenario, "--output-file", out)
+        assert p.returncode == 0, p.stderr
     import pyarrow.parquet as pq
     arrow = {f.name: str(f.type) for f in pq.read_schema(parquet)}
     assert arrow["c.Float32_out"] == "float" and arrow["c.UInt64_out"] == "uint64"
     assert arrow["c.Int8_out"] == "int8" and arrow["c.Binary_out"] == "binary"
     assert arrow["c.String_out"] == "string" and arrow["c.Boolean_out"] == "bool"
-    types = recording.column_types(rows)
+    types = json.loads(csv.with_suffix(".json").read_text())["columns"]
     assert types["c.UInt16_out"] == "UInt16" and types["c.Binary_out"] == "Binary"
     assert types["c.Float64_out"] == "Real" and types["c.Int32_out"] == "Integer"
     assert '"0a0b05"' in csv.read_text().splitlines()[-1]   # Binary: quoted hex
     for back in (recording.read_csv(csv), recording.read_parquet(parquet)):
+        assert back.dtype == rows.dtype
         for name in rows.dtype.names:
-            assert back.dtype[name] == rows.dtype[name], name
             assert back[name].tolist() == rows[name].tolist(), name
 
 
