@@ -58,6 +58,8 @@ def _q(ns, tag):
 def _text(value):
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, bytes):                # SSP's Binary: xs:hexBinary
+        return value.hex()
     return repr(value) if isinstance(value, float) else str(value)
 
 
@@ -543,6 +545,8 @@ def _value(element, where):
         return _boolean(text, where)
     if kind in ("String", "Enumeration"):       # an Enumeration by its item's name
         return text
+    if kind == "Binary":                        # xs:hexBinary (the schema checked it)
+        return bytes.fromhex(text)
     raise ScenarioError(f"{where}: parameter type {kind} is not supported")
 
 

@@ -333,7 +333,9 @@ def test_an_fmu_with_arrays_is_refused_naming_every_one(fmus, tmp_path):
 
 
 def test_the_ssp2_round_trip_declares_each_type(fmus, tmp_path):
-    system = System("chain", {"a": Component("a", fmus["all"], {"Int64_in": 7}),
+    values = {"Int64_in": 7, "UInt64_in": 2 ** 64 - 1, "Float32_in": 0.75,
+              "Binary_in": b"\x00\xff", "Enumeration_in": "C"}
+    system = System("chain", {"a": Component("a", fmus["all"], values),
                               "b": Component("b", fmus["all"])},
                     [Connection("a", f"{k}_out", "b", f"{k}_in") for k in NAMES],
                     Experiment(stop_time=0.005, step=1e-3), source="<test>")
@@ -344,7 +346,11 @@ def test_the_ssp2_round_trip_declares_each_type(fmus, tmp_path):
         ".//ssd:Component[@name='b']/ssd:Connectors/ssd:Connector", ssp.NS)}
     assert kinds == {f"{k}_{s}": k for k in NAMES for s in ("in", "out")}
     assert root.find(".//ssv:Parameter[@name='Int64_in']/ssv:Int64", ssp.NS) is not None
+    assert root.find(".//ssv:Parameter[@name='Binary_in']/ssv:Binary",
+                     ssp.NS).get("value") == "00ff"
     with ssp.load(path) as back:
+        assert back.components["a"].values == {**values, "Float32_in": 0.75}
+        assert run(back).rows["a.Binary_out"][1] == b"\x00\xff\x01"
         a, b = run(system).rows, run(back).rows
         assert a.dtype == b.dtype
         for name in a.dtype.names:
