@@ -151,7 +151,8 @@ def _read(path, shown):
 
 #: the SSP 1.0 type of each FMI 2.0 and 3.0 type an SSP 1.0 file can carry
 SSP_TYPE = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer",
-            "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
+            "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration",
+            "Binary": "Binary"}
 #: SSP 2.0's types: FMI 2.0's (Real, Integer ...) and FMI 3.0's, each by its own name
 SSP2_TYPES = ("Real", "Integer", "Float64", "Float32", "Int8", "UInt8", "Int16",
               "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Boolean", "String",
