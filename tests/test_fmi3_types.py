@@ -255,8 +255,10 @@ def test_each_type_through_a_chain(fmus, algorithm, chain):
 
 def test_through_fmi2_components_real_float64_and_integer_int32(fmus):
     """FMI 2.0 Types -> FMI 3.0 -> FMI 2.0 Types: Real <-> Float64, Integer <->
-    Int32, Boolean and String both ways."""
+    Int32, Boolean and String both ways, and an FMI 2.0 Integer widened into an
+    Int64."""
     chain = [("a", "y", "c", "Float64_in"), ("a", "count", "c", "Int32_in"),
+             ("a", "count", "c", "Int64_in"),
              ("a", "flag", "c", "Boolean_in"), ("c", "Float64_out", "b", "x"),
              ("c", "Int32_out", "b", "count_in"), ("c", "Boolean_out", "b", "flag_in"),
              ("c", "String_out", "b", "text_in")]
