@@ -104,13 +104,14 @@ def pid_settings(case: ClosedLoopCase):
     g = case.gains
     return pid_gains(g.q_phi, g.q_theta, g.q_psi)
 
-#: Tables 2 and 3: mean over the three angles. ISE and IAE are sums over about
-#: 12,000 logged samples (ISE/MSE ~ 12,000), not time integrals (spec section 5).
+#: Tables 2 and 3: mean over the three angles. The paper's ISE and IAE are sums over
+#: about 12,000 logged samples (ISE/MSE ~ 12,000), not time integrals (spec section
+#: 5): ISE_sum and IAE_sum in our names (studies.metrics.DEFINITIONS).
 PAPER_TABLES = {
-    ("case1", "ASTNTSMC"): dict(MSE=1.715e-4, EV=1.429e-4, ISE=2.054, IAE=58.281),
-    ("case1", "ASTFTSMC"): dict(MSE=1.408e-4, EV=1.372e-4, ISE=1.685, IAE=30.494),
-    ("case2", "ASTNTSMC"): dict(MSE=3.180e-4, EV=3.082e-4, ISE=3.811, IAE=141.665),
-    ("case2", "ASTFTSMC"): dict(MSE=9.980e-5, EV=9.778e-5, ISE=1.193, IAE=20.258),
+    ("case1", "ASTNTSMC"): dict(MSE=1.715e-4, EV=1.429e-4, ISE_sum=2.054, IAE_sum=58.281),
+    ("case1", "ASTFTSMC"): dict(MSE=1.408e-4, EV=1.372e-4, ISE_sum=1.685, IAE_sum=30.494),
+    ("case2", "ASTNTSMC"): dict(MSE=3.180e-4, EV=3.082e-4, ISE_sum=3.811, IAE_sum=141.665),
+    ("case2", "ASTFTSMC"): dict(MSE=9.980e-5, EV=9.778e-5, ISE_sum=1.193, IAE_sum=20.258),
 }
 
 

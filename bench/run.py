@@ -628,7 +628,7 @@ def figure_s(s: Settings):
 
 CAMPAIGN = """
 scenario = "{scenario}"
-metrics = ["MSE", "IAE", "peak"]
+metrics = ["MSE", "IAE_int", "peak"]
 samples = {samples}
 seed = 1
 [experiment]

@@ -5,7 +5,7 @@ The file format is in docs/campaigns.md; in short::
 
     scenario = "../robustness.toml"          # relative to the campaign file
     variants = ["ASTFTSMC", "ASTSMC", "CascadedPID"]
-    metrics = ["MSE", "IAE", "peak"]
+    metrics = ["MSE", "IAE_int", "peak"]
     samples = 100                             # Monte Carlo draws
     seed = 1
     time_limit = 120.0                        # s of wall clock per run
@@ -44,11 +44,12 @@ import numpy as np
 
 from orchestrator.scenario import ScenarioError
 
-#: The metrics a campaign may ask for (studies.metrics.control_metrics, mean of the
+from .metrics import DEFINITIONS, NAMED_METRICS
+
+#: The metrics a campaign may ask for (studies.metrics.DEFINITIONS, mean of the
 #: three angles, then studies.metrics.NAMED_METRICS); larger is worse for each of
 #: them. A run without the columns a metric needs has nan for it.
-METRICS = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling", "effort",
-           "chattering", "position_rms", "attitude_rms", "saturated_time", "rotor_energy")
+METRICS = tuple(DEFINITIONS) + tuple(NAMED_METRICS)
 #: More runs than this need --yes (or --limit): a typo in a grid should not start a
 #: week of computing.
 CONFIRM_ABOVE = 10_000
@@ -329,7 +330,7 @@ def load_campaign(path, fmu_dir=None):
     time_limit = data.get("time_limit")
     if time_limit is not None and not (_number(time_limit) and time_limit > 0):
         raise CampaignError(f"{where} time_limit must be a positive number of seconds")
-    metrics = data.get("metrics", ["MSE", "IAE", "peak"])
+    metrics = data.get("metrics", ["MSE", "IAE_int", "peak"])
     if not (isinstance(metrics, list) and metrics):
         raise CampaignError(f"{where} metrics must be a non-empty list")
     for m in metrics:

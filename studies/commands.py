@@ -17,11 +17,17 @@ from astftsmc.paper import CASES, PAPER_TABLES
 from orchestrator.cli import FMU_DIR_HELP, _check_plot, _fail, _finite
 from orchestrator.recording import numeric, unqualified, write
 
-from .metrics import AXES, PAPER_SUM_HORIZON, paper_comparison
+from .metrics import AXES, DEFINITIONS, PAPER_FOUR, PAPER_SUM_HORIZON, paper_comparison
 
 
 def _span(t0, t1):
     return f"{t0:g}-{t1:g} s"
+
+
+def _sample_time(ts):
+    """The spacing of the samples a metric is over, in ms ("2 ms"), as measured on
+    the rows (:func:`studies.metrics.paper_metrics`), never assumed."""
+    return "n/a" if math.isnan(ts) else f"{ts * 1e3:.6g} ms"
 
 
 def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
@@ -34,15 +40,16 @@ def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
     table = {("case1", "ASTFTSMC"): "Table 2", ("case1", "ASTNTSMC"): "Table 2",
              ("case2", "ASTFTSMC"): "Table 3", ("case2", "ASTNTSMC"): "Table 3"}.get(
                  (case_name, controller), "the paper")
-    mean_window = c["mean_window"]
+    mean_window, sums = c["mean_window"], c["sums"]
     print(f"tracking metrics, mean of {', '.join(AXES)} "
-          f"(MSE, EV over {_span(*mean_window)}, {c['mean']['samples']} rows; ISE, IAE "
-          f"as the paper's sums over {c['sums']['samples']} samples, Ts = 1 ms, "
-          f"{_span(*c['sum_window'])}):", file=out)
-    for name in ("MSE", "EV", "ISE", "IAE"):
+          f"(MSE, EV over {_span(*mean_window)}, {c['mean']['samples']} rows; ISE_sum, "
+          f"IAE_sum as the paper's sums over {sums['samples']} samples, "
+          f"Ts = {_sample_time(sums['sample_time'])}, {_span(*c['sum_window'])}):",
+          file=out)
+    for name in PAPER_FOUR:
         means = name in ("MSE", "EV")
-        value = (c["mean"] if means else c["sums"])[name][1]
-        line = f"  {name:4s} {value:11.4e}"
+        value = (c["mean"] if means else sums)[name][1]
+        line = f"  {name:7s} {value:11.4e}"
         if paper and c["mean_covered" if means else "sums_covered"]:
             line += f"   paper {paper[name]:11.4e}   ratio {value / paper[name]:6.3f}"
         print(line, file=out)
@@ -50,7 +57,7 @@ def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
         return
     if not (c["mean_covered"] and c["sums_covered"]):
         which = ("MSE and EV" if c["sums_covered"] else
-                 "ISE and IAE" if c["mean_covered"] else "any metric")
+                 "ISE_sum and IAE_sum" if c["mean_covered"] else "any metric")
         print(f"not compared with {table} for {which}: the paper's MSE and EV are "
               f"over {_span(0, case.stop_time)} (the case's horizon), its ISE and IAE "
               f"over {_span(0, PAPER_SUM_HORIZON)} at 1 ms; this run covers "
@@ -235,6 +242,9 @@ def cmd_compare(args):
     except OSError as e:
         return _fail(f"{out}: cannot make the output folder: {e.strerror or e}")
     table, usable = _compare_table(outcomes, args.after)
+    window = "the whole run" if args.after is None else f"t >= {args.after:g} s"
+    table = [f"Each metric over {window} of each run; the attitude ones the mean of "
+             f"the three angles (docs/metrics.md defines every one).", ""] + table
     (out / "metrics.md").write_text("\n".join(table) + "\n")
     print("\n".join(table))
     if usable:
@@ -247,15 +257,16 @@ def cmd_compare(args):
 
 #: compare's columns: the attitude metrics (control_metrics) of runs that record
 #: the angles and their references, then those of NAMED_METRICS
-_ATTITUDE_METRICS = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
-                     "effort", "chattering")
+_ATTITUDE_METRICS = tuple(DEFINITIONS)
 
 
 def _compare_table(outcomes, after):
     """(the lines of metrics.md, {label: rows} of the runs that gave rows). Each
-    metric over t >= ``after``; n/a where a run lacks the columns it needs."""
+    metric over t >= ``after`` (or the whole run), as the line above the table says;
+    n/a where a run lacks the columns it needs, "not settled" for a settling time
+    that never came."""
     from . import plots
-    from .metrics import NAMED_METRICS, control_metrics, named_metrics
+    from .metrics import NAMED_METRICS, control_metrics, format_metric, named_metrics
     names = _ATTITUDE_METRICS + tuple(NAMED_METRICS)
     table = ["| controller | " + " | ".join(names) + " |",
              "|---|" + "---|" * len(names)]
@@ -273,7 +284,7 @@ def _compare_table(outcomes, after):
             {k: v[1] for k, v in control_metrics(o.rows, start=after).items()}
         m.update(named_metrics(o.rows, start=after))
         table.append(f"| {o.spec.label} | " + " | ".join(
-            "n/a" if m.get(n) is None else f"{m[n]:.4g}" for n in names) + " |")
+            format_metric(n, m.get(n)) for n in names) + " |")
     return table, usable
 
 

@@ -1,9 +1,9 @@
 """Tracking metrics on any recorded result (columns named as the FMU ports).
 
-The paper's Tables 2 and 3 report, per angle and averaged over the three, MSE and EV
-(means over samples) and ISE and IAE, which are *sums over logged samples*
-(ISE/MSE ~ 12,000 in every row: 12 s at 1 ms), not time integrals
-(docs/mathematics.md, section 5).
+Every metric has one name and one definition, :data:`DEFINITIONS` (docs/metrics.md
+is that table): ``ISE_sum`` and ``IAE_sum`` are sums over the samples, as the paper's
+Tables 2 and 3 give ISE and IAE (ISE/MSE ~ 12,000 in every row: 12 s at 1 ms;
+docs/mathematics.md, section 5); ``ISE_int`` and ``IAE_int`` are time integrals.
 
 A result is compared with the paper's tables only over the paper's windows
 (:func:`paper_comparison`): the sums need every 1 ms sample of 0-12 s, the means the
@@ -17,6 +17,50 @@ AXES = ("phi", "theta", "psi")
 #: The logging of the paper's ISE and IAE sums: samples at 1 ms over 0-12 s.
 PAPER_TS, PAPER_SUM_HORIZON = 1e-3, 12.0
 
+#: Every metric of a tracking error e = angle - reference (per angle, then the mean
+#: of the three) and of the torque u: name -> (formula, unit). Each is taken over the
+#: samples t_0 .. t_N of its window; which window is said where the metric is
+#: printed (docs/metrics.md lists them). tests/test_metrics.py computes each from
+#: its formula and checks that every table and figure uses these names.
+DEFINITIONS = {
+    "MSE": ("mean over the samples of e^2", "rad^2"),
+    "EV": ("population variance over the samples of e (mean of (e - mean e)^2)",
+           "rad^2"),
+    "ISE_sum": ("sum over the samples of e^2 (the paper's ISE)", "rad^2"),
+    "IAE_sum": ("sum over the samples of |e| (the paper's IAE)", "rad"),
+    "ISE_int": ("time integral of e^2, trapezoidal rule over the samples", "rad^2 s"),
+    "IAE_int": ("time integral of |e|, trapezoidal rule over the samples", "rad s"),
+    "peak": ("max over the samples of |e|", "rad"),
+    "settling": ("the first sample time after which |e| stays within 0.01 rad to the "
+                 "window's end; not settled if |e| is above it at the last sample",
+                 "s"),
+    "effort": ("time integral of u^2, trapezoidal rule", "N^2 m^2 s"),
+    "chattering": ("total variation of u over the window, per second: "
+                   "sum |u_k+1 - u_k| / (t_N - t_0)", "N m/s"),
+}
+#: The paper's four, as our names (its tables' ISE and IAE are ISE_sum, IAE_sum).
+PAPER_FOUR = ("MSE", "EV", "ISE_sum", "IAE_sum")
+#: How a settling time is shown when |e| is still outside the band at the end, and
+#: a metric a run has no value of (it lacks the columns), in every table.
+NOT_SETTLED, NOT_AVAILABLE = "not settled", "n/a"
+
+
+def format_metric(name, value):
+    """One table cell: the value to 4 significant figures, :data:`NOT_SETTLED` for
+    a settling time of nan, :data:`NOT_AVAILABLE` for None or another nan."""
+    if value is None:
+        return NOT_AVAILABLE
+    if isinstance(value, float) and np.isnan(value):
+        return NOT_SETTLED if name == "settling" else NOT_AVAILABLE
+    return f"{value:.4g}"
+
+
+def label(name):
+    """A metric's name with its unit, as figures label an axis: "ISE_int (rad^2 s)"."""
+    if name in DEFINITIONS:
+        return f"{name} ({DEFINITIONS[name][1]})"
+    return name
+
 
 def tracking_error(result, axis):
     return result[axis] - result[f"{axis}_ref"]
@@ -24,9 +68,9 @@ def tracking_error(result, axis):
 
 def _paper_four(e):
     """The paper's four over the samples of one error signal: MSE, EV (population
-    variance), and ISE, IAE as sums over the samples."""
-    return {"MSE": np.mean(e ** 2), "EV": np.var(e), "ISE": np.sum(e ** 2),
-            "IAE": np.sum(np.abs(e))}
+    variance), and ISE_sum, IAE_sum, sums over the samples."""
+    return {"MSE": np.mean(e ** 2), "EV": np.var(e), "ISE_sum": np.sum(e ** 2),
+            "IAE_sum": np.sum(np.abs(e))}
 
 
 def _summary(per_axis):
@@ -36,11 +80,13 @@ def _summary(per_axis):
 
 
 def paper_metrics(result, horizon=None, sample_time=None):
-    """{metric: (per-axis tuple, mean)} for MSE, EV, ISE, IAE over the samples.
+    """{metric: (per-axis tuple, mean)} for MSE, EV, ISE_sum, IAE_sum over the
+    samples, "samples": their number, and "sample_time": the spacing of the samples
+    used (their median step, s; nan for fewer than two).
 
     With ``horizon`` and ``sample_time`` the samples are those at 0, Ts, 2 Ts, ...
-    up to ``horizon`` taken from the result's own rows (which must lie on that grid);
-    without, every row is used.
+    up to ``horizon`` taken from the result's own rows (which must lie on that grid:
+    a 2 ms run has every second one); without, every row is used.
     """
     t = result["time"]
     rows = np.ones(len(t), bool)
@@ -50,8 +96,10 @@ def paper_metrics(result, horizon=None, sample_time=None):
     if horizon is not None:
         rows &= t <= t[0] + horizon + 1e-9
     four = [_paper_four(tracking_error(result, ax)[rows]) for ax in AXES]
-    out = _summary({k: [f[k] for f in four] for k in ("MSE", "EV", "ISE", "IAE")})
+    out = _summary({k: [f[k] for f in four] for k in PAPER_FOUR})
     out["samples"] = int(rows.sum())
+    out["sample_time"] = float(np.median(np.diff(t[rows]))) if rows.sum() > 1 \
+        else float("nan")
     return out
 
 
@@ -111,7 +159,7 @@ def control_metrics(result, start=None, stop=None, band=0.01):
 
     - MSE, EV: mean of e^2 and population variance of e over the samples;
     - ISE_sum, IAE_sum: the paper's sums of e^2 and |e| over the samples;
-    - ISE, IAE: time integrals of e^2 and |e| (trapezoidal rule);
+    - ISE_int, IAE_int: time integrals of e^2 and |e| (trapezoidal rule);
     - peak: max |e|;
     - settling: the first time after which |e| stays within ``band`` rad (nan if never);
     - effort: time integral of u^2 (N^2 m^2 s), if torques are recorded;
@@ -125,16 +173,13 @@ def control_metrics(result, start=None, stop=None, band=0.01):
         rows &= t <= stop + 1e-12
     t = t[rows]
     duration = t[-1] - t[0]
-    per = {k: [] for k in ("MSE", "EV", "ISE_sum", "IAE_sum", "ISE", "IAE", "peak",
-                           "settling", "effort", "chattering")}
+    per = {k: [] for k in DEFINITIONS}
     for ax in AXES:
         e = tracking_error(result, ax)[rows]
-        four = _paper_four(e)
-        for name, key in (("MSE", "MSE"), ("EV", "EV"), ("ISE_sum", "ISE"),
-                          ("IAE_sum", "IAE")):
-            per[name].append(four[key])
-        per["ISE"].append(np.trapezoid(e ** 2, t))
-        per["IAE"].append(np.trapezoid(np.abs(e), t))
+        for name, value in _paper_four(e).items():
+            per[name].append(value)
+        per["ISE_int"].append(np.trapezoid(e ** 2, t))
+        per["IAE_int"].append(np.trapezoid(np.abs(e), t))
         per["peak"].append(np.max(np.abs(e)))
         outside = np.nonzero(np.abs(e) > band)[0]
         per["settling"].append(t[0] if len(outside) == 0 else
@@ -222,16 +267,15 @@ class StreamedControlMetrics:
 
     def result(self):
         """{metric: (per-axis tuple, mean)} as :func:`control_metrics` gives it."""
-        per = {k: [] for k in ("MSE", "EV", "ISE_sum", "IAE_sum", "ISE", "IAE", "peak",
-                               "settling", "effort", "chattering")}
+        per = {k: [] for k in DEFINITIONS}
         duration = self.last - self.first
         for s in self.axes.values():
             per["MSE"].append(s["e2"] / s["n"])
             per["EV"].append(s["m2"] / s["n"])
             per["ISE_sum"].append(s["e2"])
             per["IAE_sum"].append(s["abs"])
-            per["ISE"].append(s["ise"])
-            per["IAE"].append(s["iae"])
+            per["ISE_int"].append(s["ise"])
+            per["IAE_int"].append(s["iae"])
             per["peak"].append(s["peak"])
             per["settling"].append(np.nan if s["pending"] else s["settling"])
             if self.torques:

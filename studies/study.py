@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.api import run
-from .metrics import (AXES, PAPER_SUM_HORIZON, PAPER_TS, control_metrics,
+from .metrics import (AXES, DEFINITIONS, PAPER_FOUR, format_metric,
+                      label as metric_label, PAPER_SUM_HORIZON, PAPER_TS, control_metrics,
                       paper_comparison, paper_metrics)
 from orchestrator.recording import unqualified, versions
 from orchestrator.scenario import DEFAULT_FMU_DIR, load
@@ -177,8 +178,9 @@ ASSUMPTIONS = (
     "Cascaded PID: angle P, rate PI with reference feed-forward, torque J a per axis; "
     "critically damped at the ASTFTSMC surface's q (astftsmc.baselines.pid_gains).",
     "MSE and EV are means over all samples of the run at 1 ms (20 s for Cases 1 and "
-    "2); ISE and IAE, like the paper's, are sums over the samples of the first 12 s "
-    "at 1 ms, since the paper's ISE/MSE ~ 12,000 in every row.",
+    "2); ISE_sum and IAE_sum, like the paper's ISE and IAE, are sums over the "
+    "samples of the first 12 s at 1 ms, since the paper's ISE/MSE ~ 12,000 in every "
+    "row.",
     "Every experiment is a co-simulation of the FMUs: Gauss-Seidel at 1 ms, RK4 at "
     "1e-4 s inside the plant and the controller, the controller ramping its inputs "
     "over each step (input_interpolation = 1). The paper used MATLAB/Simulink with "
@@ -319,11 +321,11 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
         lines += [f"## {table}: {case.replace('case', 'Case ')}, mean of the three angles",
                   "",
                   f"MSE and EV are means over each run's 0-{CASES[case].stop_time:g} s "
-                  f"(every 1 ms row); ISE and IAE are, as the paper's, sums over the "
+                  f"(every 1 ms row); ISE_sum and IAE_sum are, as the paper's ISE and IAE, sums over the "
                   f"{int(round(PAPER_HORIZON / PAPER_TS)) + 1} samples at 1 ms of "
                   f"0-{PAPER_HORIZON:g} s (see the ISE/MSE lines below). The table "
                   f"\"All metrics, every run\" uses each run's full horizon instead, so "
-                  f"its ISE (sum) and IAE (sum) are not these. A run that does not cover "
+                  f"its ISE_sum and IAE_sum are not these. A run that does not cover "
                   f"a metric's window shows n/a in the paper's columns.",
                   "",
                   "| controller | metric | paper | ours | ours / paper |",
@@ -331,7 +333,7 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
         for label in runs[case]:
             paper = PAPER_TABLES.get((case, label))
             cover = paper_comparison(runs[case][label].rows, CASES[case].stop_time)
-            for name in ("MSE", "EV", "ISE", "IAE"):
+            for name in PAPER_FOUR:
                 ours = (metrics[case][label][name][1] if name in ("MSE", "EV")
                         else paper_style[case][label][name][1])
                 covered = cover["mean_covered" if name in ("MSE", "EV")
@@ -343,7 +345,7 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
         for label in runs[case]:
             paper = PAPER_TABLES.get((case, label))
             if paper:
-                n = paper["ISE"] / paper["MSE"]
+                n = paper["ISE_sum"] / paper["MSE"]
                 lines.append(f"- {label}: the paper's ISE/MSE = {n:.0f} samples, i.e. "
                              f"a logging step of {20.0 / n * 1e3:.3g} ms over 20 s or "
                              f"{12.0 / n * 1e3:.3g} ms over 12 s.")
@@ -351,39 +353,37 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
     lines += ["## All metrics, every run", "",
               "Over each run's whole horizon (20 s for Cases 1 and 2, 30 s for the "
               "robustness test, not the 12 s of the sums in Tables 2 and 3): MSE, EV; "
-              "ISE and IAE as time integrals and as the paper's sums over 1 ms samples; "
+              "ISE_int and IAE_int, time integrals; ISE_sum and IAE_sum, the paper's sums over 1 ms samples; "
               "peak |e|; settling time, the first time after which |e| stays below "
               "0.01 rad; control effort (integral of u^2); chattering index (total "
-              "variation of u per second). Mean of the three angles. **n/a** as a "
+              "variation of u per second); docs/metrics.md defines each. Mean of the three angles. **not settled** as a "
               "settling time: |e| of at least one angle is still above 0.01 rad at the "
               "run's last sample (it has not settled into the band by the end of the "
               "run), so the mean over the angles has no value.", "",
-              "| experiment | controller | MSE | EV | ISE (integral) | IAE (integral) | "
-              "ISE (sum) | IAE (sum) | peak (rad) | settling (s) | effort | chattering |",
+              "| experiment | controller | " + " | ".join(metric_label(n) for n in DEFINITIONS)
+              + " |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for case, group in metrics.items():
         for label, m in group.items():
-            cells = [m[k][1] if k in m else None for k in (
-                "MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
-                "effort", "chattering")]
-            lines.append(f"| {case} | {label} | " + " | ".join(_fmt(c) for c in cells)
-                         + " |")
+            lines.append(f"| {case} | {label} | " + " | ".join(
+                format_metric(k, m[k][1] if k in m else None) for k in DEFINITIONS)
+                + " |")
     lines += ["", "## Figures", ""]
     for name in sorted(drawn):                  # Fig. 3 to Fig. 7
         lines += [f"![{name}]({name})", ""]
     lines += ["## The paper's claims, checked", ""]
 
-    def beats(case, a, b, names=("MSE", "EV", "ISE", "IAE")):
+    def beats(case, a, b, names=PAPER_FOUR):
         src = lambda lab, n: (metrics[case][lab][n][1] if n in ("MSE", "EV")  # noqa: E731
                               else paper_style[case][lab][n][1])
         return all(src(a, n) < src(b, n) for n in names)
 
     claims = [
-        ("Case 1: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE and IAE",
+        ("Case 1: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE_sum and IAE_sum",
          beats("case1", "ASTFTSMC", "ASTNTSMC")),
-        ("Case 2: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE and IAE",
+        ("Case 2: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE_sum and IAE_sum",
          beats("case2", "ASTFTSMC", "ASTNTSMC")),
-        ("Robustness: ASTFTSMC beats ASTSMC on MSE, EV, ISE and IAE",
+        ("Robustness: ASTFTSMC beats ASTSMC on MSE, EV, ISE_sum and IAE_sum",
          beats("robustness", "ASTFTSMC", "ASTSMC")),
         ("Fig. 6: ASTFTSMC's torque chatters less than ASTNTSMC's in Case 1 "
          f"(chattering index {_fmt(metrics['case1']['ASTFTSMC']['chattering'][1])} vs "
@@ -424,7 +424,7 @@ def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
               "published, so its rows compare a different controller. The ratio column "
               "says how far apart they are; the ranking, not the value, is the claim "
               "tested.",
-              "- ISE and IAE depend on the paper's unstated logging; MSE and EV do not, "
+              "- ISE_sum and IAE_sum depend on the paper's unstated logging; MSE and EV do not, "
               "and those are the ones held to the paper (factor 1.5).",
               f"- ASTFTSMC's Case 1 and Case 2 errors are nearly the same (MSE "
               f"{_fmt(metrics['case1']['ASTFTSMC']['MSE'][1])} and "

@@ -50,12 +50,12 @@ def test_paper_metrics_by_hand():
     m = paper_metrics(r)
     assert m["MSE"][0] == pytest.approx((6 / 5, 0.25, 1.0))
     assert m["EV"][0] == pytest.approx((6 / 5 - (2 / 5) ** 2, 0.0, 0.0))
-    assert m["ISE"][0] == pytest.approx((6, 1.25, 5))
-    assert m["IAE"][0] == pytest.approx((4, 2.5, 5))
+    assert m["ISE_sum"][0] == pytest.approx((6, 1.25, 5))
+    assert m["IAE_sum"][0] == pytest.approx((4, 2.5, 5))
     assert m["MSE"][1] == pytest.approx((6 / 5 + 0.25 + 1) / 3)
     # a horizon and sample time select rows 0, 2, 4 ms up to 2 ms
     sub = paper_metrics(r, horizon=0.002, sample_time=0.002)
-    assert sub["samples"] == 2 and sub["ISE"][0][0] == pytest.approx(1 + 4)
+    assert sub["samples"] == 2 and sub["ISE_sum"][0][0] == pytest.approx(1 + 4)
 
 
 def test_every_option_and_sub_command_has_help_and_the_program_its_name():
@@ -131,14 +131,14 @@ def test_run_variant(tmp_path, fmu_dir):
 
 
 @pytest.mark.parametrize("stop, compared", [("0.05", ()), ("8", ()),
-                                            ("12.5", ("ISE", "IAE"))])
+                                            ("12.5", ("ISE_sum", "IAE_sum"))])
 def test_short_runs_are_not_compared_with_the_paper(tmp_path, fmu_dir, stop, compared):
     p = orchestrator_cli("run", "scenarios/case2.toml", "--stop-time", stop, "--fmu-dir",
                          fmu_dir, "--output-file", tmp_path / "c.csv")
     assert p.returncode == 0, p.stderr
     lines = {line.split()[0]: line for line in p.stdout.splitlines()
              if line.startswith("  ")}
-    for name in ("MSE", "EV", "ISE", "IAE"):
+    for name in ("MSE", "EV", "ISE_sum", "IAE_sum"):
         assert ("ratio" in lines[name]) == (name in compared), lines[name]
     if stop != "12.5":
         assert "0-12 s)" not in p.stdout     # the sums are over the run's own span

@@ -41,7 +41,7 @@ def test_the_proposed_controller_wins_on_all_four_paper_metrics(study, case, our
                                                                 theirs):
     for name in ("MSE", "EV"):
         assert mean(study, case, ours, name) < mean(study, case, theirs, name), name
-    for name in ("ISE", "IAE"):
+    for name in ("ISE_sum", "IAE_sum"):
         assert mean(study, case, ours, name, True) < mean(study, case, theirs, name, True)
 
 
@@ -81,13 +81,38 @@ def test_report_has_tables_figures_claims_and_time(study):
     assert "DOES NOT HOLD" not in text
     versions = next(line for line in text.splitlines() if line.startswith("Versions:"))
     assert "; git " in versions or "; not a git checkout" in versions
-    assert "**n/a** as a settling time" in text
+    assert "**not settled** as a settling time" in text
     assert "uses each run's full horizon instead" in text    # beside Tables 2 and 3
     assert "sums over the 12001 samples at 1 ms of 0-12 s" in text
     for n in (3, 4, 5, 6, 7):
         png = next(out.glob(f"fig{n}_*.png"))
         assert png.stat().st_size > 30_000 and f"]({png.name})" in text
     assert result["wall_time"] > 0
+
+
+def test_report_tables_use_the_defined_metric_names(study):
+    """reproduce's tables name each metric as studies.metrics.DEFINITIONS does (the
+    paper's ISE and IAE as ISE_sum and IAE_sum), each cell is its definition's value
+    of the run, and a settling time that never came is "not settled"."""
+    from studies.metrics import DEFINITIONS, NOT_SETTLED, PAPER_FOUR, label
+    out, result = study
+    lines = (out / "report.md").read_text().splitlines()
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines
+            if line.startswith("| ") and not line.startswith("|---")]
+    paper_rows = [r for r in rows if len(r) == 5 and r[1] != "metric"]
+    assert {r[1] for r in paper_rows} == set(PAPER_FOUR)
+    header = next(r for r in rows if r[:2] == ["experiment", "controller"])
+    assert header[2:] == [label(n) for n in DEFINITIONS]
+    every = [r for r in rows if len(r) == len(header) and r is not header
+             and r[0] in result["metrics"]]
+    assert len(every) == sum(len(g) for g in result["metrics"].values())
+    for r in every:
+        m = result["metrics"][r[0]][r[1]]
+        for name, cell in zip(DEFINITIONS, r[2:]):
+            if cell == NOT_SETTLED:
+                assert name == "settling" and np.isnan(m[name][1])
+            else:
+                assert float(cell) == pytest.approx(m[name][1], rel=5e-4), (r[:2], name)
 
 
 def test_control_metrics_by_hand():
@@ -102,8 +127,8 @@ def test_control_metrics_by_hand():
     assert m["peak"][0][0] == 0.2
     assert m["settling"][0][0] == 1.0          # last |e| > 0.01 at t = 0.5
     assert m["settling"][0][1] == 0.0          # never outside the band
-    assert m["ISE"][0][0] == pytest.approx(0.5 * (0.04 / 2 + 0.0025 + 0 + 0.000025))
-    assert m["IAE"][0][0] == pytest.approx(0.5 * (0.2 / 2 + 0.05 + 0 + 0.005))
+    assert m["ISE_int"][0][0] == pytest.approx(0.5 * (0.04 / 2 + 0.0025 + 0 + 0.000025))
+    assert m["IAE_int"][0][0] == pytest.approx(0.5 * (0.2 / 2 + 0.05 + 0 + 0.005))
     assert m["ISE_sum"][0][0] == pytest.approx(0.04 + 0.0025 + 0.000025)
     assert m["chattering"][0][0] == pytest.approx((2 + 2 + 0 + 1) / 2.0)
     assert m["effort"][0][0] == pytest.approx(0.5 * (0.5 + 1 + 1 + 1 + 0))
