@@ -156,7 +156,8 @@ def figures(table, campaign):
                 if i == len(metrics) - 1:
                     panel.set_xlabel(f"{p} ({units.get(p) or '-'})")
                 if j == 0:
-                    panel.set_ylabel(metric_label(m))
+                    panel.set_ylabel(metric_label(m) + (
+                        "\nruns that settled" if m == "settling" else ""))
         panels[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
         fig.suptitle(f"{campaign.path.stem}: each metric against each varied parameter")
         out["metrics_vs_parameters.png"] = fig

@@ -120,74 +120,89 @@ def closed_loop_figure(result, title=""):
     missing = can_draw_closed_loop(result)
     if missing:
         raise KeyError(f"the closed-loop figure needs the columns {', '.join(missing)}")
-    names = set(result.dtype.names)
     t = result["time"]
     steady = _steady(t)
     fig = plt.figure(figsize=(15, 13), constrained_layout=True)
+    ax = _closed_loop_panels(fig)
+    abs_e = [_draw_axis(ax, result, a, steady) for a in AXES]
+    _abs_log(ax["abs_e"], abs_e)
+    _label_closed_loop(fig, ax, STEADY_AFTER if steady.sum() < len(t) else t[0])
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _closed_loop_panels(fig):
+    """{panel name: axes} of the closed-loop figure's grid of 4 rows."""
     grid = fig.add_gridspec(4, 6)
-    ax = {}
-    for k, a in enumerate(AXES):
-        ax[a] = fig.add_subplot(grid[0, 2 * k:2 * k + 2])
+    ax = {a: fig.add_subplot(grid[0, 2 * k:2 * k + 2]) for k, a in enumerate(AXES)}
     for key, cell in (("e", grid[1, 0:2]), ("abs_e", grid[1, 2:4]), ("K1", grid[1, 4:6]),
                       ("u", grid[2, 0:3]), ("u_steady", grid[2, 3:6]),
                       ("d1", grid[3, 0:2]), ("d2", grid[3, 2:4]),
                       ("d2_error", grid[3, 4:6])):
         ax[key] = fig.add_subplot(cell)
-    abs_e = []
-    for a in AXES:
-        c = COLORS[a]
-        ls = AXIS_STYLES[a]
-        p = ax[a]
-        p.plot(t, result[f"{a}_ref"], color="k", ls="--", lw=1.0, label="reference")
-        p.plot(t, result[a], color=c, lw=1.2, label=SYMBOL[a])
-        p.set_title(f"attitude {SYMBOL[a]} and reference", pad=22)
-        p.set_ylabel(f"{SYMBOL[a]} (rad)")
-        e = result[a] - result[f"{a}_ref"]
-        ax["e"].plot(t, e, color=c, ls=ls, lw=1.0, label=SYMBOL[a])
-        abs_e.append(np.abs(e))
-        ax["abs_e"].plot(t, np.abs(e), color=c, ls=ls, lw=0.8, label=SYMBOL[a])
-        if f"u_{a}" in names:
-            ax["u"].plot(t, result[f"u_{a}"], color=c, ls=ls, lw=0.8, label=SYMBOL[a])
-            ax["u_steady"].plot(t[steady], result[f"u_{a}"][steady], color=c, ls=ls,
-                                lw=0.8, label=SYMBOL[a])
-        if f"K1_{a}" in names:
-            ax["K1"].plot(t, result[f"K1_{a}"], color=c, ls=ls, lw=1.0, label=SYMBOL[a])
-        for k in (1, 2):
-            if f"d{k}_{a}" in names:
-                ax[f"d{k}"].plot(t, result[f"d{k}_{a}"], color=c, lw=1.6, ls="--",
-                                 label=f"$d_{k}$ {SYMBOL[a]}")
-            if f"d{k}_hat_{a}" in names:
-                ax[f"d{k}"].plot(t, result[f"d{k}_hat_{a}"], color=c, ls=ls, lw=0.8,
-                                 label=rf"$\hat d_{k}$ {SYMBOL[a]}")
-        _matched_estimate_error(ax["d2_error"], result, a, steady)
-    _abs_log(ax["abs_e"], abs_e)
-    after = STEADY_AFTER if steady.sum() < len(t) else t[0]
-    labels = {
-        "e": ("tracking error", "e (rad)"),
-        "abs_e": ("|tracking error|, log scale", "|e| (rad)"),
-        "K1": ("adaptive gain", "$K_1$ (-)"),
-        "u": ("control torque", "U (N m)"),
-        "u_steady": (f"control torque after {after:g} s", "U (N m)"),
-        "d1": ("mismatched disturbance and estimate", "$d_1$ (rad/s)"),
-        "d2": ("matched disturbance and estimate", r"$d_2$ (rad/s$^2$)"),
-        "d2_error": (f"matched estimate error after {after:g} s",
-                     r"$\hat d_2$ error (rad/s$^2$)"),
-    }
-    for key, (name, unit) in labels.items():
+    return ax
+
+
+def _draw_axis(ax, result, a, steady):
+    """Every curve of angle ``a`` in the closed-loop figure's panels; returns |e|."""
+    names, t = set(result.dtype.names), result["time"]
+    c, ls = COLORS[a], AXIS_STYLES[a]
+    p = ax[a]
+    p.plot(t, result[f"{a}_ref"], color="k", ls="--", lw=1.0, label="reference")
+    p.plot(t, result[a], color=c, lw=1.2, label=SYMBOL[a])
+    p.set_title(f"attitude {SYMBOL[a]} and reference", pad=22)
+    p.set_ylabel(f"{SYMBOL[a]} (rad)")
+    e = result[a] - result[f"{a}_ref"]
+    ax["e"].plot(t, e, color=c, ls=ls, lw=1.0, label=SYMBOL[a])
+    ax["abs_e"].plot(t, np.abs(e), color=c, ls=ls, lw=0.8, label=SYMBOL[a])
+    if f"u_{a}" in names:
+        ax["u"].plot(t, result[f"u_{a}"], color=c, ls=ls, lw=0.8, label=SYMBOL[a])
+        ax["u_steady"].plot(t[steady], result[f"u_{a}"][steady], color=c, ls=ls,
+                            lw=0.8, label=SYMBOL[a])
+    if f"K1_{a}" in names:
+        ax["K1"].plot(t, result[f"K1_{a}"], color=c, ls=ls, lw=1.0, label=SYMBOL[a])
+    for k in (1, 2):
+        if f"d{k}_{a}" in names:
+            ax[f"d{k}"].plot(t, result[f"d{k}_{a}"], color=c, lw=1.6, ls="--",
+                             label=f"$d_{k}$ {SYMBOL[a]}")
+        if f"d{k}_hat_{a}" in names:
+            ax[f"d{k}"].plot(t, result[f"d{k}_hat_{a}"], color=c, ls=ls, lw=0.8,
+                             label=rf"$\hat d_{k}$ {SYMBOL[a]}")
+    _matched_estimate_error(ax["d2_error"], result, a, steady)
+    return np.abs(e)
+
+
+#: the closed-loop figure's panels other than the angles: (title, y label); a title
+#: with {after} is of the steady state
+_CLOSED_LOOP_LABELS = {
+    "e": ("tracking error", "e (rad)"),
+    "abs_e": ("|tracking error|, log scale", "|e| (rad)"),
+    "K1": ("adaptive gain", "$K_1$ (-)"),
+    "u": ("control torque", "U (N m)"),
+    "u_steady": ("control torque after {after:g} s", "U (N m)"),
+    "d1": ("mismatched disturbance and estimate", "$d_1$ (rad/s)"),
+    "d2": ("matched disturbance and estimate", r"$d_2$ (rad/s$^2$)"),
+    "d2_error": ("matched estimate error after {after:g} s",
+                 r"$\hat d_2$ error (rad/s$^2$)"),
+}
+_NOT_RECORDED = {"u": "torques", "u_steady": "torques", "d2_error": "d2, d2_hat or d2_hold"}
+
+
+def _label_closed_loop(fig, ax, after):
+    """Titles, units, grids and legends (above each panel, outside the data: the
+    matched estimate error's six long entries in three rows of two, which fit the
+    panel's width; in one row of three they ran past the figure's edge)."""
+    for key, (name, unit) in _CLOSED_LOOP_LABELS.items():
         p = ax[key]
-        p.set_title(name, pad=34 if key == "d2_error" else 22)   # two legend rows
+        p.set_title(name.format(after=after), pad=62 if key == "d2_error" else 22)
         p.set_ylabel(unit)
         if not p.lines:
-            _not_recorded(p, {"u": "torques", "u_steady": "torques", "K1": "K1",
-                              "d1": "d1", "d2": "d2",
-                              "d2_error": "d2, d2_hat or d2_hold"}.get(key, key))
+            _not_recorded(p, _NOT_RECORDED.get(key, key))
     for p in fig.axes:
         p.grid(True, alpha=0.3)
         p.set_xlabel("time (s)")
-        _legend_above(p, ncol=3 if p is ax["d2_error"] else 6)
-    if title:
-        fig.suptitle(title)
-    return fig
+        _legend_above(p, ncol=2 if p is ax["d2_error"] else 6)
 
 
 def _matched_estimate_error(panel, result, a, steady):
@@ -209,9 +224,14 @@ def save_closed_loop_figure(result, path, title=""):
     return save(closed_loop_figure(result, title), path)
 
 
+#: how an event (a disturbance step) is marked: a broad pale solid bar behind the
+#: data, which no run's line looks like (a dotted mark read as the dotted fourth run)
+EVENT_STYLE = dict(color="0.75", ls="-", lw=4.0, alpha=0.6, zorder=0.5)
+
+
 def _events(panel, events):
     for t_event, label in events:
-        panel.axvline(t_event, color="0.3", ls=":", lw=1.0)
+        panel.axvline(t_event, **EVENT_STYLE)
         panel.annotate(label, (t_event, 1.0), xycoords=("data", "axes fraction"),
                        xytext=(3, -3), textcoords="offset points", ha="left",
                        va="top", fontsize=7, color="0.3")
@@ -229,27 +249,28 @@ def tracking_figure(results, title="", events=()):
     fig, ax = plt.subplots(3, 2, figsize=(13, 9), sharex=True, constrained_layout=True,
                            squeeze=False)
     n = len(results)
+    abs_e = []
     for row, a in enumerate(AXES):
         angle, err = ax[row, 0], ax[row, 1]
         first = next(iter(results.values()), None)
         if first is not None:
             angle.plot(first["time"], first[f"{a}_ref"], color="k", lw=1.6, alpha=0.35,
                        label="reference", zorder=1)
-        abs_e = []
         for i, (label, r) in enumerate(results.items()):
             style = _run_style(i, n)
             angle.plot(r["time"], r[a], lw=1.0, label=label, **style)
             e = np.abs(r[a] - r[f"{a}_ref"])
             abs_e.append(e)
             err.plot(r["time"], e, lw=0.8, label=label, **style)
-        _abs_log(err, abs_e)
         angle.set_ylabel(f"{SYMBOL[a]} (rad)")
         err.set_ylabel(f"|e| {SYMBOL[a]} (rad)")
         for p in (angle, err):
             p.grid(True, alpha=0.3)
             _events(p, events)
+    for row in range(len(AXES)):        # one log range for the three rows: comparable
+        _abs_log(ax[row, 1], abs_e)
     ax[0, 0].set_title("attitude and reference")
-    ax[0, 1].set_title("|tracking error|, log scale")
+    ax[0, 1].set_title("|tracking error|, log scale (one range for every angle)")
     if title:
         fig.suptitle(title)
     _figure_legend(fig, ax[0, 0])
@@ -279,11 +300,11 @@ def overlay_figure(results, quantity, title="", reference=True, t_range=None,
     fig, ax = plt.subplots(3, columns, figsize=(10 + 4 * (columns - 1), 8), sharex="col",
                            constrained_layout=True, squeeze=False)
     n = len(results)
+    values = {col: [] for col in range(columns)}    # |e| of a column: one log range
     for row, a in enumerate(AXES):
         for col in range(columns):
             panel = ax[row, col]
             drawn_reference = False
-            values = []
             for i, (label, r) in enumerate(results.items()):
                 t = r["time"]
                 mask = np.ones(len(t), bool)
@@ -303,12 +324,14 @@ def overlay_figure(results, quantity, title="", reference=True, t_range=None,
                                alpha=0.35, label="reference", zorder=1)
                     drawn_reference = True
                 panel.plot(t[mask], y[mask], lw=0.9, label=label, **_run_style(i, n))
-                values.append(y[mask])
-            if quantity == "abs_error":
-                _abs_log(panel, values)
+                values[col].append(y[mask])
             panel.set_ylabel(f"{SYMBOL[a]}: {unit}")
             panel.grid(True, alpha=0.3)
             _events(panel, events)
+    if quantity == "abs_error":
+        for row in range(len(AXES)):
+            for col in range(columns):
+                _abs_log(ax[row, col], values[col])
     ax[0, 0].set_title(f"{quantity.replace('_', ' ')}, whole run" if columns == 2
                        else quantity.replace("_", " "))
     if columns == 2:

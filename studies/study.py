@@ -213,7 +213,7 @@ def scenario_figures(scenario, rows):
         return {
             "fig3_robustness_tracking.png": plots.tracking_figure(
                 rows, "Fig. 3: robustness test, attitude and |tracking error| "
-                "(dotted: the disturbance amplitude steps)", events=steps),
+                "(grey bars: the disturbance amplitude steps)", events=steps),
             "fig4_robustness_K1.png": plots.overlay_figure(
                 {k: v for k, v in rows.items() if k.startswith("ASTFTSMC")},
                 "gain", "Fig. 4: robustness test, adaptive gain K1 of ASTFTSMC",

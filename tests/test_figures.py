@@ -78,9 +78,17 @@ def figure_legend(fig):
 
 
 def assert_legends_clear_of_data(fig):
-    """No legend box holds a data point of its panel (legends sit outside the data)."""
+    """No legend box holds a data point of its panel (legends sit outside the data),
+    and every legend lies wholly inside the figure (none clipped at its edge)."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    for legend in fig.legends + [ax.get_legend() for ax in fig.axes
+                                 if ax.get_legend() is not None]:
+        box = legend.get_window_extent(renderer)
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 \
+            and box.y1 <= page.y1, ("legend clipped", box, page,
+                                    [t.get_text() for t in legend.get_texts()][:2])
     texts = [ax.title for ax in fig.axes if ax.get_title()]
     texts += [fig._suptitle] if fig._suptitle else []
     for legend in fig.legends:          # a figure's legend: beside the panels
@@ -203,12 +211,18 @@ def test_reproduce_figures_3_to_7(tmp_path):
             "reference", "ASTFTSMC", "ASTFTSMC, observer not fed back", "ASTSMC",
             "cascaded PID"]
         assert fig3.axes[1].get_yscale() == "log"
-        assert fig3.axes[1].get_title() == "|tracking error|, log scale"
-        # the disturbance steps at 10 s and 20 s marked on every panel
+        assert fig3.axes[1].get_title() == \
+            "|tracking error|, log scale (one range for every angle)"
+        # the disturbance steps at 10 s and 20 s marked on every panel, in a style
+        # no run's line has (a dotted mark looked like the dotted fourth run)
         for ax in fig3.axes:
-            marks = [line.get_xdata()[0] for line in ax.lines
-                     if line.get_linestyle() == ":" and line.get_color() == "0.3"]
-            assert marks == [10.0, 20.0], ax.get_ylabel()
+            marks = [line for line in ax.lines
+                     if line.get_color() == plots.EVENT_STYLE["color"]]
+            assert [m.get_xdata()[0] for m in marks] == [10.0, 20.0], ax.get_ylabel()
+            for line in ax.lines:
+                if line not in marks:
+                    assert (line.get_linestyle(), line.get_linewidth()) != \
+                        (marks[0].get_linestyle(), marks[0].get_linewidth())
             assert [t.get_text() for t in ax.texts] == ["$d_2$ amplitude 0.1",
                                                        "$d_2$ amplitude 0.5"]
         # runs that coincide stay visible: each its own line style
@@ -229,6 +243,12 @@ def test_reproduce_figures_3_to_7(tmp_path):
         assert min(line.get_xdata().min() for line in steady.lines) >= 2.0
         assert np.ptp(steady.get_ylim()) < np.ptp(full.get_ylim()) / 3
 
+        for name, n in (("fig3_robustness_tracking.png", "Fig. 3"),
+                        ("fig5_case1_tracking.png", "Fig. 5"),
+                        ("fig7_case2_tracking.png", "Fig. 7")):
+            # the |e| panels of the three angles share one log range
+            limits = {figures[name].axes[2 * row + 1].get_ylim() for row in range(3)}
+            assert len(limits) == 1, (name, limits)
         for name, n in (("fig5_case1_tracking.png", "Fig. 5"),
                         ("fig7_case2_tracking.png", "Fig. 7")):
             fig = figures[name]
