@@ -105,8 +105,13 @@ def _whole_multiple(interval, step, name):
     return every
 
 
+#: the loops below call ``progress(k, n)`` every this many steps (as the master does)
+PROGRESS_EVERY = 100
+
+
 def simulate(case: ClosedLoopCase, step=1e-4, output_interval=1e-3, stop_time=None,
-             start_time=0.0, sample_time=None, observer_torque="commanded"):
+             start_time=0.0, sample_time=None, observer_torque="commanded",
+             progress=None):
     """Integrate the closed loop with RK4 and return a structured numpy array.
 
     Rows at start_time and every ``output_interval`` (a whole multiple of ``step``),
@@ -115,7 +120,8 @@ def simulate(case: ClosedLoopCase, step=1e-4, output_interval=1e-3, stop_time=No
     ``observer_torque`` "commanded" or "applied"; its rows' u is the torque held, and
     d2_hold the mean over the last completed period, as a controller FMU outputs them.
     Raises ValueError on a step that does not fit, and FloatingPointError naming the
-    time if the state stops being finite.
+    time if the state stops being finite. ``progress(k, n)``, if given, is called
+    every :data:`PROGRESS_EVERY` steps and at the last (k steps of n done).
     """
     stop = case.stop_time if stop_time is None else stop_time
     grid = StepGrid.of(start_time, stop, step)
@@ -126,7 +132,7 @@ def simulate(case: ClosedLoopCase, step=1e-4, output_interval=1e-3, stop_time=No
     if sample_time is not None:
         per_sample = _whole_multiple(sample_time, step, "sample_time")
         return _simulate_sampled(case, grid, every, per_sample,
-                                 observer_torque == OBSERVER_TORQUES[1])
+                                 observer_torque == OBSERVER_TORQUES[1], progress)
     loop = ClosedLoop(case)
     rows = []
     h = step
@@ -136,6 +142,7 @@ def simulate(case: ClosedLoopCase, step=1e-4, output_interval=1e-3, stop_time=No
         k1, u, s, ref, d1, d2 = loop.evaluate(t, x)
         if k % every == 0 or k == grid.n_steps:
             rows.append(_row(t, x, u, s, ref, d1, d2, case))
+        _report(progress, k, grid.n_steps)
         if k == grid.n_steps:
             break
         _check_finite(t, x)
@@ -148,7 +155,12 @@ def _check_finite(t, x):
         raise FloatingPointError(f"closed loop state not finite at t={t:g} s")
 
 
-def _simulate_sampled(case, grid, every, per_sample, applied):
+def _report(progress, k, n):
+    if progress is not None and k and (k % PROGRESS_EVERY == 0 or k == n):
+        progress(k, n)
+
+
+def _simulate_sampled(case, grid, every, per_sample, applied, progress=None):
     """simulate() with the torque held over each ``per_sample`` steps: x carries the
     27 states and the d2_hold quadrature of the current period (restarted at each
     sampling instant, as controller_step restarts it)."""
@@ -169,6 +181,7 @@ def _simulate_sampled(case, grid, every, per_sample, applied):
             u_held = u
         if k % every == 0 or k == grid.n_steps:
             rows.append(_row(t, x, u_held, s, ref, d1, d2, case, d2_hold))
+        _report(progress, k, grid.n_steps)
         if k == grid.n_steps:
             break
         _check_finite(t, x)

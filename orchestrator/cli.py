@@ -22,10 +22,10 @@ import importlib
 import math
 import signal
 import sys
-import time
 import traceback
 from pathlib import Path
 
+from .progress import RunProgress
 from .recording import ResultFile
 
 #: Modules that add sub-commands to this command line (``add_commands(sub)``) and may
@@ -93,29 +93,6 @@ def _value(text):
         except ValueError:
             pass
     return text
-
-
-def _progress():
-    """A progress bar on stderr, for terminals and runs longer than two seconds."""
-    if not sys.stderr.isatty():
-        return None
-    started = time.perf_counter()
-
-    def show(k, n):
-        if k % 200 and k != n:
-            return
-        elapsed = time.perf_counter() - started
-        if elapsed < 2.0:
-            return
-        width = 40
-        done = int(width * k / n)
-        eta = elapsed * (n - k) / max(k, 1)
-        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] {100 * k / n:5.1f} % "
-                         f"{elapsed:6.1f} s, {eta:5.1f} s left")
-        if k == n:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show
 
 
 def _check_plot(plot, protect, *outputs):
@@ -217,6 +194,10 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
     name = scenario.stem
     scenario_id = str(scenario.resolve())
     default_output = args.output_file is None
+    # an SSP's default result has its own name: the README's `run results/case2.ssp`
+    # follows `run scenarios/case2.toml`, whose result is results/case2.csv
+    if scenario.suffix.lower() in (".ssp", ".ssd"):
+        name += "-" + scenario.suffix.lower()[1:]
     stem = f"{name}-{args.variant}" if args.variant else name
     out = args.output_file or f"results/{stem}.csv"
     try:
@@ -241,7 +222,9 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
     with _stop_on_signals() as stop:
         try:
             with ResultFile(out) as sink:
-                master = Master(system, progress=_progress(), sinks=[sink],
+                exp = system.experiment
+                master = Master(system, sinks=[sink],
+                                progress=RunProgress(exp.start_time, exp.stop_time),
                                 keep_bytes=REPORT_BYTES)
                 result = master.run()
                 if sink.failure is not None:        # the run stopped where it failed
@@ -527,7 +510,8 @@ def build_parser(prog=None):
     run.add_argument("--set", action="append", metavar="COMP.VAR=VALUE",
                      help="set a parameter or start value (repeatable)")
     run.add_argument("--output-file", help="result CSV, or .parquet (default: results/"
-                                           "<scenario>.csv, refused if another scenario "
+                                           "<scenario>.csv, <scenario>-ssp.csv for an "
+                                           ".ssp, refused if another scenario "
                                            "file's result is there; see --force)")
     run.add_argument("--force", action="store_true",
                      help="replace the default output even if another scenario file "

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from astftsmc.paper import CASES, PAPER_TABLES
 from orchestrator.cli import FMU_DIR_HELP, _check_plot, _fail, _finite
+from orchestrator.progress import RunProgress
 from orchestrator.recording import numeric, unqualified, write
 
 from .metrics import AXES, DEFINITIONS, PAPER_FOUR, PAPER_SUM_HORIZON, paper_comparison
@@ -129,8 +130,10 @@ def cmd_reference(args):
     except OutputError as e:
         return _fail(str(e))
     try:
+        stop = case.stop_time if args.stop_time is None else args.stop_time
         result = simulate(case, step=args.step, output_interval=args.output_interval,
-                          stop_time=args.stop_time)
+                          stop_time=args.stop_time,
+                          progress=RunProgress(0.0, stop, f"reference {case.name}"))
     except (ValueError, FloatingPointError) as e:
         return _fail(f"{args.case}: {e}")
     try:
