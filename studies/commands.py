@@ -148,6 +148,44 @@ def cmd_reference(args):
                    f"{case.name}: ASTFTSMC, monolithic reference")
 
 
+def cmd_plateau(args):
+    """The plateau of the ASTFTSMC error explained on a monolithic reference run
+    (studies/plateau.py, docs/mathematics.md section 8): per angle the measured and
+    predicted level and end, and the figure."""
+    from astftsmc.reference_sim import COLUMNS, simulate
+    from orchestrator.recording import OutputError, check_output, read_csv
+
+    from . import plateau, plots
+    case = CASES[args.case]
+    plot = args.plot or f"results/plateau-{case.name}.png"
+    try:
+        check_output(plot)
+        if args.result:
+            result = read_csv(args.result)
+            lacking = [c for c in COLUMNS if c not in result.dtype.names]
+            if lacking:
+                return _fail(f"{args.result}: not a result of `reference`: no column "
+                             f"{lacking[0]}")
+        else:
+            stop = args.stop_time or case.stop_time
+            result = simulate(case, stop_time=stop, progress=RunProgress(
+                0.0, stop, f"reference {case.name}"))
+    except (OutputError, OSError, ValueError, FloatingPointError) as e:
+        return _fail(f"{args.result or args.case}: {e}")
+    print(f"{case.name}: |s| held at mu = {case.gains.mu:g} by the adaptation (eq. 10) "
+          f"while w drains (eqs. 9, 11); plateau = the last stretch with |s| >= "
+          f"{plateau.ON_MU:g} mu")
+    for ax, p in plateau.measured(result, case).items():
+        print(f"  {ax:5s} " + ("no plateau" if p is None else
+              f"|e| {p['level']:.4g} rad (predicted {p['level_pred']:.4g}) from "
+              f"{p['t0']:.3g} s; |w| at Km mu^rho1 at {p['t_floor']:.3g} s (predicted "
+              f"{p['end_pred']:.3g} s); |s| leaves mu at {p['t_end']:.3g} s"))
+    Path(plot).parent.mkdir(parents=True, exist_ok=True)
+    plots.save(plateau.figure(result, case), plot)
+    print(f"wrote {plot}")
+    return 0
+
+
 class _Progress:
     """Progress on stderr: a tqdm bar once a run finishes on a terminal, else plain
     lines; ``announce`` prints a line either way, above the bar if there is one."""
@@ -372,6 +410,21 @@ def add_commands(sub):
                                            "results/<case>_reference.csv)")
     ref.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
     ref.set_defaults(run=cmd_reference)
+
+    plat = sub.add_parser(
+        "plateau", help="explain the plateau of the ASTFTSMC error on the reference",
+        description="Run the monolithic reference of a paper case (or read a result "
+                    "of `reference`), find the plateau of the tracking error, print "
+                    "its level and end beside their predictions (docs/mathematics.md "
+                    "section 8) and draw |e|, |s|, |w| and K1 per angle.")
+    plat.add_argument("case", choices=sorted(CASES), help="the paper's experiment")
+    plat.add_argument("--result", metavar="CSV",
+                      help="a result CSV of `reference CASE` instead of running it")
+    plat.add_argument("--stop-time", type=_finite, default=None,
+                      help="end of the reference run in s (default: the case's)")
+    plat.add_argument("--plot", metavar="FILE",
+                      help="the figure (default: results/plateau-<case>.png)")
+    plat.set_defaults(run=cmd_plateau)
 
     compare = sub.add_parser("compare", help="run a scenario with several controllers",
                              description="Run the same experiment with each controller "
