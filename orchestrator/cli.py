@@ -196,9 +196,9 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
     default_output = args.output_file is None
     # an SSP's default result has its own name: the README's `run results/case2.ssp`
     # follows `run scenarios/case2.toml`, whose result is results/case2.csv
-    if scenario.suffix.lower() in (".ssp", ".ssd"):
-        name += "-" + scenario.suffix.lower()[1:]
-    stem = f"{name}-{args.variant}" if args.variant else name
+    kind = f"-{scenario.suffix.lower()[1:]}" if scenario.suffix.lower() in (
+        ".ssp", ".ssd") else ""
+    stem = f"{name}{kind}-{args.variant}" if args.variant else name + kind
     out = args.output_file or f"results/{stem}.csv"
     try:
         system = apply_overrides(loaded, args.stop_time, args.step, args.algorithm,
@@ -510,9 +510,8 @@ def build_parser(prog=None):
     run.add_argument("--set", action="append", metavar="COMP.VAR=VALUE",
                      help="set a parameter or start value (repeatable)")
     run.add_argument("--output-file", help="result CSV, or .parquet (default: results/"
-                                           "<scenario>.csv, <scenario>-ssp.csv for an "
-                                           ".ssp, refused if another scenario "
-                                           "file's result is there; see --force)")
+                                           "<scenario>.csv, <name>-ssp.csv of an .ssp; "
+                                           "refused if another's result is there: --force)")
     run.add_argument("--force", action="store_true",
                      help="replace the default output even if another scenario file "
                           "wrote it")

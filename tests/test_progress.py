@@ -84,6 +84,8 @@ def test_readme_toml_then_ssp_runs_write_their_own_results(tmp_path, fmu_dir):
                            cwd=tmp_path)
     assert ssp.returncode == 0, ssp.stderr
     assert "wrote results/case2-ssp.csv" in ssp.stdout
+    # still Case 2 to the paper's Table 3 (a short run: not compared, and it says so)
+    assert "not compared with Table 3" in ssp.stdout
     assert {p.name for p in (tmp_path / "results").glob("*.csv")} == \
         {"case2.csv", "case2-ssp.csv"}
     assert "run: t =" not in first.stderr + ssp.stderr     # short runs: no progress
