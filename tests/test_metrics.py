@@ -175,3 +175,32 @@ def test_no_metric_is_named_without_saying_sum_or_integral():
     assert not found, found
     from astftsmc.paper import PAPER_TABLES
     assert all(set(row) == set(PAPER_FOUR) for row in PAPER_TABLES.values())
+
+
+def test_campaign_parameter_axes_have_units_and_few_ticks(fmu_dir):
+    """metrics_vs_parameters.png: each parameter axis says its unit (from the FMU's
+    model description) and has a few ticks without an offset (Jyy's ran together)."""
+    import pyarrow as pa
+
+    from studies.campaign_report import figures
+    from studies import plots
+    jyy = [0.0596, 0.0612, 0.0634, 0.0659]      # inertia values 4 digits apart
+    table = pa.table({"index": [0, 1, 2, 3], "variant": ["A"] * 4, "status": ["ok"] * 4,
+                      "error": [None] * 4, "plant.Jyy": jyy,
+                      "IAE_int": [0.5, 0.25, 1.0, 0.7]})
+    campaign = SimpleNamespace(metrics=("IAE_int",), parameters=["plant.Jyy"],
+                               variants={"A": None}, path=Path("c.toml"),
+                               scenario=ROOT / "scenarios" / "robustness.toml",
+                               fmu_dir=fmu_dir)
+    fig = figures(table, campaign)["metrics_vs_parameters.png"]
+    try:
+        panel = fig.axes[0]
+        assert panel.get_xlabel() == "plant.Jyy (kg.m2)"
+        assert panel.get_ylabel() == "IAE_int (rad s)"
+        fig.canvas.draw()
+        low, high = panel.get_xlim()
+        ticks = [t for t in panel.get_xticklabels()          # those in view
+                 if t.get_text() and low <= t.get_position()[0] <= high]
+        assert 2 <= len(ticks) <= 5 and panel.xaxis.get_offset_text().get_text() == ""
+    finally:
+        plots.plt.close("all")
