@@ -15,13 +15,20 @@ from pathlib import Path
 
 from astftsmc.paper import CASES, PAPER_TABLES
 from orchestrator.cli import FMU_DIR_HELP, _check_plot, _fail, _finite
+from orchestrator.progress import RunProgress
 from orchestrator.recording import numeric, unqualified, write
 
-from .metrics import AXES, PAPER_SUM_HORIZON, paper_comparison
+from .metrics import AXES, DEFINITIONS, PAPER_FOUR, PAPER_SUM_HORIZON, paper_comparison
 
 
 def _span(t0, t1):
     return f"{t0:g}-{t1:g} s"
+
+
+def _sample_time(ts):
+    """The spacing of the samples a metric is over, in ms ("2 ms"), as measured on
+    the rows (:func:`studies.metrics.paper_metrics`), never assumed."""
+    return "n/a" if math.isnan(ts) else f"{ts * 1e3:.6g} ms"
 
 
 def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
@@ -34,15 +41,16 @@ def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
     table = {("case1", "ASTFTSMC"): "Table 2", ("case1", "ASTNTSMC"): "Table 2",
              ("case2", "ASTFTSMC"): "Table 3", ("case2", "ASTNTSMC"): "Table 3"}.get(
                  (case_name, controller), "the paper")
-    mean_window = c["mean_window"]
+    mean_window, sums = c["mean_window"], c["sums"]
     print(f"tracking metrics, mean of {', '.join(AXES)} "
-          f"(MSE, EV over {_span(*mean_window)}, {c['mean']['samples']} rows; ISE, IAE "
-          f"as the paper's sums over {c['sums']['samples']} samples, Ts = 1 ms, "
-          f"{_span(*c['sum_window'])}):", file=out)
-    for name in ("MSE", "EV", "ISE", "IAE"):
+          f"(MSE, EV over {_span(*mean_window)}, {c['mean']['samples']} rows; ISE_sum, "
+          f"IAE_sum as the paper's sums over {sums['samples']} samples, "
+          f"Ts = {_sample_time(sums['sample_time'])}, {_span(*c['sum_window'])}):",
+          file=out)
+    for name in PAPER_FOUR:
         means = name in ("MSE", "EV")
-        value = (c["mean"] if means else c["sums"])[name][1]
-        line = f"  {name:4s} {value:11.4e}"
+        value = (c["mean"] if means else sums)[name][1]
+        line = f"  {name:7s} {value:11.4e}"
         if paper and c["mean_covered" if means else "sums_covered"]:
             line += f"   paper {paper[name]:11.4e}   ratio {value / paper[name]:6.3f}"
         print(line, file=out)
@@ -50,7 +58,7 @@ def _print_metrics(result, case_name, out, controller="ASTFTSMC", changed=()):
         return
     if not (c["mean_covered"] and c["sums_covered"]):
         which = ("MSE and EV" if c["sums_covered"] else
-                 "ISE and IAE" if c["mean_covered"] else "any metric")
+                 "ISE_sum and IAE_sum" if c["mean_covered"] else "any metric")
         print(f"not compared with {table} for {which}: the paper's MSE and EV are "
               f"over {_span(0, case.stop_time)} (the case's horizon), its ISE and IAE "
               f"over {_span(0, PAPER_SUM_HORIZON)} at 1 ms; this run covers "
@@ -122,8 +130,10 @@ def cmd_reference(args):
     except OutputError as e:
         return _fail(str(e))
     try:
+        stop = case.stop_time if args.stop_time is None else args.stop_time
         result = simulate(case, step=args.step, output_interval=args.output_interval,
-                          stop_time=args.stop_time)
+                          stop_time=args.stop_time,
+                          progress=RunProgress(0.0, stop, f"reference {case.name}"))
     except (ValueError, FloatingPointError) as e:
         return _fail(f"{args.case}: {e}")
     try:
@@ -136,6 +146,44 @@ def cmd_reference(args):
     print(f"wrote {out} ({len(result)} rows) and {meta}")
     return report_run(result, case.name, args.plot,
                    f"{case.name}: ASTFTSMC, monolithic reference")
+
+
+def cmd_plateau(args):
+    """The plateau of the ASTFTSMC error explained on a monolithic reference run
+    (studies/plateau.py, docs/mathematics.md section 8): per angle the measured and
+    predicted level and end, and the figure."""
+    from astftsmc.reference_sim import COLUMNS, simulate
+    from orchestrator.recording import OutputError, check_output, read_csv
+
+    from . import plateau, plots
+    case = CASES[args.case]
+    plot = args.plot or f"results/plateau-{case.name}.png"
+    try:
+        check_output(plot)
+        if args.result:
+            result = read_csv(args.result)
+            lacking = [c for c in COLUMNS if c not in result.dtype.names]
+            if lacking:
+                return _fail(f"{args.result}: not a result of `reference`: no column "
+                             f"{lacking[0]}")
+        else:
+            stop = args.stop_time or case.stop_time
+            result = simulate(case, stop_time=stop, progress=RunProgress(
+                0.0, stop, f"reference {case.name}"))
+    except (OutputError, OSError, ValueError, FloatingPointError) as e:
+        return _fail(f"{args.result or args.case}: {e}")
+    print(f"{case.name}: |s| held at mu = {case.gains.mu:g} by the adaptation (eq. 10) "
+          f"while w drains (eqs. 9, 11); plateau = the last stretch with |s| >= "
+          f"{plateau.ON_MU:g} mu")
+    for ax, p in plateau.measured(result, case).items():
+        print(f"  {ax:5s} " + ("no plateau" if p is None else
+              f"|e| {p['level']:.4g} rad (predicted {p['level_pred']:.4g}) from "
+              f"{p['t0']:.3g} s; |w| at Km mu^rho1 at {p['t_floor']:.3g} s (predicted "
+              f"{p['end_pred']:.3g} s); |s| leaves mu at {p['t_end']:.3g} s"))
+    Path(plot).parent.mkdir(parents=True, exist_ok=True)
+    plots.save(plateau.figure(result, case), plot)
+    print(f"wrote {plot}")
+    return 0
 
 
 class _Progress:
@@ -235,6 +283,9 @@ def cmd_compare(args):
     except OSError as e:
         return _fail(f"{out}: cannot make the output folder: {e.strerror or e}")
     table, usable = _compare_table(outcomes, args.after)
+    window = "the whole run" if args.after is None else f"t >= {args.after:g} s"
+    table = [f"Each metric over {window} of each run; the attitude ones the mean of "
+             f"the three angles (docs/metrics.md defines every one).", ""] + table
     (out / "metrics.md").write_text("\n".join(table) + "\n")
     print("\n".join(table))
     if usable:
@@ -247,15 +298,16 @@ def cmd_compare(args):
 
 #: compare's columns: the attitude metrics (control_metrics) of runs that record
 #: the angles and their references, then those of NAMED_METRICS
-_ATTITUDE_METRICS = ("MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
-                     "effort", "chattering")
+_ATTITUDE_METRICS = tuple(DEFINITIONS)
 
 
 def _compare_table(outcomes, after):
     """(the lines of metrics.md, {label: rows} of the runs that gave rows). Each
-    metric over t >= ``after``; n/a where a run lacks the columns it needs."""
+    metric over t >= ``after`` (or the whole run), as the line above the table says;
+    n/a where a run lacks the columns it needs, "not settled" for a settling time
+    that never came."""
     from . import plots
-    from .metrics import NAMED_METRICS, control_metrics, named_metrics
+    from .metrics import NAMED_METRICS, control_metrics, format_metric, named_metrics
     names = _ATTITUDE_METRICS + tuple(NAMED_METRICS)
     table = ["| controller | " + " | ".join(names) + " |",
              "|---|" + "---|" * len(names)]
@@ -273,7 +325,7 @@ def _compare_table(outcomes, after):
             {k: v[1] for k, v in control_metrics(o.rows, start=after).items()}
         m.update(named_metrics(o.rows, start=after))
         table.append(f"| {o.spec.label} | " + " | ".join(
-            "n/a" if m.get(n) is None else f"{m[n]:.4g}" for n in names) + " |")
+            format_metric(n, m.get(n)) for n in names) + " |")
     return table, usable
 
 
@@ -358,6 +410,21 @@ def add_commands(sub):
                                            "results/<case>_reference.csv)")
     ref.add_argument("--plot", metavar="FILE", help="write the closed-loop figure (PNG)")
     ref.set_defaults(run=cmd_reference)
+
+    plat = sub.add_parser(
+        "plateau", help="explain the plateau of the ASTFTSMC error on the reference",
+        description="Run the monolithic reference of a paper case (or read a result "
+                    "of `reference`), find the plateau of the tracking error, print "
+                    "its level and end beside their predictions (docs/mathematics.md "
+                    "section 8) and draw |e|, |s|, |w| and K1 per angle.")
+    plat.add_argument("case", choices=sorted(CASES), help="the paper's experiment")
+    plat.add_argument("--result", metavar="CSV",
+                      help="a result CSV of `reference CASE` instead of running it")
+    plat.add_argument("--stop-time", type=_finite, default=None,
+                      help="end of the reference run in s (default: the case's)")
+    plat.add_argument("--plot", metavar="FILE",
+                      help="the figure (default: results/plateau-<case>.png)")
+    plat.set_defaults(run=cmd_plateau)
 
     compare = sub.add_parser("compare", help="run a scenario with several controllers",
                              description="Run the same experiment with each controller "
