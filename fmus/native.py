@@ -18,7 +18,9 @@ tools are C or C++ hosts. Each native FMU is the same model built a second way:
 The String parameter ``kernel`` exists here too: "compiled" and "python" are both
 accepted and both run the C kernels (the Python kernels, which they reproduce bit for
 bit, are not in a native FMU); anything else is refused as the pythonfmu FMU refuses
-it. ``PlantInDegrees`` (an example with a Python-only step) has no native build.
+it. ``PlantInDegrees`` (an example with a Python-only step) has no native build, nor
+has ``Wind``; the native ``Trajectory`` refuses ``kind = "minsnap"`` (its QP solver,
+trajectories.MinSnap, is Python only) and runs every other kind.
 """
 
 import shutil
@@ -40,17 +42,23 @@ WRAPPER = HERE / "native"
 DEFAULT_NATIVE_OUTPUT = HERE.parent / "build" / "fmus-native"
 #: The FMI 2.0 headers FMPy ships (fmpy/c-code).
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-WRAPPER_FILES = ("native_model.h", "pyformat.h", "pyformat.c", "fmi2_model.c")
+WRAPPER_FILES = ("native_model.h", "nm_instance.h", "pyformat.h", "pyformat.c",
+                 "fmi2_model.c", "vehicle_models.c")
 
 #: model -> kind (native_model.h nm_kind) of every model with a native build
-PLANT, QUATERNION, CONTROLLER, DISTURBANCE, REFERENCE, MULTIROTOR = range(6)
+(PLANT, QUATERNION, CONTROLLER, DISTURBANCE, REFERENCE, MULTIROTOR, MIXER, POSITION_LOOP,
+ TRAJECTORY) = range(9)
 KIND_NAMES = ("NM_PLANT", "NM_QUATERNION", "NM_CONTROLLER", "NM_DISTURBANCE",
-              "NM_REFERENCE", "NM_MULTIROTOR")
+              "NM_REFERENCE", "NM_MULTIROTOR", "NM_MIXER", "NM_POSITION_LOOP",
+              "NM_TRAJECTORY")
 NATIVE_MODELS = {"QuadrotorAttitude": PLANT, "ASTFTSMC": CONTROLLER,
                  "Disturbance": DISTURBANCE, "AttitudeReference": REFERENCE,
                  "ASTSMC": CONTROLLER, "ASTNTSMC": CONTROLLER,
                  "CascadedPID": CONTROLLER, "QuaternionAttitude": QUATERNION,
-                 "Multirotor": MULTIROTOR}
+                 "Multirotor": MULTIROTOR, "Mixer": MIXER, "PositionLoop": POSITION_LOOP,
+                 "Trajectory": TRAJECTORY}
+#: the kinds whose String parameter ``vehicle`` loads a set (astftsmc.vehicles)
+PRESET_KINDS = (MULTIROTOR, MIXER, POSITION_LOOP)
 _TYPES = {"Real": "NM_REAL", "Integer": "NM_INTEGER", "Boolean": "NM_BOOLEAN",
           "String": "NM_STRING"}
 _CAUSALITIES = {"parameter": "NM_PARAMETER", "input": "NM_INPUT", "output": "NM_OUTPUT",
@@ -181,7 +189,7 @@ def model_table(model: str, slave, xml: bytes) -> str:
     if state_outputs:
         lines += ["static const nm_state_output STATE_OUTPUTS[] = {"
                   + ", ".join(f"{{{i}, {t}}}" for i, t in state_outputs) + "};"]
-    presets = _presets(model, variables) if kind == MULTIROTOR else None
+    presets = _presets(model, variables) if kind in PRESET_KINDS else None
     if presets:
         lines += presets[1]
     lines += ["", "const nm_model NM_MODEL = {",
@@ -197,8 +205,10 @@ def model_table(model: str, slave, xml: bytes) -> str:
 
 
 def _presets(model, variables):
-    """(the nm_model preset fields, the C lines of their tables) of the Multirotor's
-    vehicle sets (astftsmc.multirotor.vehicle_values of each astftsmc.vehicles set)."""
+    """(the nm_model preset fields, the C lines of their tables) of the vehicle sets
+    (astftsmc.multirotor.vehicle_values of each astftsmc.vehicles set), restricted to
+    the model's declared constants (DeclaredSlave.declare_vehicle: all of them for the
+    Multirotor, the allocation's for the Mixer, the mass for the PositionLoop)."""
     from astftsmc.multirotor import vehicle_values
     from astftsmc.vehicles import VEHICLES
     index = {v.get("name"): i for i, v in enumerate(variables)}
@@ -206,7 +216,7 @@ def _presets(model, variables):
         raise NativeBuildError(f"{model}: no String parameter vehicle for its presets")
     rows, n = [], None
     for name in VEHICLES:
-        values = vehicle_values(name)
+        values = {k: v for k, v in vehicle_values(name).items() if k in index}
         n = len(values)
         for key, value in values.items():
             if isinstance(value, str):

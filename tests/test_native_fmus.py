@@ -29,6 +29,7 @@ from orchestrator import ssp
 from orchestrator.api import run
 from orchestrator.scenario import ScenarioError, load
 from test_fmu_standalone import controller_inputs, plant_inputs
+from test_vehicle_closed_loop import SATURATING_STEP
 
 REPO = Path(__file__).resolve().parent.parent
 INPUTS = REPO / "scenarios" / "inputs"
@@ -123,7 +124,13 @@ def _standalone_cases():
                                              "d1_psi_step_height": 0.2}),
               ("AttitudeReference", "none", None, {}),
               ("AttitudeReference", "none", None, {"theta_omega": 3.0,
-                                                   "psi_offset": 0.2})]
+                                                   "psi_offset": 0.2}),
+              # the circle is flown in closed loop below; these are the other kinds
+              ("Trajectory", "none", None, {"kind": "hover", "hover_z": 1.5, "yaw": 0.3}),
+              ("Trajectory", "none", None, {"kind": "step", "step_time": 0.1,
+                                            "step_y1": -2.0}),
+              ("Trajectory", "none", None, {"kind": "lissajous", "lissajous_delta": 0.3,
+                                            "lissajous_b": 2.0, "lissajous_height": 1.0})]
     return cases
 
 
@@ -215,6 +222,68 @@ def test_experiment_key_fmus_chooses_the_native_folder(native_fmu_dir, tmp_path,
     assert str(bad) in message and "fmus" in message and "\n" not in message
 
 
+# -- the vehicle stack in closed loop ------------------------------------------------
+
+VEHICLE = REPO / "scenarios" / "vehicle"
+#: (scenario, stop time, values): the circle (filter derivatives), the same by
+#: flatness, the Crazyflie circle (cf2x_L250: the rpm-polynomial mixer and plant),
+#: and a step that saturates the rotors (tests/test_vehicle_closed_loop.py's)
+VEHICLE_FLIGHTS = {
+    "circle": ("circle.toml", 2.0, {}),
+    "circle_flatness": ("circle.toml", 1.0, {"position.derivatives": "flatness"}),
+    "circle_crazyflie": ("circle_crazyflie.toml", 2.0, {}),
+    "saturating_step": ("hover.toml", 1.5, SATURATING_STEP),
+}
+
+
+@pytest.fixture(scope="module")
+def vehicle_native_dir(native_fmu_dir, fmu_dir, tmp_path_factory):
+    """The session's pythonfmu FMUs with every native twin in their place (the
+    vehicle scenarios' variants name third-party FMUs, which have no native build)."""
+    out = tmp_path_factory.mktemp("vehicle-native")
+    for fmu in Path(fmu_dir).glob("*.fmu"):
+        twin = Path(native_fmu_dir) / fmu.name
+        (out / fmu.name).symlink_to(twin if twin.exists() else fmu)
+    return out
+
+
+@pytest.mark.parametrize("flight", VEHICLE_FLIGHTS)
+def test_vehicle_stack_with_native_fmus_is_the_pythonfmu_run(vehicle_native_dir, fmu_dir,
+                                                             flight):
+    """Trajectory -> PositionLoop -> ASTFTSMC -> Mixer -> Multirotor, our
+    Gauss-Seidel master: the native twins of all five and the pythonfmu FMUs (both on
+    the compiled kernels) give the same rows bit for bit (measured)."""
+    scenario, stop, values = VEHICLE_FLIGHTS[flight]
+    rows = {}
+    for label, folder in (("native", vehicle_native_dir), ("pythonfmu", fmu_dir)):
+        system = load(VEHICLE / scenario, folder)
+        tools = {name: read_model_description(str(c.fmu)).coSimulation.needsExecutionTool
+                 for name, c in system.components.items()}
+        assert set(tools) == {"trajectory", "position", "controller", "mixer", "plant"}
+        assert set(tools.values()) == {label == "pythonfmu"}, tools
+        result = run(system, stop_time=stop, values=values)
+        assert result.error is None, result.error
+        rows[label] = result.rows
+    ours, twin = rows["native"], rows["pythonfmu"]
+    assert len(ours) == round(stop / 1e-3) + 1
+    assert ours.dtype.names == twin.dtype.names
+    for name in ours.dtype.names:
+        assert np.array_equal(ours[name], twin[name]), name
+    if flight == "saturating_step":
+        assert np.max(ours["mixer.saturation"]) > 0
+
+
+def test_native_trajectory_refuses_minsnap_and_says_why(native_paths, fmu_paths):
+    """The min-snap solver (trajectories.MinSnap) is Python only: the native
+    Trajectory refuses the kind, its twin runs it."""
+    ours = _reasons(refusal(str(native_paths["Trajectory"]), {"kind": "minsnap"}))
+    assert ours == ["kind='minsnap' has no native build (its minimum-snap solver is "
+                    "Python): use the pythonfmu Trajectory.fmu"]
+    twin = simulate_fmu(str(fmu_paths["Trajectory"]), stop_time=0.1,
+                        start_values={"kind": "minsnap"})
+    assert twin["x_ref"][-1] > 0
+
+
 # -- refusals -------------------------------------------------------------------------
 
 REFUSALS = [
@@ -242,6 +311,22 @@ REFUSALS = [
     ("Multirotor", {"tau_m": 0.0, "thrust_curve": "cubic", "internal_step": -1.0,
                     "rotor_speed_max": -1.0, "g": -9.81, "k_flap": -1e-3}),
     ("Multirotor", {"vehicle": "cf2x_L250", "thrust_curve": "quadratic", "k_eta": 0.0}),
+    ("Mixer", {"k_eta": 0.0, "k_m": float("inf"), "rotor_speed_min": -1.0,
+               "rotor_speed_max": -2.0, "rotor_direction_3": 0.5, "rotor_y_2": float("nan"),
+               "kernel": "x"}),
+    ("Mixer", {"vehicle": "bumblebee", "k_eta": 0.0}),
+    ("Mixer", {"thrust_curve": "cubic", "k_eta": 0.0}),
+    ("Mixer", {"vehicle": "cf2x_L250", "rpm2thrust_2": -1e-10}),
+    ("Mixer", {"vehicle": "cf2x_L250", "rpm2torque_1": float("nan")}),
+    ("Mixer", {"rotor_direction_1": -1.0, "rotor_direction_3": -1.0, "kernel": "x"}),
+    ("Mixer", {"rotor_x_1": 0.5, "rotor_x_3": 0.25}),
+    ("PositionLoop", {"mass": -1.0, "kp_y": float("nan"), "kd_z": -1.0,
+                      "derivatives": "fd", "filter_zeta": 0.0,
+                      "internal_step": float("inf"), "kernel": "x"}),
+    ("PositionLoop", {"vehicle": "bumblebee", "mass": -1.0}),
+    ("Trajectory", {"kind": "spiral", "yaw": float("nan")}),
+    ("Trajectory", {"kind": "circle", "circle_radius_x": float("inf"),
+                    "lissajous_A": float("nan"), "kernel": "x"}),
 ]
 
 

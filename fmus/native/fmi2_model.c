@@ -4,8 +4,9 @@
  * One generic wrapper: what differs between the models is the table NM_MODEL
  * (native_model.h) that fmus/native.py generates from the pythonfmu slave's
  * declarations, and the model kind, which picks the kernel (plant, quaternion plant,
- * controller law, disturbance, reference, multirotor; the multirotor's vehicle sets
- * are presets in its table). Each function repeats what the pythonfmu
+ * controller law, disturbance, reference, multirotor; the vehicle sets are presets
+ * in the table; the vehicle stack's mixer, position loop and trajectory are in
+ * vehicle_models.c, on the instance of nm_instance.h). Each function repeats what the pythonfmu
  * FMU of the same model does (the scripts in fmus/, astftsmc/fmu_controller.py): the same
  * kernel calls with the same arguments, the same parameter checks with the same
  * messages (Python's repr of the refused values, pyformat.c), the gimbal-lock
@@ -24,63 +25,9 @@
 #include "astftsmc_kernels.h"
 #include "native_model.h"
 #include "pyformat.h"
+#include "nm_instance.h"
 
-#define N_CONTROLLER_INPUTS 15
-#define MESSAGE_SIZE 1024
-
-enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED, MODE_ERROR };
 enum { LOG_WARNING = 1, LOG_DISCARD = 2, LOG_ERROR = 4, LOG_FATAL = 8, LOG_ALL = 16 };
-
-/* Everything that changes while the FMU runs: what fmi2GetFMUstate copies. */
-typedef struct {
-    int mode;
-    int initialized;                     /* exitInitializationMode succeeded */
-    double real[NM_MAX_VARIABLES];       /* by value reference: Real variables */
-    int integer[NM_MAX_VARIABLES];       /* Integer and Boolean variables */
-    char string[NM_MAX_STRINGS][NM_STRING_CAPACITY];
-    double start_time, time;
-    double x[ASTF_MAX_STATE];            /* plant, quaternion plant or controller state */
-    double angles[3];                    /* quaternion plant: unwrapped Euler angles */
-    double J[3];
-    double params[ASTFTSMC_MAX_PARAMETERS];
-    double profiles[6 * ASTF_PROFILE_SIZE];
-    double harmonics[12];
-    double last_inputs[N_CONTROLLER_INPUTS], t_last;
-    int stopped;                         /* the plant stopped at gimbal lock */
-    char stop_reason[MESSAGE_SIZE];
-    double out[NM_MAX_OUTPUTS];
-    int out_valid;
-    double torque_out[3];                /* controller: u of the last output evaluation */
-    int torque_out_valid;                /* ... since the last step */
-    double mr_params[ASTF_MULTIROTOR_PARAMETERS];   /* Multirotor: the flat parameters */
-    unsigned char given[NM_MAX_VARIABLES];  /* set by the host: wins over a preset */
-} nm_data;
-
-/* Indices (= value references) of the variables the kind's code reads. */
-typedef struct {
-    int J[3], x0[6], internal_step, cos_theta_min, kernel, interpolation, feedback;
-    int observer_torque;                 /* ASTFTSMC's String parameter */
-    int plant_inputs[9];                 /* u_*, d1_*, d2_* */
-    int inputs[N_CONTROLLER_INPUTS];     /* phi .. dpsi, phi_ref .. ddpsi_ref */
-    int gains[ASTFTSMC_MAX_PARAMETERS], start_gains[3];
-    int rho1, eps;                       /* positions in the gains, or -1 */
-    int profile[6][ASTF_PROFILE_SIZE];   /* 8 fields, seed, n, t1, A1, .. t4, A4 */
-    int harmonic[12];
-    /* Multirotor: its flat parameters (NM_MODEL.gains names them), start state
-     * x0 .. rotor_speed0_4, inputs rotor_speed_cmd_* .. d2_* */
-    int mr_params[ASTF_MULTIROTOR_PARAMETERS], mr_x0[16], mr_inputs[10];
-} nm_index;
-
-typedef struct {
-    char *name;
-    fmi2CallbackFunctions callbacks;
-    int logging_on;
-    int categories;
-    char message[MESSAGE_SIZE];
-    const char *string_result[NM_MAX_VARIABLES];
-    nm_index ix;
-    nm_data d;
-} nm_instance;
 
 static const char *const AXES[3] = {"phi", "theta", "psi"};
 static const char *const PLANT_STATES[6] = {"phi", "theta", "psi", "dphi", "dtheta",
@@ -254,6 +201,9 @@ static int build_index(nm_instance *c)
         for (i = 0; i < 16; i++) bad |= (ix->mr_x0[i] = find(MR_STATES[i])) < 0;
         for (i = 0; i < 10; i++) bad |= (ix->mr_inputs[i] = find(MR_INPUTS[i])) < 0;
         bad |= NM_MODEL.preset_variable < 0;
+        break;
+    case NM_MIXER: case NM_POSITION_LOOP: case NM_TRAJECTORY:
+        bad = nm_vehicle_index(c);
         break;
     default:
         bad = 1;
@@ -486,6 +436,9 @@ static const double *outputs(nm_instance *c)
             astftsmc_multirotor_outputs(x, angles, d->out);
         }
         break;
+    case NM_MIXER: case NM_POSITION_LOOP: case NM_TRAJECTORY:
+        nm_vehicle_outputs(c, d->out);
+        break;
     }
     d->out_valid = d->initialized;
     return d->out;
@@ -493,21 +446,21 @@ static const double *outputs(nm_instance *c)
 
 /* -- parameter checks: the pythonfmu FMUs' messages, word for word ----------------- */
 
-typedef struct {
-    nm_instance *c;
-    int count;
-} problems;
-
-static void problem(problems *p, const char *fmt, ...)
+static void vproblem(problems *p, const char *fmt, va_list ap)
 {
     char text[MESSAGE_SIZE];
-    va_list ap;
-    va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
     /* DeclaredSlave.refuse: each reason at error level, prefixed by the instance */
     nm_log(p->c, fmi2Error, "%s: %s", p->c->name, text);
     p->count++;
+}
+
+static void problem(problems *p, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vproblem(p, fmt, ap);
+    va_end(ap);
 }
 
 static const char *rd(double v, char *buf)      /* repr(v), buf of 40 chars */
@@ -755,6 +708,21 @@ static void check_multirotor(problems *p, nm_instance *c)
     check_kernel(p, c);
 }
 
+/* -- for the vehicle kinds (vehicle_models.c, through nm_instance.h) --------------- */
+
+int nm_find(const char *name) { return find(name); }
+const char *nm_string_of(const nm_instance *c, int i) { return string_of(c, i); }
+void nm_check_kernel(problems *p, nm_instance *c) { check_kernel(p, c); }
+int nm_apply_preset(problems *p, nm_instance *c) { return apply_preset(p, c); }
+
+void nm_problem(problems *p, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vproblem(p, fmt, ap);
+    va_end(ap);
+}
+
 /* -- the FMI 2.0 API ---------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -888,6 +856,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     case NM_MULTIROTOR:
         if (apply_preset(&p, c)) check_multirotor(&p, c);
         break;
+    case NM_MIXER: case NM_POSITION_LOOP: case NM_TRAJECTORY:
+        nm_vehicle_check(&p, c);
+        break;
     default: check_kernel(&p, c);
     }
     if (p.count) {
@@ -919,6 +890,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
         read_multirotor_parameters(c, d->mr_params);
         multirotor_start(c, d->x, d->angles);
         break;
+    case NM_MIXER: case NM_POSITION_LOOP: case NM_TRAJECTORY: nm_vehicle_start(c); break;
     }
     d->initialized = 1;
     d->out_valid = 0;
@@ -1188,6 +1160,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
                                  R(c, c->ix.internal_step));
         break;
     }
+    case NM_MIXER: case NM_POSITION_LOOP: case NM_TRAJECTORY: nm_vehicle_step(c, t, h); break;
     default:    /* signals of time */
         d->time = t + h;
     }

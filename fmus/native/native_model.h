@@ -13,7 +13,7 @@ enum nm_type { NM_REAL, NM_INTEGER, NM_BOOLEAN, NM_STRING };
 enum nm_causality { NM_PARAMETER, NM_INPUT, NM_OUTPUT, NM_LOCAL };
 /* Model kinds: which step kernel of astftsmc_kernels.h the FMU runs. */
 enum nm_kind { NM_PLANT, NM_QUATERNION, NM_CONTROLLER, NM_DISTURBANCE, NM_REFERENCE,
-               NM_MULTIROTOR };
+               NM_MULTIROTOR, NM_MIXER, NM_POSITION_LOOP, NM_TRAJECTORY };
 /* A controller's state output: state[index], or a function of it. */
 enum nm_transform { NM_STATE, NM_SUPER_TWISTING_GAIN, NM_TWICE_EPS };
 
@@ -59,8 +59,9 @@ typedef struct {
     const char *const *start_gains;         /* K1_phi0 .. or alpha_phi0 .. (3), or NULL */
     int n_state_outputs;
     const nm_state_output *state_outputs;
-    /* presets, chosen by the String parameter preset_variable (the Multirotor's
-     * vehicle): preset k's n_preset_values values at values[k * n_preset_values] */
+    /* presets, chosen by the String parameter preset_variable (the vehicle of the
+     * Multirotor, Mixer and PositionLoop): preset k's n_preset_values values at
+     * values[k * n_preset_values] */
     int preset_variable, n_presets, n_preset_values;
     const char *const *preset_names;
     const nm_preset_value *preset_values;
