@@ -6,10 +6,10 @@
  * declarations, and the model kind, which picks the kernel (plant, quaternion plant,
  * controller law, disturbance, reference, multirotor; the vehicle sets are presets
  * in the table; the vehicle stack's mixer, position loop and trajectory are in
- * vehicle_models.c, on the instance of nm_instance.h). Each function repeats what the pythonfmu
- * FMU of the same model does (the scripts in fmus/, astftsmc/fmu_controller.py): the same
- * kernel calls with the same arguments, the same parameter checks with the same
- * messages (Python's repr of the refused values, pyformat.c), the gimbal-lock
+ * vehicle_models.c, on the instance of nm_instance.h). Each function repeats what
+ * the pythonfmu FMU of the same model does (the scripts in fmus/,
+ * astftsmc/fmu_controller.py): the same kernel calls with the same arguments, the
+ * same parameter checks with the same messages (Python's repr of the refused values, pyformat.c), the gimbal-lock
  * discard.
  *
  * No globals: every instance is one calloc'ed struct; its FMU state (fmi2GetFMUstate)
