@@ -844,8 +844,10 @@ def figure_n(s: Settings):
 
 def vehicle_native_dir(s: Settings):
     """A folder of every FMU the circle and its variants name: the native twin of
-    each that has one (of the stack: the Multirotor and the ASTFTSMC today), the
-    pythonfmu build of the others. (the folder, the stack's native ones)"""
+    each that has one (the whole stack: Trajectory, PositionLoop, ASTFTSMC, Mixer,
+    Multirotor), the pythonfmu build of the others (the variants' third-party FMUs,
+    which the scenario loads but the base run does not use). (the folder, the
+    stack's native ones)"""
     from fmus.build import DEFAULT_OUTPUT
     native = native_fmus(s)
     out = s.tmp / "vehicle-native"
@@ -886,12 +888,17 @@ def rotorpy_circle(stop_time, step=1e-3):
 
 
 def _circle_rtf(fmu_dir, stop_time, warmup):
+    """(wall s, this process's CPU s) of the circle, after a warm-up run. The CPU
+    time is what the run costs on a core of its own: on the shared machine the wall
+    time also counts the other processes' turns."""
     from orchestrator.api import run
     run(CIRCLE, fmu_dir=fmu_dir, stop_time=warmup)
+    cpu = time.process_time()
     wall, result = timed(run, CIRCLE, fmu_dir=fmu_dir, stop_time=stop_time)
+    cpu = time.process_time() - cpu
     if result.error is not None:
         raise RuntimeError(f"circle stopped early: {result.error}")
-    return wall
+    return wall, cpu
 
 
 def figure_v(s: Settings):
@@ -900,20 +907,26 @@ def figure_v(s: Settings):
     Hummingbird, the same trajectory and step) in the same run, as a ratio."""
     stop = 20.0 if not s.quick else 2.0
     what = f"circle ({stop:g} s) of the whole quadrotor, real-time factor"
-    rows, walls = [], {}
+    rows, walls, cpus = [], {}, {}
     try:
         from fmus.build import DEFAULT_OUTPUT
-        walls["py"] = _circle_rtf(DEFAULT_OUTPUT, stop, s.warmup_time)
+        walls["py"], cpus["py"] = _circle_rtf(DEFAULT_OUTPUT, stop, s.warmup_time)
         rows.append(Row("V.pythonfmu", f"{what}, pythonfmu FMUs, warm",
                         stop / walls["py"], "x", (">=", 8)))
+        rows.append(Row("V.pythonfmu.cpu", f"{what} over this process's CPU time, "
+                        "pythonfmu FMUs", stop / cpus["py"], "x"))
     except Exception as e:  # noqa: BLE001
         rows.append(na("V.pythonfmu", f"{what}, pythonfmu FMUs", "x",
                        f"{type(e).__name__}: {e}", (">=", 8)))
     try:
         folder, chosen = vehicle_native_dir(s)
-        walls["native"] = _circle_rtf(folder, stop, s.warmup_time)
-        rows.append(Row("V.native", f"{what}, native {' and '.join(chosen)} (the others "
-                        "pythonfmu), warm", stop / walls["native"], "x", (">=", 30)))
+        walls["native"], cpus["native"] = _circle_rtf(folder, stop, s.warmup_time)
+        which = "every FMU native" if len(chosen) == 5 else \
+            f"native {', '.join(chosen)} (the others pythonfmu)"
+        rows.append(Row("V.native", f"{what}, {which}, warm", stop / walls["native"], "x",
+                        (">=", 30)))
+        rows.append(Row("V.native.cpu", f"{what} over this process's CPU time, native",
+                        stop / cpus["native"], "x"))
     except Exception as e:  # noqa: BLE001
         rows.append(na("V.native", f"{what}, native twins", "x",
                        f"{type(e).__name__}: {e}", (">=", 30)))
@@ -928,7 +941,7 @@ def figure_v(s: Settings):
     except Exception as e:  # noqa: BLE001
         rows.append(na("V.rotorpy", f"{what}, rotorpy.simulate", "x",
                        f"{type(e).__name__}: {e}"))
-    s.details["V"] = {"stop_time_s": stop, "walls_s": walls}
+    s.details["V"] = {"stop_time_s": stop, "walls_s": walls, "cpu_s": cpus}
     return rows
 
 
