@@ -24,11 +24,14 @@ SATURATING_STEP = {"trajectory.kind": "step", "trajectory.step_time": 0.5,
                    "trajectory.step_z1": 3.0, "plant.x0": 0.0, "plant.y0": 0.0,
                    "plant.z0": 1.0, "plant.rotor_speed_max": 700.0,
                    "mixer.rotor_speed_max": 700.0}
-#: (scenario, variant, stop time, values) of each flight
+#: (scenario, variant or variants in turn, stop time, values) of each flight
 FLIGHTS = {
     "circle": ("circle.toml", None, 3.0, {}),
     "circle_rotorpy_plant": ("circle.toml", "RotorPyPlant", 3.0, {}),
     "circle_se3": ("circle.toml", "SE3", 3.0, {}),
+    "circle_pid": ("circle.toml", ("CascadedPID",), 3.0, {}),
+    "circle_pid_rotorpy_plant": ("circle.toml", ("CascadedPID", "RotorPyPlant"), 3.0,
+                                 {}),
     "hover": ("hover.toml", None, 6.0, {}),
     "saturating_step": ("hover.toml", None, 1.5, SATURATING_STEP),
 }
@@ -45,8 +48,8 @@ def fmus(fmu_dir):
 
 def fly(fmus, scenario, variant, stop_time, values, step=None):
     with load_system(f"{ROOT}/{scenario}", fmus) as system:
-        if variant:
-            system = system.with_variant(variant)
+        for name in (variant,) if isinstance(variant, str) else variant or ():
+            system = system.with_variant(name)
         result = run(system, stop_time=stop_time, values=values, step=step)
     assert result.error is None, result.error
     return result.rows
@@ -90,6 +93,25 @@ def test_same_controller_on_our_plant_and_on_rotorpy_s(flights):
     assert gap.max() < 1e-7, gap.max()
     # it flies the circle (what makes the agreement worth having)
     assert np.linalg.norm(position(ours) - reference(ours), axis=1).max() < 0.12
+
+
+def test_without_sign_terms_the_two_plants_agree_to_their_integration(flights):
+    """What limits the test above is the ASTFTSMC, not the plants: the same circle
+    flown by the CascadedPID (no sign() terms, no observer) on our plant and on
+    RotorPy's agrees to 4.2e-12 m over 1.5 s, 3 s and 10 s alike (measured; our RK4
+    at 1e-4 s against RotorPy's RK45, as the SE3 test below finds; not 0: the plants
+    differ), where the ASTFTSMC's agreement, 1.0e-8 m at 3 s (the flights above),
+    grows to 4.1e-5 to 5.4e-5 m at 10 s (two measurements). Bound 10 times."""
+    ours, theirs = flights["circle_pid"], flights["circle_pid_rotorpy_plant"]
+    assert np.array_equal(ours["time"], theirs["time"]) and ours["time"][-1] == 3.0
+    gap = np.linalg.norm(position(ours) - position(theirs), axis=1)
+    assert 0 < gap.max() < 4.2e-11, gap.max()
+    astftsmc = np.linalg.norm(position(flights["circle"])
+                              - position(flights["circle_rotorpy_plant"]), axis=1)
+    assert astftsmc.max() > 100 * gap.max()
+    # and it flies: within 19.6 cm of the circle (measured; the PID's start
+    # transient, in its first 1.5 s), bound 25
+    assert np.linalg.norm(position(ours) - reference(ours), axis=1).max() < 0.25
 
 
 def test_se3_on_our_plant_agrees_with_rotorpy_s_simulate(flights):
@@ -181,7 +203,8 @@ def test_a_step_that_saturates_the_rotors_keeps_attitude_and_says_so(flights):
     ("hover.toml", ()),
     ("circle.toml", ("RotorPyPlant", "SE3", "ASTNTSMC", "CascadedPID")),
     ("gust.toml", ("RotorPyPlant", "SE3", "ASTNTSMC", "CascadedPID")),
-    ("circle_crazyflie.toml", ("Mellinger", "ASTNTSMC", "CascadedPID"))])
+    ("circle_crazyflie.toml", ("Mellinger", "ASTNTSMC", "CascadedPID")),
+    ("gust_crazyflie.toml", ("Mellinger", "ASTNTSMC", "CascadedPID"))])
 def test_vehicle_scenarios_and_their_variants_load(fmus, scenario, variants):
     """Each scenario of scenarios/vehicle/ with every variant it names, checked
     against its FMUs (ports, values, connections) without running."""
