@@ -189,7 +189,8 @@ def model_table(model: str, slave, xml: bytes) -> str:
     if state_outputs:
         lines += ["static const nm_state_output STATE_OUTPUTS[] = {"
                   + ", ".join(f"{{{i}, {t}}}" for i, t in state_outputs) + "};"]
-    presets = _presets(model, variables) if kind in PRESET_KINDS else None
+    presets = _presets(model, variables, slave._vehicle_names) \
+        if kind in PRESET_KINDS else None
     if presets:
         lines += presets[1]
     lines += ["", "const nm_model NM_MODEL = {",
@@ -204,11 +205,12 @@ def model_table(model: str, slave, xml: bytes) -> str:
     return "\n".join(lines)
 
 
-def _presets(model, variables):
+def _presets(model, variables, names):
     """(the nm_model preset fields, the C lines of their tables) of the vehicle sets
     (astftsmc.multirotor.vehicle_values of each astftsmc.vehicles set), restricted to
-    the model's declared constants (DeclaredSlave.declare_vehicle: all of them for the
-    Multirotor, the allocation's for the Mixer, the mass for the PositionLoop)."""
+    the constants ``names`` the slave declared with DeclaredSlave.declare_vehicle (all
+    of them for the Multirotor, the allocation's for the Mixer, the mass for the
+    PositionLoop)."""
     from astftsmc.multirotor import vehicle_values
     from astftsmc.vehicles import VEHICLES
     index = {v.get("name"): i for i, v in enumerate(variables)}
@@ -216,7 +218,7 @@ def _presets(model, variables):
         raise NativeBuildError(f"{model}: no String parameter vehicle for its presets")
     rows, n = [], None
     for name in VEHICLES:
-        values = {k: v for k, v in vehicle_values(name).items() if k in index}
+        values = {k: v for k, v in vehicle_values(name).items() if k in names}
         n = len(values)
         for key, value in values.items():
             if isinstance(value, str):

@@ -93,6 +93,16 @@ def test_native_model_description_equals_its_twins(native_paths, fmu_paths, mode
 
 # -- alone under fmpy.simulate_fmu ------------------------------------------------------
 
+def _mixer_commands(t, thrust, torque):
+    """A ramp of thrust from 0 to ``thrust`` N and torques of amplitude ``torque`` N.m
+    (the largest saturate the rotors: the priority rule's every branch)."""
+    ramp = t / t[-1]
+    return input_table(t, {"thrust": thrust * ramp,
+                           "u_phi": torque * np.sin(40 * t),
+                           "u_theta": -torque * ramp * np.cos(25 * t),
+                           "u_psi": 0.5 * torque * np.sin(60 * t + 0.3)})
+
+
 def _standalone_cases():
     t = np.arange(0.0, 0.3 + 1e-9, 1e-3)
     plant_table = lambda: input_table(t, plant_inputs(t))  # noqa: E731
@@ -125,6 +135,10 @@ def _standalone_cases():
               ("AttitudeReference", "none", None, {}),
               ("AttitudeReference", "none", None, {"theta_omega": 3.0,
                                                    "psi_offset": 0.2}),
+              # thrust up to beyond the rotors' limits, torques that saturate too
+              ("Mixer", "commands", lambda: _mixer_commands(t, 0.9, 3e-4),
+               {"vehicle": "cf2x_L250"}),
+              ("Mixer", "commands", lambda: _mixer_commands(t, 15.0, 0.2), {}),
               # the circle is flown in closed loop below; these are the other kinds
               ("Trajectory", "none", None, {"kind": "hover", "hover_z": 1.5, "yaw": 0.3}),
               ("Trajectory", "none", None, {"kind": "step", "step_time": 0.1,
