@@ -14,7 +14,8 @@
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
     # fmus = "native"                  # FMU folder: "python" build/fmus (default),
-                                       # "native" build/fmus-native (no Python needed)
+                                       # "native" build/fmus-native (no Python needed;
+                                       # an FMU without a native twin: build/fmus)
     [components.plant]
     fmu = "QuadrotorAttitude.fmu"      # relative to this file, else to the FMU folder
     step_multiple = 1                  # steps every k base steps
@@ -83,6 +84,10 @@ DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
 #: none but the default (a --fmu-dir of another folder wins)
 FMU_BUILDS = {"python": DEFAULT_FMU_DIR,
               "native": DEFAULT_FMU_DIR.parent / "fmus-native"}
+#: a default build folder -> the one an FMU it lacks is taken from: the FMUs without a
+#: native twin (the third-party ones, the Wind) come from the pythonfmu build, said on
+#: the log, so that `fmus = "native"` runs every scenario (a --fmu-dir has no fallback)
+FALLBACK_BUILDS = {FMU_BUILDS["native"].resolve(): FMU_BUILDS["python"]}
 #: more base steps than this is refused (a row each: 1e9 rows is a 1 TB CSV)
 MAX_STEPS = 10**9
 INT32 = (-2**31, 2**31 - 1)
@@ -282,6 +287,10 @@ def _find_fmu(name, scenario_dir, fmu_dir, where):
         candidate = (base / name).resolve()
         if candidate.is_file():
             return candidate
+    fallback = FALLBACK_BUILDS.get(Path(fmu_dir).resolve())
+    if fallback is not None and (fallback / name).is_file():
+        log.info("%s: %s has no build in %s: using %s", where, name, fmu_dir, fallback)
+        return (fallback / name).resolve()
     raise ScenarioError(f"{where}: FMU {name!r} not found next to the scenario nor in "
                         f"{fmu_dir} (run 'python build_fmus.py' to build ours)")
 

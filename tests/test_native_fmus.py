@@ -236,6 +236,29 @@ def test_experiment_key_fmus_chooses_the_native_folder(native_fmu_dir, tmp_path,
     assert str(bad) in message and "fmus" in message and "\n" not in message
 
 
+def test_fmus_native_takes_an_fmu_without_a_twin_from_the_pythonfmu_build(
+        native_fmu_dir, fmu_dir, tmp_path, monkeypatch):
+    """`fmus = "native"` loads the vehicle circle, whose variants name third-party FMUs
+    with no native build: the five of the stack come from the native folder, the
+    variants' from the pythonfmu one (scenario.FALLBACK_BUILDS)."""
+    monkeypatch.setitem(scenario_module.FMU_BUILDS, "native", native_fmu_dir)
+    monkeypatch.setattr(scenario_module, "FALLBACK_BUILDS",
+                        {native_fmu_dir.resolve(): fmu_dir})
+    text = (VEHICLE / "circle.toml").read_text()
+    assert "fmus = " not in text
+    patched = tmp_path / "circle-native.toml"          # next to no FMU
+    patched.write_text(text.replace("[experiment]", '[experiment]\nfmus = "native"', 1))
+    system = load(patched, None)
+    assert {n: c.fmu.parent for n, c in system.components.items()} == \
+        {n: native_fmu_dir.resolve() for n in
+         ("trajectory", "position", "controller", "mixer", "plant")}
+    variants = [c.fmu for v in system.variants.values() for c in v.components.values()]
+    variants += [v.fmu for v in system.variants.values() if v.fmu is not None]
+    assert {f.name: f.parent for f in variants}["SE3Control.fmu"] == Path(fmu_dir).resolve()
+    assert {f.name: f.parent for f in variants}["RotorPyMultirotor.fmu"] == \
+        Path(fmu_dir).resolve()
+
+
 # -- the vehicle stack in closed loop ------------------------------------------------
 
 VEHICLE = REPO / "scenarios" / "vehicle"
