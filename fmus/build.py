@@ -23,7 +23,9 @@ Native FMUs (fmus/native.py): with ``native_dir``, each model that has one is al
 built as a native FMI 2.0 FMU (a C wrapper around the same kernels, no Python) from
 the same instantiated slave and completed XML; ``python build_fmus.py`` writes them to
 build/fmus-native/ unless ``--no-native``, and skips them (one line, exit 0) without
-a C compiler.
+a C compiler. With ``fmi3_dir`` each is also built as a native FMI 3.0 FMU (the same
+C wrapper under an FMI 3.0 one, fmus/native/fmi3_model.c), into build/fmus-fmi3/
+unless ``--no-fmi3``.
 """
 
 import argparse
@@ -255,7 +257,8 @@ def _reproduces_python(library: Path, core_name: str) -> bool:
 
 def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
               core_dir: Path = CORE_DIR, script: Path | None = None,
-              library=AUTO, native_dir: Path | None = None) -> Path:
+              library=AUTO, native_dir: Path | None = None,
+              fmi3_dir: Path | None = None) -> Path:
     """Build, complete and validate one FMU; returns its path. Raises BuildError.
 
     ``core_dir`` is the equations package to bundle (another version of it, in tests);
@@ -264,7 +267,7 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
     none without a compiler), a path, or None (none: the FMU runs Python kernels);
     ``native_dir`` where to write the model's native FMU too (fmus/native.py; models
     without one are skipped; raises compiled.CompilerError or
-    native.NativeBuildError).
+    native.NativeBuildError); ``fmi3_dir`` the same for its native FMI 3.0 FMU.
     """
     if library == AUTO:
         try:
@@ -307,26 +310,29 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
                              astftsmc.__version__, starts)
         _rewrite_zip(fmu, replace={"modelDescription.xml": completed}, add=add,
                      bytecode=True)
-        if native_dir is not None and model in native.NATIVE_MODELS and script is None:
-            native.build_native_fmu(model, slave, completed, index_html(
-                model, type(slave).description, list(slave.vars.values()),
-                slave.declared, core_name, native=True), native_dir)
+        for version, folder in ((2, native_dir), (3, fmi3_dir)):
+            if folder is not None and model in native.NATIVE_MODELS and script is None:
+                native.build_native_fmu(model, slave, completed, index_html(
+                    model, type(slave).description, list(slave.vars.values()),
+                    slave.declared, core_name, native=True, fmi_version=version),
+                    folder, fmi_version=version)
     problems = validate_fmu(str(fmu))
     if problems:
         raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))
     return fmu
 
 
-def _build_or_error(model, output_dir, library, native_dir):
+def _build_or_error(model, output_dir, library, native_dir, fmi3_dir=None):
     try:
-        return build_fmu(model, output_dir, library=library, native_dir=native_dir)
+        return build_fmu(model, output_dir, library=library, native_dir=native_dir,
+                         fmi3_dir=fmi3_dir)
     except (BuildError, native.NativeBuildError, compiled.CompilerError,
             VehicleExtraMissing) as e:
         return e
 
 
 def build_each(models, output_dir: Path = DEFAULT_OUTPUT, library=AUTO, native_dir=None,
-               jobs=None):
+               jobs=None, fmi3_dir=None):
     """(model, its FMU's path or the BuildError, NativeBuildError or CompilerError
     that stopped it) for each model, in order. Each FMU takes about 2 s (the
     pythonfmu build, the native compile and two validations), so ``jobs`` processes
@@ -340,7 +346,8 @@ def build_each(models, output_dir: Path = DEFAULT_OUTPUT, library=AUTO, native_d
             library = None
     jobs = min(jobs or os.cpu_count() or 1, len(models))
     if jobs <= 1:
-        return [(m, _build_or_error(m, output_dir, library, native_dir)) for m in models]
+        return [(m, _build_or_error(m, output_dir, library, native_dir, fmi3_dir))
+                for m in models]
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
     # spawn: a fresh interpreter per builder (pythonfmu imports each FMU's script;
@@ -348,7 +355,8 @@ def build_each(models, output_dir: Path = DEFAULT_OUTPUT, library=AUTO, native_d
     with _without_fmu_resources(), ProcessPoolExecutor(
             jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         built = list(pool.map(_build_or_error, models, [output_dir] * len(models),
-                              [library] * len(models), [native_dir] * len(models)))
+                              [library] * len(models), [native_dir] * len(models),
+                              [fmi3_dir] * len(models)))
     return list(zip(models, built))
 
 
@@ -370,10 +378,11 @@ def _without_fmu_resources():
 
 
 def build_all(output_dir: Path = DEFAULT_OUTPUT, models=tuple(FMUS),
-              library=AUTO, native_dir=None) -> list:
+              library=AUTO, native_dir=None, fmi3_dir=None) -> list:
     """The paths of the built FMUs; raises the first model's error."""
     paths = []
-    for _, built in build_each(models, output_dir, library, native_dir):
+    for _, built in build_each(models, output_dir, library, native_dir,
+                               fmi3_dir=fmi3_dir):
         if isinstance(built, Exception):
             raise built
         paths.append(built)
@@ -392,7 +401,12 @@ def make_parser():
                         help="folder for the native FMI 2.0 FMUs (C, no Python; default: "
                              f"{native.DEFAULT_NATIVE_OUTPUT})")
     parser.add_argument("--no-native", action="store_true",
-                        help="build only the pythonfmu FMUs")
+                        help="build only the pythonfmu FMUs (and no FMI 3.0 ones)")
+    parser.add_argument("--fmi3-dir", type=Path, default=native.DEFAULT_FMI3_OUTPUT,
+                        help="folder for the native FMI 3.0 FMUs (default: "
+                             f"{native.DEFAULT_FMI3_OUTPUT})")
+    parser.add_argument("--no-fmi3", action="store_true",
+                        help="build no FMI 3.0 FMUs")
     parser.add_argument("models", nargs="*", metavar="MODEL",
                         choices=[[]] + list(FMUS) + list(THIRD_PARTY_FMUS),
                         help=f"build only these ({', '.join(FMUS)}; with the vehicle "
@@ -428,24 +442,29 @@ def build_from_args(args):
     failed = 0
     native_dir = None if getattr(args, "no_native", False) else \
         getattr(args, "native_dir", None)
+    fmi3_dir = None if getattr(args, "no_native", False) or getattr(args, "no_fmi3", False) \
+        else getattr(args, "fmi3_dir", None)
     try:
         library = kernel_library()
     except compiled.CompilerError as e:
         print(f"compiled kernels and native FMUs skipped ({e}): the FMUs will run their "
               "Python kernels")
-        library = native_dir = None
+        library = native_dir = fmi3_dir = None
     args.native_built = native_dir is not None
+    args.fmi3_built = fmi3_dir is not None
     models, note = models_to_build(args.models)
     if note:
         print(note)
-    for model, fmu in build_each(models, args.output_dir, library, native_dir):
+    for model, fmu in build_each(models, args.output_dir, library, native_dir,
+                                 fmi3_dir=fmi3_dir):
         if isinstance(fmu, Exception):
             print(f"error: {model}: {fmu}", file=sys.stderr)
             failed += 1
         else:
             print(f"built and validated {fmu}")
-            if native_dir is not None and model in native.NATIVE_MODELS:
-                print(f"built and validated {Path(native_dir) / (model + '.fmu')}")
+            for folder in (native_dir, fmi3_dir):
+                if folder is not None and model in native.NATIVE_MODELS:
+                    print(f"built and validated {Path(folder) / (model + '.fmu')}")
     if failed:
         print(f"error: {failed} FMU(s) failed", file=sys.stderr)
     return 1 if failed else 0

@@ -51,35 +51,46 @@ path when initialization ends, and runs the Python kernel. Any other value of
 
 NATIVE_HOST_REQUIREMENTS = """
 <h2>What a host needs to run this FMU</h2>
-<p>This is the native build of the model: a plain FMI 2.0 co-simulation FMU whose
+<p>This is the native build of the model: a plain FMI {fmi} co-simulation FMU whose
 binary (<code>binaries/&lt;platform&gt;/</code>) is C99 and libm only, compiled from the
-C sources in <code>sources/</code> (a generic FMI 2.0 wrapper around the project's
+C sources in <code>sources/</code> (a generic FMI {fmi} wrapper around the project's
 compiled kernels and a table generated from the same declarations as the pythonfmu
-FMU of the same name). No Python is needed in the host: any FMI 2.0 importer loads
-it. <code>fmpy compile</code> (or any FMI 2.0 source-FMU importer, with
-<code>sources/buildDescription.xml</code> or the SourceFiles of the model description)
-builds the binary for another platform.</p>
+FMU of the same name). No Python is needed in the host: any FMI {fmi} importer loads
+it. <code>fmpy compile</code> (or any FMI {fmi} source-FMU importer, with
+<code>sources/buildDescription.xml</code>{source_files}) builds the binary for another
+platform.</p>
 <ul>
 <li>Every instance is independent (no globals); instances may run in parallel threads.</li>
-<li>fmi2GetFMUstate, fmi2SetFMUstate and state serialization are supported.</li>
-<li>A parameter value the law cannot take is refused in fmi2ExitInitializationMode
-(fmi2Error) with each reason logged, the same reasons as the pythonfmu FMU gives;
-turn logging on (<code>loggingOn=fmi2True</code>) to receive them.</li>
+<li>{state} and state serialization are supported.</li>
+<li>A parameter value the law cannot take is refused in {p}ExitInitializationMode
+({p}Error) with each reason logged, the same reasons as the pythonfmu FMU gives;
+turn logging on (<code>loggingOn={p}True</code>) to receive them.</li>
 <li>The FMU has <code>canHandleVariableCommunicationStepSize</code>; inside a step it
 integrates with fixed-step RK4 (see <code>internal_step</code>) with inputs held.</li>
 <li>The String parameter <code>kernel</code> accepts "compiled" and "python"; both run
 the compiled C kernels, which give the Python reference's numbers (bit for bit where
-measured). Any other value is refused.</li>
+measured). Any other value is refused.</li>{extra}
 </ul>
 """
+#: what differs between the native FMI 2.0 and FMI 3.0 builds' pages
+NATIVE_VERSIONS = {
+    2: dict(fmi="2.0", p="fmi2", state="fmi2GetFMUstate, fmi2SetFMUstate",
+            source_files=" or the SourceFiles of the model description", extra=""),
+    3: dict(fmi="3.0", p="fmi3", state="fmi3GetFMUState, fmi3SetFMUState",
+            source_files="",
+            extra="\n<li>No event mode, clocks or early return: instantiate it with "
+                  "<code>eventModeUsed</code> false. Its variables are Float64, Int32, "
+                  "Boolean and String, with the value references of the FMI 2.0 build."
+                  "</li>")}
 
 
 def index_html(model_name, description, variables, declared, core_package,
-               native=False):
+               native=False, fmi_version=2):
     """The HTML page: what the FMU is, its ports and parameters, how a host runs it
-    (``native``: the native build's host requirements instead of pythonfmu's)."""
+    (``native``: the native build's host requirements instead of pythonfmu's, for
+    its FMI ``fmi_version``, 2 or 3)."""
     if native:
-        host = NATIVE_HOST_REQUIREMENTS
+        host = NATIVE_HOST_REQUIREMENTS.format(**NATIVE_VERSIONS[fmi_version])
     else:   # the kernel and RK4 paragraphs only where the FMU has those parameters
         host = HOST_REQUIREMENTS.format(
             core=escape(core_package),

@@ -11,6 +11,9 @@ and ``fmpy validate`` misses InitialUnknowns. From the slave's declarations
   outputs of states);
 - ModelStructure/InitialUnknowns: every output, depending on its declared inputs and
   on the parameters (the knowns of initialization mode).
+
+:func:`to_fmi3` writes the FMI 3.0 description of the same model from the completed
+FMI 2.0 one, so both come from the one set of declarations.
 """
 
 import xml.etree.ElementTree as ET
@@ -93,3 +96,116 @@ def complete(xml_bytes: bytes, declared: dict, units: dict, version: str,
     root[:] = sorted(root, key=lambda child: _CHILD_ORDER.index(child.tag))
     ET.indent(root, "  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+# -- FMI 3.0 ---------------------------------------------------------------------------
+
+#: FMI 2.0 type element -> FMI 3.0 variable element (the only types our models have)
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean",
+              "String": "String"}
+#: FMI 2.0 CoSimulation attribute -> its FMI 3.0 name (the others have none)
+_FMI3_CS = {"modelIdentifier": "modelIdentifier", "needsExecutionTool": "needsExecutionTool",
+            "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
+            "canHandleVariableCommunicationStepSize":
+                "canHandleVariableCommunicationStepSize",
+            "canGetAndSetFMUstate": "canGetAndSetFMUState",
+            "canSerializeFMUstate": "canSerializeFMUState",
+            "providesDirectionalDerivative": "providesDirectionalDerivatives"}
+#: the FMI 3.0 build's independent variable
+TIME = "time"
+_FMI3_ROOT = ("description", "author", "version", "copyright", "license",
+              "generationTool", "generationDateAndTime", "variableNamingConvention")
+_FMI3_CHILD_ORDER = ("CoSimulation", "UnitDefinitions", "TypeDefinitions",
+                     "LogCategories", "DefaultExperiment", "ModelVariables",
+                     "ModelStructure")
+
+
+def to_fmi3(xml_bytes: bytes, instantiation_token: str) -> bytes:
+    """The FMI 3.0 co-simulation modelDescription.xml of the model a completed FMI 2.0
+    one (:func:`complete`) describes: the same variables with the same value
+    references, names, descriptions, causalities, variabilities, initial, units,
+    start values, min/max, the same dependencies and default experiment, the same
+    capability flags (under their FMI 3.0 names), and no event mode. FMI 3.0 names
+    dependencies by value reference where FMI 2.0 counts variables from 1, and
+    requires an independent variable: ``time``, after the last value reference.
+
+    Raises ValueError for what this mapping does not carry (an Enumeration, a
+    derivative: no model of ours has one), naming the variable."""
+    old = ET.fromstring(xml_bytes)
+    root = ET.Element("fmiModelDescription", fmiVersion="3.0",
+                      modelName=old.get("modelName"), instantiationToken=instantiation_token)
+    for key in _FMI3_ROOT:
+        if old.get(key) is not None:
+            root.set(key, old.get(key))
+    cs_old = old.find("CoSimulation")
+    cs = ET.SubElement(root, "CoSimulation")
+    for key, new in _FMI3_CS.items():
+        if cs_old.get(key) is not None:
+            cs.set(new, cs_old.get(key))
+    cs.set("hasEventMode", "false")
+    for tag in ("UnitDefinitions", "DefaultExperiment"):   # the same schema in both
+        if old.find(tag) is not None:
+            root.append(old.find(tag))
+    if old.find("LogCategories") is not None:
+        logs = ET.SubElement(root, "LogCategories")
+        for category in old.find("LogCategories"):
+            ET.SubElement(logs, "Category", {
+                k: v.replace("fmi2", "fmi3") for k, v in category.attrib.items()})
+    variables = old.find("ModelVariables").findall("ScalarVariable")
+    new_variables = ET.SubElement(root, "ModelVariables")
+    for v in variables:
+        new_variables.append(_fmi3_variable(v))
+    new_variables.append(_independent_time(old, variables))
+    _fmi3_structure(old, root, [v.get("valueReference") for v in variables])
+    root[:] = sorted(root, key=lambda child: _FMI3_CHILD_ORDER.index(child.tag))
+    ET.indent(root, "  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _fmi3_variable(v):
+    """One FMI 2.0 ScalarVariable as its FMI 3.0 variable element."""
+    typed = next(iter(v))
+    if typed.tag not in FMI3_TYPES or typed.get("derivative") is not None:
+        raise ValueError(f"{v.get('name')}: an FMI 2.0 {typed.tag}"
+                         f"{' with a derivative' if typed.tag in FMI3_TYPES else ''} "
+                         "has no FMI 3.0 mapping here")
+    attrib = dict(v.attrib)
+    attrib.update((k, val) for k, val in typed.attrib.items()
+                  if not (typed.tag == "String" and k == "start"))
+    element = ET.Element(FMI3_TYPES[typed.tag], attrib)
+    if typed.tag == "String" and typed.get("start") is not None:
+        ET.SubElement(element, "Start", value=typed.get("start"))
+    return element
+
+
+def _independent_time(old, variables):
+    """FMI 3.0's independent variable (required: exactly one), ``time``, with the
+    value reference after the last one (the FMI 3.0 wrapper answers it)."""
+    if any(v.get("name") == TIME for v in variables):
+        raise ValueError(f"a variable is named {TIME!r}, the name of FMI 3.0's "
+                         "independent variable here")
+    time = ET.Element("Float64", name=TIME, valueReference=str(
+        1 + max((int(v.get("valueReference")) for v in variables), default=-1)),
+        causality="independent", variability="continuous",
+        description="the simulation time")
+    if old.find("UnitDefinitions/Unit[@name='s']") is not None:
+        time.set("unit", "s")
+    return time
+
+
+def _fmi3_structure(old, root, value_references):
+    """ModelStructure with Output and InitialUnknown elements, dependencies as value
+    references (FMI 2.0's are indices counted from 1)."""
+    structure = ET.SubElement(root, "ModelStructure")
+    old_structure = old.find("ModelStructure")
+    if old_structure is None:
+        return
+
+    def vrs(indices):
+        return " ".join(value_references[int(i) - 1] for i in (indices or "").split())
+
+    for group, tag in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+        node = old_structure.find(group)
+        for unknown in (node if node is not None else ()):
+            ET.SubElement(structure, tag, valueReference=value_references[
+                int(unknown.get("index")) - 1], dependencies=vrs(unknown.get("dependencies")))

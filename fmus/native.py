@@ -19,6 +19,14 @@ The String parameter ``kernel`` exists here too: "compiled" and "python" are bot
 accepted and both run the C kernels (the Python kernels, which they reproduce bit for
 bit, are not in a native FMU); anything else is refused as the pythonfmu FMU refuses
 it. ``PlantInDegrees`` (an example with a Python-only step) has no native build.
+
+FMI 3.0 (``fmi_version=3``, build/fmus-fmi3/): the same table and the same FMI 2.0
+wrapper, compiled with its functions prefixed (``nm2_fmi2...``: fmi2_prefixed.c,
+fmi2_prefix.h), under ``fmus/native/fmi3_model.c``, which implements the FMI 3.0
+co-simulation API on top of them (Float64, Int32, Boolean, String; FMU state and its
+serialization; logging). Its modelDescription.xml is the FMI 2.0 one as FMI 3.0
+(:func:`fmus.model_description.to_fmi3`), with an instantiation token of its own.
+So any model kind the FMI 2.0 wrapper learns is an FMI 3.0 FMU too.
 """
 
 import shutil
@@ -35,12 +43,19 @@ from fmpy.validation import validate_fmu
 from astftsmc import compiled
 from astftsmc.step_kernels import ASTNTSMC_LAW, LAWS, PID_LAW
 
+from .model_description import to_fmi3
+
 HERE = Path(__file__).resolve().parent
 WRAPPER = HERE / "native"
 DEFAULT_NATIVE_OUTPUT = HERE.parent / "build" / "fmus-native"
 #: The FMI 2.0 headers FMPy ships (fmpy/c-code).
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 WRAPPER_FILES = ("native_model.h", "pyformat.h", "pyformat.c", "fmi2_model.c")
+DEFAULT_FMI3_OUTPUT = HERE.parent / "build" / "fmus-fmi3"
+#: The FMI 3.0 build's extra headers (FMPy's) and wrapper files; it compiles
+#: fmi2_prefixed.c (which includes fmi2_model.c) instead of fmi2_model.c
+FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
+FMI3_WRAPPER = ("fmi2_prefix.h", "fmi2_prefixed.c", "fmi3_model.c")
 
 #: model -> kind (native_model.h nm_kind) of every model with a native build
 PLANT, QUATERNION, CONTROLLER, DISTURBANCE, REFERENCE, MULTIROTOR = range(6)
@@ -74,18 +89,22 @@ def _c_double(value):
     return text
 
 
-def native_guid(python_xml: bytes) -> str:
-    """A GUID of its own, derived from the twin's (same build, same GUID)."""
+def native_guid(python_xml: bytes, fmi_version: int = 2) -> str:
+    """A GUID of its own, derived from the twin's (same build, same GUID); the FMI
+    3.0 build's instantiation token another one."""
     twin = ET.fromstring(python_xml).get("guid")
-    return "{" + str(uuid.uuid5(uuid.NAMESPACE_OID, f"astftsmc-fmi native {twin}")) + "}"
+    which = "native" if fmi_version == 2 else "native FMI 3.0"
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_OID, f"astftsmc-fmi {which} {twin}")) + "}"
 
 
-def native_description(python_xml: bytes, sources) -> bytes:
-    """The twin's completed modelDescription.xml made the native FMU's."""
+def native_description(python_xml: bytes, sources, fmi_version: int = 2) -> bytes:
+    """The twin's completed modelDescription.xml made the native FMU's (FMI 2.0 in
+    form: the FMI 3.0 build's table is generated from it, with its token as GUID)."""
     root = ET.fromstring(python_xml)
-    root.set("guid", native_guid(python_xml))
-    root.set("generationTool", "astftsmc-fmi native FMI 2.0 C wrapper (fmus/native.py), "
-                               "from the declarations of " + root.get("generationTool", ""))
+    root.set("guid", native_guid(python_xml, fmi_version))
+    root.set("generationTool", f"astftsmc-fmi native FMI {fmi_version}.0 C wrapper "
+                               "(fmus/native.py), from the declarations of "
+                               + root.get("generationTool", ""))
     cs = root.find("CoSimulation")
     cs.set("needsExecutionTool", "false")
     cs.set("canGetAndSetFMUstate", "true")
@@ -219,37 +238,46 @@ def _presets(model, variables):
     return f"{index['vehicle']}, {len(VEHICLES)}, {n}, PRESET_NAMES, PRESET_VALUES", lines
 
 
+def compiled_sources(sources) -> list:
+    """The names of the C files to compile among ``sources``: all but fmi2_model.c
+    where fmi2_prefixed.c includes it (the FMI 3.0 build)."""
+    names = [name for name in sources if name.endswith(".c")]
+    if "fmi2_prefixed.c" in names:
+        names.remove("fmi2_model.c")
+    return names
+
+
 def build_description(model_identifier: str, sources) -> bytes:
     """sources/buildDescription.xml (the FMI 3.0 schema FMPy's ``compile`` reads)."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
     files = ET.SubElement(config, "SourceFileSet", language="C99")
-    for name in sources:
-        if name.endswith(".c"):
-            ET.SubElement(files, "SourceFile", name=name)
+    for name in compiled_sources(sources):
+        ET.SubElement(files, "SourceFile", name=name)
     ET.indent(root, "  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def source_files(table: str) -> dict:
+def source_files(table: str, fmi_version: int = 2) -> dict:
     """name -> bytes of everything in the FMU's sources/ (flat)."""
     files = {}
     c_code = Path(fmpy.__file__).resolve().parent / "c-code"
-    for name in FMI_HEADERS:
+    extra = (FMI3_HEADERS, FMI3_WRAPPER) if fmi_version == 3 else ((), ())
+    for name in FMI_HEADERS + extra[0]:
         files[name] = (c_code / name).read_bytes()
     for name in compiled.SOURCES:
         files[name] = (compiled.CSRC / name).read_bytes()
-    for name in WRAPPER_FILES:
+    for name in WRAPPER_FILES + extra[1]:
         files[name] = (WRAPPER / name).read_bytes()
     files["model_table.c"] = table.encode()
     return files
 
 
 def compile_binary(sources_dir: Path, out: Path, cc=None) -> Path:
-    """Compile the FMU's sources into the shared library ``out`` with the system
-    compiler (or ``cc``/$CC), with the kernels' flags (no contraction, no fast-math:
-    the results stay bit-identical to the Python kernels). Raises
-    compiled.CompilerError."""
+    """Compile the FMU's sources (:func:`compiled_sources`) into the shared library
+    ``out`` with the system compiler (or ``cc``/$CC), with the kernels' flags (no
+    contraction, no fast-math: the results stay bit-identical to the Python
+    kernels). Raises compiled.CompilerError."""
     import os
     import shlex
     cc = cc or os.environ.get("CC") or "cc"
@@ -258,7 +286,8 @@ def compile_binary(sources_dir: Path, out: Path, cc=None) -> Path:
         raise compiled.CompilerError(f"no C compiler {cc!r} on PATH (set CC to one)")
     out.parent.mkdir(parents=True, exist_ok=True)
     args = command + list(compiled.CFLAGS) + [f"-I{sources_dir}", "-o", str(out)] \
-        + sorted(str(p) for p in Path(sources_dir).glob("*.c")) + ["-lm"]
+        + sorted(str(Path(sources_dir) / name) for name in compiled_sources(
+            p.name for p in Path(sources_dir).iterdir())) + ["-lm"]
     proc = subprocess.run(args, capture_output=True, text=True)
     if proc.returncode != 0:
         first = (proc.stderr.strip() or proc.stdout.strip()).splitlines()
@@ -267,32 +296,45 @@ def compile_binary(sources_dir: Path, out: Path, cc=None) -> Path:
     return out
 
 
+def binaries_folder(fmi_version: int = 2) -> str:
+    """binaries/ subfolder of this platform: FMI 2.0's (linux64 ...) or FMI 3.0's
+    platform tuple (x86_64-linux ...)."""
+    return compiled.platform_folder() if fmi_version == 2 else fmpy.platform_tuple
+
+
 def build_native_fmu(model: str, slave, python_xml: bytes, documentation: str,
-                     output_dir: Path = DEFAULT_NATIVE_OUTPUT, cc=None) -> Path:
-    """Write ``output_dir``/``model``.fmu from the pythonfmu twin's completed XML and
-    its instantiated slave; validate it. Raises compiled.CompilerError (no or a
-    failing compiler) or NativeBuildError."""
+                     output_dir: Path = DEFAULT_NATIVE_OUTPUT, cc=None,
+                     fmi_version: int = 2) -> Path:
+    """Write ``output_dir``/``model``.fmu, FMI ``fmi_version`` (2 or 3), from the
+    pythonfmu twin's completed XML and its instantiated slave; validate it. Raises
+    compiled.CompilerError (no or a failing compiler) or NativeBuildError."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     fmu = output_dir / f"{model}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"native_{model}_") as tmp:
-        xml = native_description(python_xml, list(source_files("")))
+        xml = native_description(python_xml, list(source_files("", fmi_version)),
+                                 fmi_version)
         identifier = ET.fromstring(xml).find("CoSimulation").get("modelIdentifier")
-        sources = source_files(model_table(model, slave, xml))
+        sources = source_files(model_table(model, slave, xml), fmi_version)
+        if fmi_version == 3:
+            try:
+                xml = to_fmi3(xml, ET.fromstring(xml).get("guid"))
+            except ValueError as e:
+                raise NativeBuildError(f"{model}: {e}") from None
         src = Path(tmp) / "sources"
         src.mkdir()
         for name, data in sources.items():
             (src / name).write_bytes(data)
-        binary = compile_binary(src, Path(tmp) / "binaries" / compiled.platform_folder()
+        folder = binaries_folder(fmi_version)
+        binary = compile_binary(src, Path(tmp) / "binaries" / folder
                                 / f"{identifier}{compiled.library_suffix()}", cc)
         with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", xml)
-            z.writestr(f"binaries/{compiled.platform_folder()}/{binary.name}",
-                       binary.read_bytes())
+            z.writestr(f"binaries/{folder}/{binary.name}", binary.read_bytes())
             for name, data in sources.items():
                 z.writestr(f"sources/{name}", data)
-            z.writestr("sources/buildDescription.xml", build_description(identifier,
-                                                                         sources))
+            z.writestr("sources/buildDescription.xml",
+                       build_description(identifier, sources))
             z.writestr("documentation/index.html", documentation)
     problems = validate_fmu(str(fmu))
     if problems:
