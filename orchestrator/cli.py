@@ -294,7 +294,9 @@ def cmd_export_ssp(args):
     if _same(args.output, args.scenario):
         return _fail(f"-o {args.output}: is the scenario; refusing to overwrite it")
     try:
-        with load_system(args.scenario, args.fmu_dir) as system:
+        with load_system(args.scenario, _export_fmu_dir(args)) as system:
+            if args.fmi == "3":
+                _only_fmi3(system)
             path = ssp.export(system, args.output)
     except ScenarioError as e:
         return _fail(str(e))
@@ -302,6 +304,27 @@ def cmd_export_ssp(args):
         return _fail(f"{args.output}: cannot write: {e.strerror or e}")
     print(f"wrote {path} (validated against the SSP 1.0 schema)")
     return 0
+
+
+def _export_fmu_dir(args):
+    """export-ssp's FMU folder: --fmu-dir, else with ``--fmi 3`` the FMI 3.0 builds
+    (build/fmus-fmi3, the scenario key fmus = "fmi3"), else the default."""
+    from .scenario import DEFAULT_FMU_DIR, FMU_BUILDS
+    if args.fmi == "3" and Path(args.fmu_dir).resolve() == DEFAULT_FMU_DIR:
+        return FMU_BUILDS["fmi3"]
+    return args.fmu_dir
+
+
+def _only_fmi3(system):
+    """``--fmi 3``: refuse, naming them, the components whose FMU is not FMI 3.0."""
+    from .scenario import ScenarioError
+    from .slave import model_description
+    older = [f"{name} ({c.fmu.name}, FMI {model_description(c.fmu).fmiVersion})"
+             for name, c in system.components.items()
+             if not (model_description(c.fmu).fmiVersion or "").startswith("3.")]
+    if older:
+        raise ScenarioError(f"{system.source}: --fmi 3: not FMI 3.0 FMUs: "
+                            f"{', '.join(older)}")
 
 
 def cmd_describe(args):
@@ -545,6 +568,11 @@ def build_parser(prog=None):
     export.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
     export.add_argument("-o", "--output", required=True, help="the .ssp file to write")
     export.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+    export.add_argument("--fmi", choices=("2", "3"), default="2",
+                        help="3: the FMI 3.0 builds of our FMUs as the components "
+                             "(build/fmus-fmi3, written by build_fmus.py, unless "
+                             "--fmu-dir), every component an FMI 3.0 FMU or refused "
+                             "by name (default 2: the FMUs the scenario names)")
     export.set_defaults(run=cmd_export_ssp)
 
     describe = sub.add_parser(

@@ -14,7 +14,8 @@
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
     # fmus = "native"                  # FMU folder: "python" build/fmus (default),
-                                       # "native" build/fmus-native (no Python needed)
+                                       # "native" build/fmus-native (no Python needed),
+                                       # "fmi3" build/fmus-fmi3 (native, FMI 3.0)
     [components.plant]
     fmu = "QuadrotorAttitude.fmu"      # relative to this file, else to the FMU folder
     step_multiple = 1                  # steps every k base steps
@@ -71,7 +72,8 @@ DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
 #: [experiment] fmus = ... -> the folder FMUs are looked up in when the caller names
 #: none but the default (a --fmu-dir of another folder wins)
 FMU_BUILDS = {"python": DEFAULT_FMU_DIR,
-              "native": DEFAULT_FMU_DIR.parent / "fmus-native"}
+              "native": DEFAULT_FMU_DIR.parent / "fmus-native",
+              "fmi3": DEFAULT_FMU_DIR.parent / "fmus-fmi3"}
 #: more base steps than this is refused (a row each: 1e9 rows is a 1 TB CSV)
 MAX_STEPS = 10**9
 INT32 = (-2**31, 2**31 - 1)
