@@ -40,6 +40,9 @@ np.save(sys.argv[1], r.rows)
 """, True),
 }
 _wanted = set()          # the jobs the collected tests need
+#: whether a collected test needs the FMI 3.0 builds (fmi3_fmu_dir): they cost about
+#: 1 s of CPU per model, so a run that does not need them does not build them
+_fmi3_wanted = [False]
 _started = {}            # name -> Popen of the jobs this process started
 #: The environment variable naming the folder shared by every process of one test
 #: run (pytest-xdist's workers and the controller that starts them).
@@ -136,6 +139,7 @@ def pytest_collection_finish(session):
     FMUs (the others start once the FMUs are built)."""
     for item in session.items:
         _wanted.update(n for n in getattr(item, "fixturenames", ()) if n in _JOBS)
+        _fmi3_wanted[0] |= "fmi3_fmu_dir" in getattr(item, "fixturenames", ())
     for name in _wanted:
         if not _JOBS[name][1]:
             _start(name)
@@ -202,13 +206,16 @@ def _built_once(name, build):
 def _build_fmus(out):
     """Every FMU (the third-party ones too where the vehicle extra imports), and with
     a C compiler their native twins (in the same pass: the pythonfmu build is what
-    they are generated from) into ``out/native``."""
+    they are generated from) into ``out/native``, and if a collected test needs
+    them their FMI 3.0 builds into ``out/fmi3``."""
     import shutil
     from fmus.build import models_to_build
     native_dir = out / "native" if shutil.which("cc") or shutil.which("gcc") else None
+    fmi3_dir = out / "fmi3" if native_dir is not None and _fmi3_wanted[0] else None
     # every FMU build_fmus.py builds: ours, and the third-party ones where the vehicle
     # extra imports
-    build_all(out, models=models_to_build([])[0], native_dir=native_dir)
+    build_all(out, models=models_to_build([])[0], native_dir=native_dir,
+              fmi3_dir=fmi3_dir)
 
 
 @pytest.fixture(scope="session")
@@ -228,6 +235,16 @@ def native_fmu_dir(fmu_dir):
     import needs
     needs.program("cc", "gcc")
     return fmu_dir / "native"
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmu_dir(fmu_dir):
+    """The native FMI 3.0 FMUs (fmus/native/fmi3_model.c), built with the others when
+    a collected test asks for them; needs a C compiler (skips without, fails under
+    CI=true)."""
+    import needs
+    needs.program("cc", "gcc")
+    return fmu_dir / "fmi3"
 
 
 @pytest.fixture(scope="session")

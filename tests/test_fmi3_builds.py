@@ -1,0 +1,287 @@
+"""The FMI 3.0 builds of our FMUs (build/fmus-fmi3/: the native models through
+fmus/native/fmi3_model.c on top of the FMI 2.0 wrapper). Each is checked against its
+native FMI 2.0 twin, read by FMPy: the same variables, the same numbers under
+``fmpy simulate`` and through our master (Case 2 bit for bit, alone and mixed with
+FMI 2.0 FMUs), the same refusals; then the FMI 3.0 FMU state and its serialization,
+and ``export-ssp --fmi 3``."""
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmus.model_description import FMI3_TYPES
+from fmus.native import NATIVE_MODELS
+from independent import fmpy_cli, memoized, orchestrator_cli
+from orchestrator import scenario as scenario_module
+from orchestrator import ssp
+from orchestrator.api import run
+from orchestrator.scenario import load
+from orchestrator.slave import FMUError, slave
+from test_native_fmus import _scenario_with, _standalone_cases
+
+REPO = Path(__file__).resolve().parent.parent
+CASE2 = REPO / "scenarios" / "case2.toml"
+MODELS = tuple(NATIVE_MODELS)
+
+
+@pytest.fixture(scope="module")
+def fmi3_paths(fmi3_fmu_dir):
+    return {m: fmi3_fmu_dir / f"{m}.fmu" for m in MODELS}
+
+
+@pytest.fixture(scope="module")
+def fmi2_paths(native_fmu_dir):
+    return {m: native_fmu_dir / f"{m}.fmu" for m in MODELS}
+
+
+# -- the model description: the FMI 2.0 one, as FMI 3.0 ---------------------------------
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmi3_fmu_passes_fmpy_validate(fmi3_paths, model):
+    assert validate_fmu(str(fmi3_paths[model])) == []
+    cli = fmpy_cli("validate", fmi3_paths[model])     # `python -m fmpy validate`
+    assert cli.returncode == 0 and "No problems found" in cli.stdout, cli.stdout
+
+
+def _variables(md):
+    return {v.name: v for v in md.modelVariables}
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmi3_model_description_is_the_fmi2_ones(fmi3_paths, fmi2_paths, model):
+    """Every variable of the FMI 2.0 build, as FMPy reads both files: the same value
+    reference, causality, variability, initial, start, unit, description, min/max
+    and dependencies (by name), its type as FMI 3.0 names it; plus FMI 3.0's
+    independent variable time; the capabilities."""
+    three = read_model_description(str(fmi3_paths[model]))
+    two = read_model_description(str(fmi2_paths[model]))
+    assert three.fmiVersion == "3.0" and two.fmiVersion == "2.0"
+    v3, v2 = _variables(three), _variables(two)
+    assert list(v3) == list(v2) + ["time"]
+    assert v3["time"].causality == "independent"
+    assert v3["time"].valueReference == len(v2)
+    for name, old in v2.items():
+        new = v3[name]
+        assert new.type == FMI3_TYPES[old.type], name
+        for key in ("valueReference", "causality", "variability", "initial", "unit",
+                    "description", "min", "max"):
+            assert getattr(new, key) == getattr(old, key), (name, key)
+        assert str(new.start) == str(old.start), name
+    assert three.defaultExperiment.stopTime == two.defaultExperiment.stopTime
+    assert three.defaultExperiment.stepSize == two.defaultExperiment.stepSize
+    for kind in ("outputs", "initialUnknowns"):
+        names = lambda md, k: [(u.variable.name, sorted(d.name for d in u.dependencies))  # noqa
+                               for u in getattr(md, k)]
+        assert names(three, kind) == names(two, kind), kind
+    assert [u.name for u in three.unitDefinitions] == [u.name for u in two.unitDefinitions]
+    cs = three.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert not cs.needsExecutionTool and not cs.hasEventMode
+    assert three.guid != two.guid
+
+
+# -- fmpy simulate: the same numbers as the FMI 2.0 build -------------------------------
+
+@pytest.mark.parametrize("model, inputs, table, start", _standalone_cases(),
+                         ids=lambda v: v if isinstance(v, str) else None)
+def test_fmi3_fmu_alone_agrees_with_its_fmi2_twin(fmi3_paths, fmi2_paths, model, inputs,
+                                                  table, start):
+    """FMPy's simulate_fmu of both builds (FMPy drives FMI 3.0 through its own FMI 3
+    loop): every output identical (measured; the same C code under both APIs)."""
+    kw = dict(stop_time=0.3, output_interval=1e-3, start_values=start)
+    if table is not None:
+        kw["input"] = table()
+    ours = simulate_fmu(str(fmi3_paths[model]), **kw)
+    twin = simulate_fmu(str(fmi2_paths[model]), **kw)
+    assert ours.dtype.names == twin.dtype.names and len(ours) == len(twin) == 301
+    for name in ours.dtype.names:
+        assert np.array_equal(ours[name], twin[name]), name
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmpy_simulate_command_runs_each_fmi3_fmu(fmi3_paths, fmi2_paths, model, tmp_path):
+    """`fmpy simulate` (the command line, its FMI 3 path) on its default experiment's
+    first 0.2 s: its CSV is the FMI 2.0 build's, character for character."""
+    texts = []
+    for path in (fmi3_paths[model], fmi2_paths[model]):
+        out = tmp_path / f"{path.parent.name}.csv"
+        p = fmpy_cli("simulate", path, "--stop-time", "0.2", "--output-file", out)
+        assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+        texts.append(out.read_text())
+    assert texts[0] == texts[1] and len(texts[0].splitlines()) > 100
+
+
+# -- our master: Case 2 ---------------------------------------------------------------
+
+@memoized
+def _case2(fmu_dir, stop_time=None):
+    result = run(CASE2, fmu_dir=fmu_dir, stop_time=stop_time)
+    assert result.error is None, result.error
+    return result.rows
+
+
+def test_case2_from_fmi3_builds_is_the_fmi2_run(fmi3_fmu_dir, native_fmu_dir):
+    """Case 2, 20 s, Gauss-Seidel: the FMI 3.0 builds give the FMI 2.0 builds' rows
+    bit for bit (the same kernels: measured identical)."""
+    ours, twin = _case2(fmi3_fmu_dir), _case2(native_fmu_dir)
+    assert len(ours) == 20001 and ours.dtype == twin.dtype
+    for name in ours.dtype.names:
+        assert np.array_equal(ours[name], twin[name]), name
+
+
+@pytest.mark.parametrize("fmi3", [("QuadrotorAttitude", "AttitudeReference"),
+                                  ("ASTFTSMC", "Disturbance")], ids=["plant", "controller"])
+def test_mixed_fmi2_and_fmi3_case2(fmi3_paths, fmu_dir, tmp_path, fmi3):
+    """Two components FMI 3.0 (native), the other two the pythonfmu FMI 2.0 FMUs:
+    the pythonfmu run's rows over 1 s, bit for bit."""
+    mixed = _scenario_with(tmp_path, {f"{m}.fmu": fmi3_paths[m] for m in fmi3})
+    system = load(mixed, fmu_dir)
+    versions = {n: read_model_description(str(c.fmu)).fmiVersion
+                for n, c in system.components.items()}
+    assert sorted(versions.values()) == ["2.0", "2.0", "3.0", "3.0"], versions
+    ours = run(mixed, fmu_dir=fmu_dir, stop_time=1.0)
+    twin = _case2(fmu_dir, 1.0)
+    assert ours.error is None and len(ours.rows) == 1001
+    for name in twin.dtype.names:
+        assert np.array_equal(ours.rows[name], twin[name]), name
+
+
+def test_experiment_key_fmus_chooses_the_fmi3_folder(fmi3_fmu_dir, tmp_path, monkeypatch):
+    monkeypatch.setitem(scenario_module.FMU_BUILDS, "fmi3", fmi3_fmu_dir)
+    toml = tmp_path / "fmi3.toml"
+    toml.write_text(CASE2.read_text().replace('algorithm = "gauss-seidel"',
+                                              'algorithm = "gauss-seidel"\nfmus = "fmi3"'))
+    system = load(toml)
+    assert {c.fmu.parent for c in system.components.values()} == {fmi3_fmu_dir.resolve()}
+
+
+def test_fmi3_fmu_refuses_what_its_fmi2_twin_refuses(fmi3_paths, fmi2_paths):
+    """A parameter the law cannot take: fmi3ExitInitializationMode fails with the FMI
+    2.0 build's messages (which are the pythonfmu FMU's)."""
+    values = {"rho1": 2.0, "Jxx": -1.0}
+    messages = []
+    for path in (fmi3_paths["ASTFTSMC"], fmi2_paths["ASTFTSMC"]):
+        s = slave(path, "refusing")
+        try:
+            s.setup(0.0)
+            s.set(values)
+            s.enter_initialization()
+            with pytest.raises(FMUError) as info:
+                s.exit_initialization()
+        finally:
+            s.free()
+        messages.append([text for _, text in info.value.messages])
+    assert messages[0] == messages[1] and any("rho1=2.0" in m for m in messages[0])
+
+
+# -- what an FMI 3.0 importer calls directly -------------------------------------------
+
+def _instance(path, messages):
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Slave
+    md = read_model_description(str(path))
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+    fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, text:
+                    messages.append(text.decode()))
+    return fmu, _variables(md)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fmi3_fmu_state_restore_and_serialization_repeat_the_run(fmi3_paths, model):
+    """Every input held (the i-th at 1e-3 i), 500 steps of 1 ms, the FMU state saved, 200 more steps;
+    restored, the same 200 steps give the same outputs and time bit for bit; so does
+    the state serialized and deserialized (fmi3SerializeFMUState)."""
+    messages = []
+    fmu, variables = _instance(fmi3_paths[model], messages)
+    outputs = [v.valueReference for v in variables.values()
+               if v.causality == "output" and v.type == "Float64"]
+    time = variables["time"].valueReference
+    try:
+        fmu.enterInitializationMode(startTime=0.0)
+        inputs = [v.valueReference for v in variables.values() if v.causality == "input"]
+        if inputs:
+            fmu.setFloat64(inputs, [1e-3 * (i + 1) for i in range(len(inputs))])
+        fmu.exitInitializationMode()
+
+        def steps(k0, k1):
+            rows = []
+            for k in range(k0, k1):
+                fmu.doStep(k * 1e-3, 1e-3)
+                rows.append(fmu.getFloat64(outputs + [time]))
+            return np.array(rows)
+
+        steps(0, 500)
+        saved = fmu.getFMUState()
+        first = steps(500, 700)
+        # time: the last step's end, t + h; and the outputs move
+        assert first[-1][-1] == 699 * 1e-3 + 1e-3, model
+        assert np.ptp(first[:, :-1], axis=0).max() > 0, model
+        fmu.setFMUState(saved)
+        assert fmu.getFloat64([time]) == [499 * 1e-3 + 1e-3]
+        assert np.array_equal(first, steps(500, 700))
+        restored = fmu.deserializeFMUState(fmu.serializeFMUState(saved))
+        fmu.setFMUState(restored)
+        assert np.array_equal(first, steps(500, 700))
+        fmu.freeFMUState(saved)
+        fmu.freeFMUState(restored)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    assert messages == []
+
+
+def test_fmi3_calls_of_another_type_or_event_mode_are_refused_by_name(fmi3_paths):
+    from fmpy.fmi1 import FMICallException
+    messages = []
+    fmu, variables = _instance(fmi3_paths["ASTFTSMC"], messages)
+    try:
+        with pytest.raises(FMICallException):
+            fmu.getInt32([variables["lam"].valueReference])
+        with pytest.raises(FMICallException):
+            fmu.setFloat64([variables["time"].valueReference], [1.0])
+        with pytest.raises(FMICallException):
+            fmu.getUInt8([0])
+    finally:
+        fmu.freeInstance()
+    vr = variables["lam"].valueReference
+    assert messages == [
+        f"x: fmi3GetInt32: lam (value reference {vr}) is a Float64, not a Int32",
+        f"x: fmi3SetFloat64: time (value reference {len(variables) - 1}) is the "
+        "independent variable: it can be got, not set",
+        "x: fmi3GetUInt8: Jxx (value reference 0) is a Float64, not a UInt8"], messages
+
+
+# -- export-ssp --fmi 3 -----------------------------------------------------------------
+
+def test_export_ssp_fmi3_packs_the_fmi3_builds(fmi3_fmu_dir, native_fmu_dir, tmp_path):
+    """`export-ssp --fmi 3` (with the test's build as --fmu-dir): an SSP 1.0 file whose
+    components are the FMI 3.0 FMUs, which runs to Case 2's rows; an FMI 2.0 component
+    is refused by name."""
+    out = tmp_path / "case2-fmi3.ssp"
+    p = orchestrator_cli("export-ssp", CASE2, "--fmi", "3", "--fmu-dir", fmi3_fmu_dir,
+                         "-o", out)
+    assert p.returncode == 0, p.stderr
+    with zipfile.ZipFile(out) as z:
+        packed = [n for n in z.namelist() if n.endswith(".fmu")]
+        assert len(packed) == 7     # the four components and the variants' three
+        for name in packed:
+            (tmp_path / Path(name).name).write_bytes(z.read(name))
+            assert read_model_description(str(tmp_path / Path(name).name)) \
+                .fmiVersion == "3.0", name
+    with ssp.load(out) as system:
+        rows = run(system, stop_time=0.5).rows
+    twin = _case2(fmi3_fmu_dir, 0.5)
+    for name in twin.dtype.names:
+        assert np.array_equal(rows[name], twin[name]), name
+    bad = orchestrator_cli("export-ssp", CASE2, "--fmi", "3", "--fmu-dir",
+                           native_fmu_dir, "-o", tmp_path / "bad.ssp")
+    assert bad.returncode == 1 and not (tmp_path / "bad.ssp").exists()
+    assert bad.stderr.strip().endswith(
+        "--fmi 3: not FMI 3.0 FMUs: reference (AttitudeReference.fmu, FMI 2.0), "
+        "disturbance (Disturbance.fmu, FMI 2.0), plant (QuadrotorAttitude.fmu, FMI 2.0), "
+        "controller (ASTFTSMC.fmu, FMI 2.0)"), bad.stderr
