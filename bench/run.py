@@ -68,9 +68,10 @@ R  streaming recording: peak resident memory (ru_maxrss from os.wait4) of a fres
    run's (target <= 1.1: memory does not grow with the run's length). The rows read
    back from the CSV are counted (n/a if any is missing). Wall times in the JSON.
 N  Case 2 with the native FMUs (fmus/native.py, built here into the run's temporary
-   folder with ``build_all(..., native_dir=...)``): warm real-time factor through our
-   master (``orchestrator.api.run`` with that FMU folder, after a short warm-up run;
-   target >= 40), and through libcosim on the native SSP (``ssp.export`` of the same
+   folder with ``build_all(..., native_dir=..., fmi3_dir=...)``): warm real-time factor
+   through our master (``orchestrator.api.run`` with that FMU folder, after a short
+   warm-up run; target >= 40), the same with their FMI 3.0 builds (N.fmi3, and
+   N.fmi3_ratio = its real-time factor over N.ours'), and through libcosim on the native SSP (``ssp.export`` of the same
    System; CosimExecution.from_ssp_file, then step(n) timed; every output recorded by
    a buffered time-series observer), reported beside ours (no target).
 R  many runs in one process (orchestrator.pool): Case 2 over 0.05 s run 2000 times
@@ -795,34 +796,47 @@ def figure_r(s: Settings):
 
 # -- N: native FMUs ------------------------------------------------------------------------
 
-def native_fmus(s: Settings):
-    """The native FMUs built once into the run's temporary folder."""
+def native_fmus(s: Settings, fmi_version=2):
+    """The native FMUs (FMI ``fmi_version``, 2 or 3) built once into the run's
+    temporary folder, both versions in one pass."""
     if "native_dir" not in s.cache:
         from fmus.build import build_all
         from fmus.native import NATIVE_MODELS
         out = s.tmp / "native"
-        build_all(s.tmp / "native-twins", models=tuple(NATIVE_MODELS), native_dir=out)
+        build_all(s.tmp / "native-twins", models=tuple(NATIVE_MODELS), native_dir=out,
+                  fmi3_dir=s.tmp / "fmi3")
         s.cache["native_dir"] = out
-    return s.cache["native_dir"]
+        s.cache["fmi3_dir"] = s.tmp / "fmi3"
+    return s.cache["native_dir" if fmi_version == 2 else "fmi3_dir"]
+
+
+def _native_rtf(s: Settings, fmi_version):
+    """(warm wall time, rows) of Case 2 with the native FMUs of ``fmi_version``."""
+    from orchestrator.api import run
+    native = native_fmus(s, fmi_version)
+    run(CASE2, fmu_dir=native, stop_time=s.warmup_time)
+    wall, result = timed(run, CASE2, fmu_dir=native, stop_time=s.stop_time)
+    if result.error is not None:
+        raise RuntimeError(f"Case 2 stopped early: {result.error}")
+    log(f"Case 2 with native FMI {fmi_version}.0 FMUs in this process: {wall:.2f} s")
+    return wall, len(result.rows)
 
 
 def figure_n(s: Settings):
     rows = []
     what = f"Case 2 ({s.stop_time:g} s) with native FMUs, real-time factor"
-    try:
-        from orchestrator.api import run
-        native = native_fmus(s)
-        run(CASE2, fmu_dir=native, stop_time=s.warmup_time)
-        wall, result = timed(run, CASE2, fmu_dir=native, stop_time=s.stop_time)
-        if result.error is not None:
-            raise RuntimeError(f"Case 2 stopped early: {result.error}")
-        log(f"Case 2 with native FMUs in this process: {wall:.2f} s")
-        s.details["N_ours"] = {"wall_s": wall, "rows": len(result.rows)}
-        rows.append(Row("N.ours", f"{what}, our master, warm", s.stop_time / wall, "x",
-                        (">=", 40)))
-    except Exception as e:  # noqa: BLE001
-        rows.append(na("N.ours", f"{what}, our master, warm", "x",
-                       f"{type(e).__name__}: {e}", (">=", 40)))
+    walls = {}
+    for version, id_, target in ((2, "N.ours", (">=", 40)), (3, "N.fmi3", None)):
+        label = f"{what}, our master, warm" + (", FMI 3.0 builds" if version == 3 else "")
+        try:
+            walls[version], n_rows = _native_rtf(s, version)
+            s.details[id_.replace(".", "_")] = {"wall_s": walls[version], "rows": n_rows}
+            rows.append(Row(id_, label, s.stop_time / walls[version], "x", target))
+        except Exception as e:  # noqa: BLE001
+            rows.append(na(id_, label, "x", f"{type(e).__name__}: {e}", target))
+    if len(walls) == 2:
+        rows.append(Row("N.fmi3_ratio", "N.fmi3 / N.ours (FMI 3.0 over FMI 2.0 builds, "
+                                        "same run)", walls[2] / walls[3], "x"))
     try:
         from orchestrator import scenario, ssp
         native = native_fmus(s)
