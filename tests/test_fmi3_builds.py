@@ -235,7 +235,31 @@ def test_fmi3_fmu_state_restore_and_serialization_repeat_the_run(fmi3_paths, mod
     assert messages == []
 
 
-def test_fmi3_calls_of_another_type_or_event_mode_are_refused_by_name(fmi3_paths):
+def test_fmi3_values_of_each_type_read_and_write(fmi3_paths):
+    """Int32, Boolean and String through the FMI 3.0 calls: the start values the model
+    description declares, then what was set."""
+    messages = []
+    fmu, variables = _instance(fmi3_paths["ASTFTSMC"], messages)
+    vr = {n: variables[n].valueReference for n in
+          ("input_interpolation", "observer_feedback", "kernel", "lam")}
+    try:
+        assert fmu.getInt32([vr["input_interpolation"]]) == \
+            [int(variables["input_interpolation"].start)] == [0]
+        assert fmu.getBoolean([vr["observer_feedback"]]) == [True]
+        assert fmu.getString([vr["kernel"]]) == ["compiled"]
+        assert fmu.getFloat64([vr["lam"]]) == [float(variables["lam"].start)]
+        fmu.setInt32([vr["input_interpolation"]], [2])
+        fmu.setBoolean([vr["observer_feedback"]], [False])
+        fmu.setString([vr["kernel"]], ["python"])
+        assert fmu.getInt32([vr["input_interpolation"]]) == [2]
+        assert fmu.getBoolean([vr["observer_feedback"]]) == [False]
+        assert fmu.getString([vr["kernel"]]) == ["python"]
+    finally:
+        fmu.freeInstance()
+    assert messages == []
+
+
+def test_fmi3_calls_of_another_type_are_refused_by_name(fmi3_paths):
     from fmpy.fmi1 import FMICallException
     messages = []
     fmu, variables = _instance(fmi3_paths["ASTFTSMC"], messages)
@@ -254,6 +278,23 @@ def test_fmi3_calls_of_another_type_or_event_mode_are_refused_by_name(fmi3_paths
         f"x: fmi3SetFloat64: time (value reference {len(variables) - 1}) is the "
         "independent variable: it can be got, not set",
         "x: fmi3GetUInt8: Jxx (value reference 0) is a Float64, not a UInt8"], messages
+
+
+def test_fmi3_fmu_recompiles_from_its_sources_with_the_same_results(fmi3_paths, tmp_path):
+    """``fmpy compile`` (cmake, from sources/buildDescription.xml) rebuilds the binary of
+    the FMI 3.0 FMU without one; the same numbers (measured: identical)."""
+    import needs
+    needs.program("cmake")
+    original, stripped = fmi3_paths["ASTFTSMC"], tmp_path / "ASTFTSMC.fmu"
+    with zipfile.ZipFile(original) as src, zipfile.ZipFile(stripped, "w") as dst:
+        for info in src.infolist():
+            if not info.filename.startswith("binaries/"):
+                dst.writestr(info, src.read(info))
+    p = fmpy_cli("compile", stripped, cwd=tmp_path)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    ours, rebuilt = (simulate_fmu(str(f), stop_time=0.2) for f in (original, stripped))
+    for name in ours.dtype.names:
+        assert np.array_equal(ours[name], rebuilt[name]), name
 
 
 # -- export-ssp --fmi 3 -----------------------------------------------------------------
