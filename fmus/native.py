@@ -29,6 +29,8 @@ serialization; logging). Its modelDescription.xml is the FMI 2.0 one as FMI 3.0
 So any model kind the FMI 2.0 wrapper learns is an FMI 3.0 FMU too.
 """
 
+import atexit
+import hashlib
 import shutil
 import subprocess
 import tempfile
@@ -273,11 +275,19 @@ def source_files(table: str, fmi_version: int = 2) -> dict:
     return files
 
 
+#: the model's own source; every other C file of an FMU is the same for every model
+TABLE = "model_table.c"
+_OBJECTS = {}       # (compiler, digest of the shared sources) -> folder of their objects
+
+
 def compile_binary(sources_dir: Path, out: Path, cc=None) -> Path:
     """Compile the FMU's sources (:func:`compiled_sources`) into the shared library
     ``out`` with the system compiler (or ``cc``/$CC), with the kernels' flags (no
     contraction, no fast-math: the results stay bit-identical to the Python
-    kernels). Raises compiled.CompilerError."""
+    kernels). Only the model's table differs between models: the other files are
+    compiled once per process (and set of sources) and linked with it, which saves
+    about 3.5 s of CPU per FMU after the first (a builder process builds several).
+    Raises compiled.CompilerError."""
     import os
     import shlex
     cc = cc or os.environ.get("CC") or "cc"
@@ -285,15 +295,39 @@ def compile_binary(sources_dir: Path, out: Path, cc=None) -> Path:
     if not command or shutil.which(command[0]) is None:
         raise compiled.CompilerError(f"no C compiler {cc!r} on PATH (set CC to one)")
     out.parent.mkdir(parents=True, exist_ok=True)
-    args = command + list(compiled.CFLAGS) + [f"-I{sources_dir}", "-o", str(out)] \
-        + sorted(str(Path(sources_dir) / name) for name in compiled_sources(
-            p.name for p in Path(sources_dir).iterdir())) + ["-lm"]
-    proc = subprocess.run(args, capture_output=True, text=True)
+    names = compiled_sources(p.name for p in Path(sources_dir).iterdir())
+    objects = _shared_objects(command, cc, Path(sources_dir),
+                              sorted(n for n in names if n != TABLE))
+    _run_compiler(command + list(compiled.CFLAGS) + [
+        f"-I{sources_dir}", "-o", str(out), *objects, str(Path(sources_dir) / TABLE),
+        "-lm"], cc)
+    return out
+
+
+def _shared_objects(command, cc, sources_dir: Path, names) -> list:
+    """The object files of ``names`` (every C file but the table), compiled once per
+    process for their content and every header beside them."""
+    digest = hashlib.sha256()
+    for path in sorted(sources_dir.iterdir()):
+        if path.name != TABLE and path.suffix in (".c", ".h"):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    key = (cc, digest.hexdigest())
+    if key not in _OBJECTS:
+        folder = Path(tempfile.mkdtemp(prefix="native_objects_"))
+        atexit.register(shutil.rmtree, folder, True)
+        _run_compiler(command + list(compiled.CFLAGS) + [
+            "-c", f"-I{sources_dir.resolve()}",
+            *(str((sources_dir / n).resolve()) for n in names)], cc, cwd=folder)
+        _OBJECTS[key] = [str(folder / (Path(n).stem + ".o")) for n in names]
+    return _OBJECTS[key]
+
+
+def _run_compiler(args, cc, cwd=None):
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=cwd)
     if proc.returncode != 0:
         first = (proc.stderr.strip() or proc.stdout.strip()).splitlines()
         raise compiled.CompilerError(f"{cc!r} failed (exit {proc.returncode}): "
                                      f"{first[0] if first else 'no message'}")
-    return out
 
 
 def binaries_folder(fmi_version: int = 2) -> str:
