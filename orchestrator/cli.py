@@ -501,6 +501,9 @@ def cmd_doc(args):
     return 0
 
 
+FMI_HELP = ("3: the FMI 3.0 builds of our FMUs as the components (build/fmus-fmi3, "
+            "written by build_fmus.py, unless --fmu-dir), every component an FMI 3.0 "
+            "FMU or refused by name (default 2: the FMUs the scenario names)")
 FMU_DIR_HELP = ("where to look for FMUs not next to the scenario (default: "
                 "build/fmus, written by build_fmus.py)")
 
@@ -568,11 +571,7 @@ def build_parser(prog=None):
     export.add_argument("scenario", help="scenario file (.toml, .ssp, .ssd)")
     export.add_argument("-o", "--output", required=True, help="the .ssp file to write")
     export.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
-    export.add_argument("--fmi", choices=("2", "3"), default="2",
-                        help="3: the FMI 3.0 builds of our FMUs as the components "
-                             "(build/fmus-fmi3, written by build_fmus.py, unless "
-                             "--fmu-dir), every component an FMI 3.0 FMU or refused "
-                             "by name (default 2: the FMUs the scenario names)")
+    export.add_argument("--fmi", choices=("2", "3"), default="2", help=FMI_HELP)
     export.set_defaults(run=cmd_export_ssp)
 
     describe = sub.add_parser(
