@@ -71,7 +71,8 @@ N  Case 2 with the native FMUs (fmus/native.py, built here into the run's tempor
    folder with ``build_all(..., native_dir=..., fmi3_dir=...)``): warm real-time factor
    through our master (``orchestrator.api.run`` with that FMU folder, after a short
    warm-up run; target >= 40), the same with their FMI 3.0 builds (N.fmi3, and
-   N.fmi3_ratio = its real-time factor over N.ours'), and through libcosim on the native SSP (``ssp.export`` of the same
+   N.fmi3_ratio = its real-time factor over N.ours'; the fastest of ``repeats`` runs
+   of each, interleaved), and through libcosim on the native SSP (``ssp.export`` of the same
    System; CosimExecution.from_ssp_file, then step(n) timed; every output recorded by
    a buffered time-series observer), reported beside ours (no target).
 R  many runs in one process (orchestrator.pool): Case 2 over 0.05 s run 2000 times
@@ -141,7 +142,7 @@ class Settings:
     warmup_time: float        # the warm-up run before A warm
     chain_steps: int          # C
     fmu_steps: int            # B (ii)
-    repeats: int              # C and B (ii): fastest of this many
+    repeats: int              # C, B (ii) and N: fastest of this many
     skip_d1: bool
     tmp: Path = None
     cache: dict = field(default_factory=dict)     # results shared between figures
@@ -810,33 +811,52 @@ def native_fmus(s: Settings, fmi_version=2):
     return s.cache["native_dir" if fmi_version == 2 else "fmi3_dir"]
 
 
-def _native_rtf(s: Settings, fmi_version):
-    """(warm wall time, rows) of Case 2 with the native FMUs of ``fmi_version``."""
+def _native_walls(s: Settings):
+    """{fmi_version: fastest warm wall time of Case 2 with the native FMUs of that
+    version} over ``repeats`` runs of each, interleaved (the machine is shared: both
+    see the same load), after a warm-up run of each; a version that fails maps to
+    its exception."""
     from orchestrator.api import run
-    native = native_fmus(s, fmi_version)
-    run(CASE2, fmu_dir=native, stop_time=s.warmup_time)
-    wall, result = timed(run, CASE2, fmu_dir=native, stop_time=s.stop_time)
-    if result.error is not None:
-        raise RuntimeError(f"Case 2 stopped early: {result.error}")
-    log(f"Case 2 with native FMI {fmi_version}.0 FMUs in this process: {wall:.2f} s")
-    return wall, len(result.rows)
+    walls = {}
+    for version in (2, 3):
+        try:
+            run(CASE2, fmu_dir=native_fmus(s, version), stop_time=s.warmup_time)
+            walls[version] = []
+        except Exception as e:  # noqa: BLE001
+            walls[version] = e
+    for _ in range(s.repeats):
+        for version in (2, 3):
+            if isinstance(walls[version], Exception):
+                continue
+            wall, result = timed(run, CASE2, fmu_dir=native_fmus(s, version),
+                                 stop_time=s.stop_time)
+            if result.error is not None:
+                walls[version] = RuntimeError(f"Case 2 stopped early: {result.error}")
+                continue
+            walls[version].append(wall)
+            log(f"Case 2 with native FMI {version}.0 FMUs in this process: {wall:.2f} s")
+    return {v: w if isinstance(w, Exception) else min(w) for v, w in walls.items()}
 
 
 def figure_n(s: Settings):
     rows = []
     what = f"Case 2 ({s.stop_time:g} s) with native FMUs, real-time factor"
-    walls = {}
+    try:
+        walls = _native_walls(s)
+    except Exception as e:  # noqa: BLE001  (the build)
+        walls = {2: e, 3: e}
     for version, id_, target in ((2, "N.ours", (">=", 40)), (3, "N.fmi3", None)):
         label = f"{what}, our master, warm" + (", FMI 3.0 builds" if version == 3 else "")
-        try:
-            walls[version], n_rows = _native_rtf(s, version)
-            s.details[id_.replace(".", "_")] = {"wall_s": walls[version], "rows": n_rows}
-            rows.append(Row(id_, label, s.stop_time / walls[version], "x", target))
-        except Exception as e:  # noqa: BLE001
+        if isinstance(walls[version], Exception):
+            e = walls[version]
             rows.append(na(id_, label, "x", f"{type(e).__name__}: {e}", target))
-    if len(walls) == 2:
+        else:
+            s.details[id_.replace(".", "_")] = {"wall_s": walls[version]}
+            rows.append(Row(id_, label, s.stop_time / walls[version], "x", target))
+    if not any(isinstance(w, Exception) for w in walls.values()):
         rows.append(Row("N.fmi3_ratio", "N.fmi3 / N.ours (FMI 3.0 over FMI 2.0 builds, "
-                                        "same run)", walls[2] / walls[3], "x"))
+                                        "fastest of each, interleaved)", walls[2] / walls[3],
+                        "x"))
     try:
         from orchestrator import scenario, ssp
         native = native_fmus(s)
