@@ -1,6 +1,7 @@
 """Build every FMU of the project into build/fmus/ (and their native twins into
-build/fmus-native/, and those as FMI 3.0 FMUs into build/fmus-fmi3/), and an SSP of each paper scenario into build/ssp/ (and with the
-native FMUs into build/ssp-native/) (see ``python build_fmus.py -h``)."""
+build/fmus-native/, and those as FMI 3.0 FMUs into build/fmus-fmi3/), and an SSP of
+each paper scenario into build/ssp/ (and with the native FMUs into build/ssp-native/)
+(see ``python build_fmus.py -h``)."""
 
 import sys
 from pathlib import Path

@@ -855,8 +855,8 @@ def figure_n(s: Settings):
             rows.append(Row(id_, label, s.stop_time / walls[version], "x", target))
     if not any(isinstance(w, Exception) for w in walls.values()):
         rows.append(Row("N.fmi3_ratio", "N.fmi3 / N.ours (FMI 3.0 over FMI 2.0 builds, "
-                                        "fastest of each, interleaved)", walls[2] / walls[3],
-                        "x"))
+                                        "fastest of each, interleaved)",
+                        walls[2] / walls[3], "x"))
     try:
         from orchestrator import scenario, ssp
         native = native_fmus(s)

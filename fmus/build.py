@@ -442,8 +442,8 @@ def build_from_args(args):
     failed = 0
     native_dir = None if getattr(args, "no_native", False) else \
         getattr(args, "native_dir", None)
-    fmi3_dir = None if getattr(args, "no_native", False) or getattr(args, "no_fmi3", False) \
-        else getattr(args, "fmi3_dir", None)
+    fmi3_dir = None if getattr(args, "no_native", False) or \
+        getattr(args, "no_fmi3", False) else getattr(args, "fmi3_dir", None)
     try:
         library = kernel_library()
     except compiled.CompilerError as e:

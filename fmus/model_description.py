@@ -104,7 +104,8 @@ def complete(xml_bytes: bytes, declared: dict, units: dict, version: str,
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean",
               "String": "String"}
 #: FMI 2.0 CoSimulation attribute -> its FMI 3.0 name (the others have none)
-_FMI3_CS = {"modelIdentifier": "modelIdentifier", "needsExecutionTool": "needsExecutionTool",
+_FMI3_CS = {"modelIdentifier": "modelIdentifier",
+            "needsExecutionTool": "needsExecutionTool",
             "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
             "canHandleVariableCommunicationStepSize":
                 "canHandleVariableCommunicationStepSize",
@@ -133,7 +134,8 @@ def to_fmi3(xml_bytes: bytes, instantiation_token: str) -> bytes:
     derivative: no model of ours has one), naming the variable."""
     old = ET.fromstring(xml_bytes)
     root = ET.Element("fmiModelDescription", fmiVersion="3.0",
-                      modelName=old.get("modelName"), instantiationToken=instantiation_token)
+                      modelName=old.get("modelName"),
+                      instantiationToken=instantiation_token)
     for key in _FMI3_ROOT:
         if old.get(key) is not None:
             root.set(key, old.get(key))
@@ -207,5 +209,6 @@ def _fmi3_structure(old, root, value_references):
     for group, tag in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
         node = old_structure.find(group)
         for unknown in (node if node is not None else ()):
-            ET.SubElement(structure, tag, valueReference=value_references[
-                int(unknown.get("index")) - 1], dependencies=vrs(unknown.get("dependencies")))
+            ET.SubElement(structure, tag,
+                          valueReference=value_references[int(unknown.get("index")) - 1],
+                          dependencies=vrs(unknown.get("dependencies")))

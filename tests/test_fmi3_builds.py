@@ -73,10 +73,11 @@ def test_fmi3_model_description_is_the_fmi2_ones(fmi3_paths, fmi2_paths, model):
         assert str(new.start) == str(old.start), name
     assert three.defaultExperiment.stopTime == two.defaultExperiment.stopTime
     assert three.defaultExperiment.stepSize == two.defaultExperiment.stepSize
+    def structure(md, kind):
+        return [(u.variable.name, sorted(d.name for d in u.dependencies))
+                for u in getattr(md, kind)]
     for kind in ("outputs", "initialUnknowns"):
-        names = lambda md, k: [(u.variable.name, sorted(d.name for d in u.dependencies))  # noqa
-                               for u in getattr(md, k)]
-        assert names(three, kind) == names(two, kind), kind
+        assert structure(three, kind) == structure(two, kind), kind
     assert [u.name for u in three.unitDefinitions] == [u.name for u in two.unitDefinitions]
     cs = three.coSimulation
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
@@ -193,9 +194,9 @@ def _instance(path, messages):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_fmi3_fmu_state_restore_and_serialization_repeat_the_run(fmi3_paths, model):
-    """Every input held (the i-th at 1e-3 i), 500 steps of 1 ms, the FMU state saved, 200 more steps;
-    restored, the same 200 steps give the same outputs and time bit for bit; so does
-    the state serialized and deserialized (fmi3SerializeFMUState)."""
+    """Every input held (the i-th at 1e-3 i), 500 steps of 1 ms, the FMU state saved,
+    200 more steps; restored, the same 200 steps give the same outputs and time bit
+    for bit; so does the state serialized and deserialized (fmi3SerializeFMUState)."""
     messages = []
     fmu, variables = _instance(fmi3_paths[model], messages)
     outputs = [v.valueReference for v in variables.values()
