@@ -56,7 +56,10 @@ typedef struct {
 
 #define TIME_VR ((fmi3ValueReference)NM_MODEL.n_variables)
 
+/* nm_type -> its FMI 3.0 name; a type added to native_model.h without a mapping here
+ * is named as such (and no FMI 3.0 call reaches its variables) */
 static const char *const TYPE_NAMES[4] = {"Float64", "Int32", "Boolean", "String"};
+#define TYPE_NAME(t) ((t) >= 0 && (t) < 4 ? TYPE_NAMES[t] : "type this wrapper does not map")
 
 static fmi3Status status3(fmi2Status status)
 {
@@ -127,7 +130,7 @@ static int typed(fmi3_instance *c, const fmi3ValueReference vr[], size_t nvr, si
         if (NM_MODEL.variables[vr[i]].type != type) {
             say(c, fmi3Error, "%s: %s: %s (value reference %u) is a %s, not a %s",
                 c->name, call, NM_MODEL.variables[vr[i]].name, (unsigned)vr[i],
-                TYPE_NAMES[NM_MODEL.variables[vr[i]].type], type_name);
+                TYPE_NAME(NM_MODEL.variables[vr[i]].type), type_name);
             return 0;
         }
     }
