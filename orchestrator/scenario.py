@@ -14,8 +14,9 @@
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
     # fmus = "native"                  # FMU folder: "python" build/fmus (default),
-                                       # "native" build/fmus-native (no Python needed;
-                                       # an FMU without a native twin: build/fmus)
+                                       # "native" build/fmus-native (no Python needed),
+                                       # "fmi3" build/fmus-fmi3 (native, FMI 3.0); an
+                                       # FMU without such a build: build/fmus
     [components.plant]
     fmu = "QuadrotorAttitude.fmu"      # relative to this file, else to the FMU folder
     step_multiple = 1                  # steps every k base steps
@@ -83,11 +84,14 @@ DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "build" / "fmus"
 #: [experiment] fmus = ... -> the folder FMUs are looked up in when the caller names
 #: none but the default (a --fmu-dir of another folder wins)
 FMU_BUILDS = {"python": DEFAULT_FMU_DIR,
-              "native": DEFAULT_FMU_DIR.parent / "fmus-native"}
+              "native": DEFAULT_FMU_DIR.parent / "fmus-native",
+              "fmi3": DEFAULT_FMU_DIR.parent / "fmus-fmi3"}
 #: a default build folder -> the one an FMU it lacks is taken from: the FMUs without a
-#: native twin (the third-party ones, the Wind) come from the pythonfmu build, said on
-#: the log, so that `fmus = "native"` runs every scenario (a --fmu-dir has no fallback)
-FALLBACK_BUILDS = {FMU_BUILDS["native"].resolve(): FMU_BUILDS["python"]}
+#: native twin (the third-party ones, the Wind, PlantInDegrees) come from the pythonfmu
+#: build, said on the log, so that `fmus = "native"` or "fmi3" runs every scenario
+#: (a --fmu-dir of another folder has no fallback)
+FALLBACK_BUILDS = {FMU_BUILDS["native"].resolve(): FMU_BUILDS["python"],
+                   FMU_BUILDS["fmi3"].resolve(): FMU_BUILDS["python"]}
 #: more base steps than this is refused (a row each: 1e9 rows is a 1 TB CSV)
 MAX_STEPS = 10**9
 INT32 = (-2**31, 2**31 - 1)
