@@ -26,6 +26,14 @@ from test_native_fmus import _scenario_with, _standalone_cases
 REPO = Path(__file__).resolve().parent.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 MODELS = tuple(NATIVE_MODELS)
+#: the state test's settings that give a model a state that moves under held inputs
+STATEFUL_SETTINGS = {"PositionLoop": {"derivatives": "filter"},
+                     "Trajectory": {"kind": "circle"}}
+#: models whose state moves only after their inputs change (the position loop's filter
+#: starts on its inputs): the inputs are doubled before the state is saved
+STEPPED_INPUTS = {"PositionLoop"}
+#: a static map of its inputs: its outputs cannot move under held inputs
+STATELESS = {"Mixer"}
 
 
 @pytest.fixture(scope="module")
@@ -203,6 +211,11 @@ def test_fmi3_fmu_state_restore_and_serialization_repeat_the_run(fmi3_paths, mod
                if v.causality == "output" and v.type == "Float64"]
     time = variables["time"].valueReference
     try:
+        # a String parameter that gives the model a state to carry (the position
+        # loop's command filter, a moving trajectory): without one their outputs are
+        # constant under held inputs, and the restore would prove nothing
+        for name, value in STATEFUL_SETTINGS.get(model, {}).items():
+            fmu.setString([variables[name].valueReference], [value])
         fmu.enterInitializationMode(startTime=0.0)
         inputs = [v.valueReference for v in variables.values() if v.causality == "input"]
         if inputs:
@@ -216,18 +229,22 @@ def test_fmi3_fmu_state_restore_and_serialization_repeat_the_run(fmi3_paths, mod
                 rows.append(fmu.getFloat64(outputs + [time]))
             return np.array(rows)
 
-        steps(0, 500)
+        k0 = 500
+        steps(0, k0)
+        if model in STEPPED_INPUTS:
+            fmu.setFloat64(inputs, [2e-3 * (i + 1) for i in range(len(inputs))])
         saved = fmu.getFMUState()
-        first = steps(500, 700)
+        first = steps(k0, k0 + 200)
         # time: the last step's end, t + h; and the outputs move
-        assert first[-1][-1] == 699 * 1e-3 + 1e-3, model
-        assert np.ptp(first[:, :-1], axis=0).max() > 0, model
+        assert first[-1][-1] == (k0 + 199) * 1e-3 + 1e-3, model
+        if model not in STATELESS:
+            assert np.ptp(first[:, :-1], axis=0).max() > 0, model
         fmu.setFMUState(saved)
-        assert fmu.getFloat64([time]) == [499 * 1e-3 + 1e-3]
-        assert np.array_equal(first, steps(500, 700))
+        assert fmu.getFloat64([time]) == [(k0 - 1) * 1e-3 + 1e-3]
+        assert np.array_equal(first, steps(k0, k0 + 200))
         restored = fmu.deserializeFMUState(fmu.serializeFMUState(saved))
         fmu.setFMUState(restored)
-        assert np.array_equal(first, steps(500, 700))
+        assert np.array_equal(first, steps(k0, k0 + 200))
         fmu.freeFMUState(saved)
         fmu.freeFMUState(restored)
     finally:
