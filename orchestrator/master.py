@@ -59,11 +59,13 @@ import numpy as np
 from . import pool
 from .algorithm.fixed_step import FixedStep
 from .dependencies import (AlgebraicLoopError, _output_dependencies,  # noqa: F401
-                           exchange_order, exchange_plan)
+                           algebraic_loops, exchange_order, exchange_plan)
 from .errors import MasterError
 from .exchange import (BUSES, COLUMN_TYPE, TABLES, _BUS_OF, _Bus,  # noqa: F401
                        _Get, _GetString, _Set, _SetString, _Step, _Step3, _Table,
                        _unchecked, table_values)
+from .loops import (LOOPS, LoopSolver, derivative_propagation, provides_derivatives,
+                    refuse_unsolvable)
 from .recording import OutputError, Recorder
 from .scenario import fmi_value, recorded
 from .slave import FMUError, claim_logger, slave as load_slave
@@ -159,6 +161,7 @@ class Master(FixedStep):
         self.recorder = None
         self.time = None
         self.stop_requested = None
+        self.loops, self.torn, self.loop_ops = [], frozenset(), []
 
     def run(self) -> RunResult:
         """Load, initialize and step to the stop time. An FMU failure (or Ctrl-C)
@@ -219,7 +222,17 @@ class Master(FixedStep):
 
     def _order(self):
         descriptions = {n: s.model_description for n, s in self.slaves.items()}
-        self.exchange, derived = exchange_plan(self.system, descriptions)
+        try:
+            self.exchange, derived = exchange_plan(self.system, descriptions)
+        except AlgebraicLoopError:
+            if self.system.experiment.algebraic_loops != "solve":
+                raise
+            # cut every loop at its tears: the plan sets them from the solver's slots
+            self.loops = algebraic_loops(self.system, descriptions)
+            refuse_unsolvable(self.system, self.loops, self.slaves)
+            self.torn = frozenset(t for loop in self.loops for t in loop.tears)
+            self.exchange, derived = exchange_plan(self.system, descriptions,
+                                                   torn=self.torn)
         self.dependencies = {n: _output_dependencies(md)
                              for n, md in descriptions.items()}
         return tuple(self.system.experiment.order or derived)
@@ -244,12 +257,17 @@ class Master(FixedStep):
         record_index = [tuple(item.split(".", 1)) for item in record]
         table_connections = [Connection(TABLES, f"{t.component}.{v}", t.component, v)
                              for t in sys_.inputs for v in t.variables]
-        connections = list(sys_.connections) + table_connections
-        layout, unplanned, table_slots = self._plan_slots(names, record_index,
-                                                          table_connections)
+        torn = [c for c in sys_.connections if (c.target, c.target_variable) in self.torn]
+        loop_connections = [Connection(LOOPS, f"{c.target}.{c.target_variable}",
+                                       c.target, c.target_variable) for c in torn]
+        connections = ([c for c in sys_.connections if c not in torn]
+                       + table_connections + loop_connections)
+        layout, unplanned, table_slots = self._plan_slots(
+            names, record_index, table_connections + loop_connections)
         self._plan_tables(table_connections, table_slots)
         into = {n: [c for c in connections if c.target == n] for n in names}
         self._plan_operations(names, into, layout, unplanned)
+        self.loop_ops = self._loop_solvers(torn)
 
         # which inputs a read refreshes, and which read outputs a set makes stale
         self.feeds = {}
@@ -272,12 +290,13 @@ class Master(FixedStep):
                                  sinks=self.sinks, keep_bytes=self.keep_bytes)
         self.recorder.bind(self.record_slots, self.bus.arrays)
 
-    def _plan_slots(self, names, record_index, table_connections):
+    def _plan_slots(self, names, record_index, pseudo_connections):
         """Lay out the bus: a component's blocks one after another, each kind on its
         own bus, so that every block, and a component's whole range, is contiguous;
-        the input tables' columns after them. Returns (layout: {component: [block
-        of variables]}, unplanned: {component: [recorded outputs the exchange does
-        not read]}, table slots: {kind: [connection]})."""
+        the input tables' columns after them, then the loop solver's tears.
+        Returns (layout: {component: [block of variables]}, unplanned: {component:
+        [recorded outputs the exchange does not read]}, table slots: {kind:
+        [connection]})."""
         planned_gets = {n: [] for n in names}                 # blocks in plan order
         for kind, name, variables in self.exchange:
             if kind == "get":
@@ -300,11 +319,12 @@ class Master(FixedStep):
                     self.calls[(n, var)] = call
                     sizes[kind] += 1
         table_slots = {}                                # kind -> [(connection)]
-        for c in table_connections:
+        for c in pseudo_connections:
             kind, _ = self._kind(c.target, c.target_variable)
-            self.slot[(TABLES, c.source_variable)] = (kind, sizes[kind])
+            self.slot[(c.source, c.source_variable)] = (kind, sizes[kind])
             sizes[kind] += 1
-            table_slots.setdefault(kind, []).append(c)
+            if c.source == TABLES:
+                table_slots.setdefault(kind, []).append(c)
         self.bus = _Bus(sizes)
         self.slot_names = [key for key, (kind, _) in sorted(
             self.slot.items(), key=lambda item: item[1]) if kind == "Real"]
@@ -389,6 +409,50 @@ class Master(FixedStep):
             for n, c in sys_.components.items()}
         self.multiple = {n: c.step_multiple for n, c in sys_.components.items()}
 
+    def _loop_solvers(self, torn):
+        """A LoopSolver per algebraic loop, its tears' slots holding their inputs'
+        given or start values (0 where none)."""
+        if not self.loops:
+            return []
+        real, exp = self.bus.arrays["Real"], self.system.experiment
+        sources = {(c.target, c.target_variable): ((c.source, c.source_variable),
+                                                   c.factor)
+                   for c in self.system.connections}
+        by_target = {(c.target, c.target_variable): c for c in torn}
+        solvers = []
+        for loop in self.loops:
+            tears = []
+            for target in loop.tears:
+                c = by_target[target]
+                slot = self.slot[(LOOPS, f"{c.target}.{c.target_variable}")][1]
+                start = self.slaves[c.target].variables[c.target_variable].start
+                start = self.system.components[c.target].values.get(
+                    c.target_variable, 0.0 if start is None else start)
+                real[slot] = float(start)     # Newton's first guess
+                tears.append((slot, self.slot[(c.source, c.source_variable)][1],
+                              c.factor, c.offset))
+            propagate = (derivative_propagation(loop, self.exchange, sources,
+                                                self.slaves, list(loop.tears))
+                         if provides_derivatives(self.slaves, loop) else None)
+            solvers.append(LoopSolver(loop, real, tears, self._walk, self.system.source,
+                                      self._clock, exp.loop_tolerance,
+                                      exp.loop_iterations, propagate))
+        return solvers
+
+    def _walk(self):
+        """The whole exchange, every get and set (a loop solver's evaluation)."""
+        for _, _, blocks in self.exchange_ops + self.unplanned_ops:
+            for _, op in blocks:
+                op.run(None)
+
+    def _clock(self, k):
+        """The time of the point after base step k (None: the current time)."""
+        return self.time if k is None else self.grid.time(k + 1)
+
+    def _solve_loops(self):
+        for solver in self.loop_ops:
+            solver.solve()
+
     # -- initialization ----------------------------------------------------------
 
     def _initialize(self):
@@ -410,9 +474,11 @@ class Master(FixedStep):
         else:
             raise MasterError(f"{self.system.source}: initialization: the connected "
                               f"values did not settle in {len(self.slaves) + 2} exchanges")
+        self._solve_loops()
         for slave in self.slaves.values():
             slave.exit_initialization()
         self._initial_exchange()
+        self._solve_loops()
         self._refuse_non_finite()
         self.recorder.sample(self.time)
         self._table_events_at_start()
@@ -434,6 +500,7 @@ class Master(FixedStep):
             for ops in self.all_output_ops.values():
                 for _, op in ops:
                     op.run(None)
+            self._solve_loops()
 
     def _refuse_non_finite(self):
         """Stop at the first output that is NaN or infinite, naming it and the time;

@@ -13,6 +13,9 @@
     algorithm = "gauss-seidel"         # or "jacobi"
     # order = ["plant", "controller"]  # Gauss-Seidel order, overriding the derived one
     # feedthrough = false              # exchange without resolving direct feedthrough
+    # algebraic_loops = "solve"        # or "refuse" (default): loops solved by Newton
+    # loop_tolerance = 1e-10           # |residual| <= tol max(1, |value|)
+    # loop_iterations = 50             # Newton's cap (and the fallback's)
     # fmus = "native"                  # FMU folder: "python" build/fmus (default),
                                        # "native" build/fmus-native (no Python needed)
     [components.plant]
@@ -64,7 +67,8 @@ from pathlib import Path
 import fmpy
 
 from .errors import ScenarioError  # noqa: F401  (re-exported: scenario.ScenarioError)
-from .system import ALGORITHMS, Component, Connection, Experiment, System, Variant
+from .system import (ALGORITHMS, LOOP_POLICIES, Component, Connection, Experiment, System,
+                     Variant)
 from .timegrid import StepGrid
 
 log = logging.getLogger("orchestrator")
@@ -367,25 +371,10 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     name = _string(data.get("name", path.stem), f"{source}:", "name")
     _string(data.get("description", ""), f"{source}:", "description")
 
-    exp = _table(data.get("experiment", {}), f"{source}:", "[experiment]")
-    where = f"{source}: [experiment]"
-    unknown = set(exp) - {"start_time", "stop_time", "step", "algorithm", "order",
-                          "feedthrough", "fmus"}
-    if unknown:
-        raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
-    build = _string(exp.get("fmus", "python"), where, "fmus")
-    if build not in FMU_BUILDS:
-        raise ScenarioError(f"{where} fmus must be one of "
-                            f"{', '.join(map(repr, FMU_BUILDS))}, not {build!r}")
-    if fmu_dir is None or Path(fmu_dir).resolve() == DEFAULT_FMU_DIR:
-        fmu_dir = FMU_BUILDS[build]
-    times = {key: _number(exp[key], where, key)
-             for key in ("start_time", "stop_time", "step") if key in exp}
-    experiment_where = where
-    experiment = dict(
-        algorithm=_string(exp.get("algorithm", "gauss-seidel"), where, "algorithm"),
-        order=_strings(exp["order"], where, "order") if "order" in exp else None,
-        feedthrough=_bool(exp.get("feedthrough", True), where, "feedthrough"))
+    experiment_where = f"{source}: [experiment]"
+    times, experiment, fmu_dir = _experiment(
+        _table(data.get("experiment", {}), f"{source}:", "[experiment]"),
+        experiment_where, fmu_dir)
 
     components = {}
     descriptions = {}
@@ -424,6 +413,55 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     check(system, descriptions)
     check_variants(system)
     return system
+
+
+#: [experiment] keys
+EXPERIMENT_KEYS = {"start_time", "stop_time", "step", "algorithm", "order", "feedthrough",
+                   "fmus", "algebraic_loops", "loop_tolerance", "loop_iterations"}
+
+
+def _experiment(exp, where, fmu_dir):
+    """(the times given, the other Experiment fields, the FMU folder) of an
+    [experiment] table; check() tests the values further."""
+    unknown = set(exp) - EXPERIMENT_KEYS
+    if unknown:
+        raise ScenarioError(f"{where} unknown keys {sorted(unknown)}")
+    build = _string(exp.get("fmus", "python"), where, "fmus")
+    if build not in FMU_BUILDS:
+        raise ScenarioError(f"{where} fmus must be one of "
+                            f"{', '.join(map(repr, FMU_BUILDS))}, not {build!r}")
+    if fmu_dir is None or Path(fmu_dir).resolve() == DEFAULT_FMU_DIR:
+        fmu_dir = FMU_BUILDS[build]
+    times = {key: _number(exp[key], where, key)
+             for key in ("start_time", "stop_time", "step") if key in exp}
+    experiment = dict(
+        algorithm=_string(exp.get("algorithm", "gauss-seidel"), where, "algorithm"),
+        order=_strings(exp["order"], where, "order") if "order" in exp else None,
+        feedthrough=_bool(exp.get("feedthrough", True), where, "feedthrough"),
+        algebraic_loops=_string(exp.get("algebraic_loops", "refuse"), where,
+                                "algebraic_loops"))
+    if "loop_tolerance" in exp:
+        experiment["loop_tolerance"] = _number(exp["loop_tolerance"], where,
+                                               "loop_tolerance")
+    if "loop_iterations" in exp:
+        experiment["loop_iterations"] = exp["loop_iterations"]
+    return times, experiment, fmu_dir
+
+
+def _check_loop_settings(exp, where):
+    """The algebraic-loop settings of an Experiment (orchestrator.loops)."""
+    if exp.algebraic_loops not in LOOP_POLICIES:
+        raise ScenarioError(f"{where} algebraic_loops must be one of "
+                            f"{', '.join(map(repr, LOOP_POLICIES))}, not "
+                            f"{exp.algebraic_loops!r}")
+    _number(exp.loop_tolerance, where, "loop_tolerance")
+    if not exp.loop_tolerance > 0:
+        raise ScenarioError(f"{where} loop_tolerance must be > 0, not "
+                            f"{exp.loop_tolerance!r}")
+    n = exp.loop_iterations
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 10**6:
+        raise ScenarioError(f"{where} loop_iterations must be a whole number from 1 "
+                            f"to 1000000, not {kind_of(n)}")
 
 
 def check_variants(system):
@@ -891,6 +929,7 @@ def check(system: System, descriptions=None):
         raise ScenarioError(f"{where} algorithm {exp.algorithm!r} is not one "
                             f"of {', '.join(ALGORITHMS)}")
     _bool(exp.feedthrough, where, "feedthrough")
+    _check_loop_settings(exp, where)
     if not exp.step > 0 or not exp.stop_time > exp.start_time:
         raise ScenarioError(f"{where} needs step > 0 and stop_time > "
                             f"start_time (step={exp.step!r}, start_time="

@@ -268,6 +268,8 @@ def export(system: System, path) -> Path:
         etree.SubElement(master, _q("m", "Record"), variable=item)
     if system.record_interval != 1:
         master.set("recordInterval", str(system.record_interval))
+    for key, value in _loop_attributes(exp).items():
+        master.set(key, value)
     tables = {}
     for table in system.inputs:
         resource = f"resources/inputs/{table.component}.csv"
@@ -485,6 +487,34 @@ def load(path, step=None) -> System:
         raise
 
 
+def _loop_attributes(exp):
+    """Our m:Master's attributes of the algebraic-loop settings that differ from the
+    defaults."""
+    attributes = {}
+    if exp.algebraic_loops != Experiment.algebraic_loops:
+        attributes["algebraicLoops"] = exp.algebraic_loops
+    if exp.loop_tolerance != Experiment.loop_tolerance:
+        attributes["loopTolerance"] = repr(exp.loop_tolerance)
+    if exp.loop_iterations != Experiment.loop_iterations:
+        attributes["loopIterations"] = str(exp.loop_iterations)
+    return attributes
+
+
+def _loop_settings(master, where):
+    """The algebraic-loop settings of our m:Master annotation (Experiment fields;
+    scenario.check tests their values)."""
+    settings = {}
+    if master.get("algebraicLoops") is not None:
+        settings["algebraic_loops"] = master.get("algebraicLoops")
+    if master.get("loopTolerance") is not None:
+        settings["loop_tolerance"] = _real(master.get("loopTolerance"), where,
+                                           "loopTolerance")
+    if master.get("loopIterations") is not None:
+        settings["loop_iterations"] = _integer(master.get("loopIterations"), where,
+                                               "loopIterations")
+    return settings
+
+
 def _load(folder, data, source, stem, step, workspace) -> System:
     root = _parse(data, source, f"{source}: SystemStructure.ssd"
                   if workspace is not None else None)
@@ -559,7 +589,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
     master = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
                        f"[@type='{ANNOTATION}']/m:Master", NS)
     algorithm, order, record, variants, feedthrough = "gauss-seidel", None, None, {}, True
-    interval = 1
+    interval, loops = 1, {}
     inputs = []
     if master is not None:
         where = f"{source}: annotation {ANNOTATION}"
@@ -568,6 +598,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
         algorithm = master.get("algorithm", algorithm)
         feedthrough = _boolean(master.get("feedthrough", "true"), where, "feedthrough")
         interval = _integer(master.get("recordInterval", "1"), where, "recordInterval")
+        loops = _loop_settings(master, where)
         for m in master.findall("m:Component", NS):
             if m.get("name") not in components:
                 raise ScenarioError(f"{where}: m:Component names no component: "
@@ -612,7 +643,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
     system = System(name=root.get("name") or stem, components=components,
                     connections=connections,
                     experiment=Experiment(start, stop, step, algorithm, order,
-                                          feedthrough),
+                                          feedthrough, **loops),
                     record=record, source=source, variants=variants,
                     inputs=tuple(inputs), workspace=workspace, record_interval=interval)
     check(system)

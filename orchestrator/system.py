@@ -8,6 +8,7 @@ A plain data model, free of any file format: the TOML scenario loader
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+LOOP_POLICIES = ("refuse", "solve")
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
@@ -49,6 +50,12 @@ class Experiment:
     # depend on it are read (direct feedthrough resolved). False: every output is
     # read, then every input set, as libcosim and FMPy's SSP runner exchange.
     feedthrough: bool = True
+    # an algebraic loop: "refuse" it (naming its ports) or "solve" it at every
+    # exchange (orchestrator.loops): Newton on its tear inputs until every residual
+    # is within loop_tolerance (scaled by max(1, |value|)), at most loop_iterations
+    algebraic_loops: str = "refuse"
+    loop_tolerance: float = 1e-10
+    loop_iterations: int = 50
 
 
 @dataclass(frozen=True)

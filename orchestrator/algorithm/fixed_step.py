@@ -115,6 +115,7 @@ class FixedStep:
             key = (residue, stale, unsynced)
             if key not in schedules:
                 ops, *after = self._schedule(due_at[residue], stale, unsynced)
+                ops += tuple(self.loop_ops)     # algebraic loops solved last
                 schedules[key] = [ops, ((residue + 1) % period, *after), None]
             return schedules[key]
 
