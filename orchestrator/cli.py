@@ -60,6 +60,14 @@ def _finite(text):
     return value
 
 
+def _positive(text):
+    """argparse type: a finite float > 0."""
+    value = _finite(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return value
+
+
 def _report(rows, name, plot, title, controller=None, units=None, changed=()):
     """What the front ends print and draw of a result of ``run`` (the first front
     end with a ``report_run`` does it); without one, only the result is written."""
@@ -179,7 +187,8 @@ def _metadata(args, scenario, scenario_id, values, result):
                         "(every interval-th and the last, with [recording] interval), "
                         "read after the exchange of that point",
             "error": None if result.error is None else str(result.error),
-            "terminated": result.terminated}
+            "terminated": result.terminated,
+            "real_time": result.real_time}
 
 
 def cmd_run(args):
@@ -242,7 +251,8 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
         try:
             with ResultFile(out) as sink:
                 master = Master(system, progress=_progress(), sinks=[sink],
-                                keep_bytes=REPORT_BYTES)
+                                keep_bytes=REPORT_BYTES,
+                                real_time=getattr(args, "real_time", None))
                 result = master.run()
                 if sink.failure is not None:        # the run stopped where it failed
                     return _fail(f"{sink.failure} (the run stopped at t="
@@ -262,6 +272,8 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
                          + (f" with: {result.error})" if result.error else " fine)"))
         print(f"wrote {out} ({result.n_rows} rows, {result.wall_time:.1f} s, order "
               f"{' -> '.join(result.order)}) and {meta}")
+        if master.pacer is not None:
+            print(master.pacer.summary(), file=sys.stderr)
     if result.error is not None:
         code = _fail(str(result.error))
         return getattr(stop, "exit_status", None) or code
@@ -536,6 +548,11 @@ def build_parser(prog=None):
                      help="write a figure (PNG): the closed-loop figure if the angles "
                           "and references are recorded, else every recorded output "
                           "against time")
+    run.add_argument("--real-time", nargs="?", const=1.0, type=_positive,
+                     metavar="FACTOR",
+                     help="pace every communication point to the wall clock, FACTOR "
+                          "times as fast (default 1); the overruns (count, worst, "
+                          "when) go to the metadata JSON and stderr")
     run.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     run.set_defaults(run=cmd_run)
 

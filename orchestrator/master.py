@@ -58,6 +58,7 @@ import numpy as np
 
 from . import pool
 from .algorithm.fixed_step import FixedStep
+from .algorithm.real_time import RealTime
 from .dependencies import (AlgebraicLoopError, _output_dependencies,  # noqa: F401
                            algebraic_loops, exchange_order, exchange_plan)
 from .errors import MasterError
@@ -87,6 +88,8 @@ class RunResult:
     #: the rows recorded in all (``rows`` holds the first of them when the Master
     #: keeps only ``keep_bytes`` of rows; every one went to its sinks)
     n_rows: int | None = None
+    #: paced in real time: the pacer's report (overruns, worst, when), else None
+    real_time: dict | None = None
 
 
 _running = weakref.WeakSet()         # the Masters in a run, for stop_on_signals
@@ -147,8 +150,12 @@ class Master(FixedStep):
     defer_sets = True
 
     def __init__(self, system: System, progress=None, compiled_loop=True, sinks=(),
-                 keep_bytes=None, reuse=True):
+                 keep_bytes=None, reuse=True, real_time=None):
         self.system = system
+        #: a real-time factor: every point paced to the wall clock (None: as fast
+        #: as it goes)
+        self.real_time = real_time
+        self.pacer = None
         #: take instances from, and give them back to, orchestrator.pool (as
         #: ``pool.policy`` says); False: fresh instances, freed after the run
         self.reuse = reuse
@@ -176,6 +183,8 @@ class Master(FixedStep):
             order = self.order = self._order()
             self._plan()
             self._initialize()
+            if self.real_time is not None:
+                self.pacer = RealTime(self.real_time, self.time)
             self._loop()
             clean = self.stop_requested is None
         except FMUError as e:
@@ -198,16 +207,17 @@ class Master(FixedStep):
                     slave.free()
                 else:
                     pool.give(slave, clean)
+        paced = None if self.pacer is None else self.pacer.report()
         if self.recorder is None:
             return RunResult(None, error, order, wallclock.perf_counter() - started,
-                             terminated, 0)
+                             terminated, 0, paced)
         try:            # the rows of the last chunk, however the run ended
             self.recorder.flush()
         except OutputError as e:
             error = error or e
         return RunResult(self.recorder.result(), error, order,
                          wallclock.perf_counter() - started, terminated,
-                         self.recorder.count)
+                         self.recorder.count, paced)
 
     # -- setup -------------------------------------------------------------------
 

@@ -4,4 +4,9 @@ components, laid out the bus and initialized them.
 
 - :mod:`.fixed_step`: Jacobi and Gauss-Seidel on a fixed base grid with step
   multiples; its compiled loop (csrc/stepper.c) is the fast path.
+- :mod:`.real_time`: pacing of the communication points to the wall clock
+  (``run --real-time [FACTOR]``), with the lateness of each point.
+
+Algebraic loops are solved within an instant by :mod:`orchestrator.loops`, an
+operation each algorithm runs after its exchange.
 """

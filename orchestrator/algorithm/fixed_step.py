@@ -10,6 +10,7 @@
 - A component with step multiple m steps every m base steps over m H, from t_k with
   k a multiple of m; its inputs are set only at its own communication points (held in
   between) and its outputs change only when it steps.
+- Paced in real time (:mod:`.real_time`), every point waits for the wall clock.
 - Each base step runs a list of prepared calls (:mod:`orchestrator.exchange`)
   compiled once per pattern of due components, without the gets and sets that would
   move the very same values again. The compiled loop (csrc/stepper.c) runs those
@@ -131,6 +132,8 @@ class FixedStep:
         first, advance = self._schedules()
         library = stepper.library() if self.compiled_loop else None
         chain = self._compiled_chain(first, advance) if library else None
+        if self.pacer is not None:      # the wall clock starts with the first step
+            self.pacer.start()
         if chain is None:
             self.loop_used = "python"
             self._loop_python(first, advance)
@@ -163,6 +166,8 @@ class FixedStep:
                 sample(self.time)
             if progress and ((k + 1) % every == 0 or k + 1 == grid.n_steps):
                 progress(k + 1, grid.n_steps)
+            if self.pacer is not None:
+                self.pacer.pace(self.time, self._stopping)
             current = advance(current)
 
     def _finish_terminated_step(self, k, rest, request):
@@ -270,11 +275,19 @@ class FixedStep:
                     slave.check(0, "an FMI call")
             if self.progress:
                 self.progress(k.value, n)
+            if self.pacer is not None:
+                self.pacer.pace(self.time, self._stopping)
+
+    def _stopping(self):
+        return self.stop_requested is not None
 
     def _chunk_end(self, k):
         """Where the C loop's call from base step ``k`` ends: at the next progress
         point, or the last, or before it records more rows than the buffer has
-        room for (the room-th next multiple of the recording interval)."""
+        room for (the room-th next multiple of the recording interval); paced in
+        real time, one step."""
+        if self.pacer is not None:
+            return k + 1
         every, n = self.system.record_interval, self.grid.n_steps
         return min(n, (k // self.progress_every + 1) * self.progress_every,
                    (k // every + self.recorder.room) * every)
