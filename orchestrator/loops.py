@@ -90,13 +90,19 @@ class LoopSolver:
         #: counts over the run: instants solved, residual evaluations, Newton
         #: iterations, fixed-point iterations
         self.stats = dict.fromkeys(("solves", "evaluations", "newton", "fixed_point"), 0)
+        self.best = None        # (max |r|, x, r) of the smallest residual this instant
 
     def residual(self, x):
-        """r(x) = g(x) - x, the FMUs left at x."""
+        """r(x) = g(x) - x, the FMUs left at x; the smallest finite one of this
+        instant is kept (``best``)."""
         self.bus[self.tear_slots] = x
         self.walk()
         self.stats["evaluations"] += 1
-        return self.factors * self.bus[self.source_slots] + self.offsets - x
+        r = self.factors * self.bus[self.source_slots] + self.offsets - x
+        norm = float(np.max(np.abs(r))) if len(r) else 0.0
+        if np.isfinite(norm) and (self.best is None or norm < self.best[0]):
+            self.best = (norm, x.copy(), r.copy())
+        return r
 
     def converged(self, r, x):
         return bool(np.all(np.abs(r) <= self.tolerance * np.maximum(1.0, np.abs(x))))
@@ -124,20 +130,22 @@ class LoopSolver:
 
     def solve(self, k=None):
         self.stats["solves"] += 1
+        self.best = None
         x = self.bus[self.tear_slots].copy()
         r = self.residual(x)
         x, r, done = self._newton(x, r)
         if not done:            # damped fixed point towards the root, then Newton again
-            x, r, done = self._fixed_point(x, r)
-            if not done:
+            x, r, done = self._fixed_point(*self.best[1:] if self.best else (x, r))
+            if not done and self.best is not None:
+                x, r = self.best[1], self.residual(self.best[1])
                 x, r, done = self._newton(x, r)
         if not done:
-            worst = float(np.max(np.abs(r)))
+            smallest = "nan" if self.best is None else f"{self.best[0]:.3g}"
             raise MasterError(
                 f"{self.where}: algebraic loop {self.loop.text} not solved at "
-                f"t={self.clock(k):.9g} s: residual {worst:.3g} (Newton, damped fixed "
-                f"point, Newton again, at most {self.iterations} iterations each; "
-                f"loop_tolerance {self.tolerance:g})")
+                f"t={self.clock(k):.9g} s: smallest residual {smallest} (Newton, "
+                f"damped fixed point, Newton again, at most {self.iterations} "
+                f"iterations each; loop_tolerance {self.tolerance:g})")
 
     def _newton(self, x, r):
         """(x, r, converged) after Newton from x; the FMUs at the x returned."""
@@ -172,6 +180,8 @@ class LoopSolver:
             self.stats["fixed_point"] += 1
             x = x + 0.5 * r
             r = self.residual(x)
+            if not np.all(np.isfinite(r)):      # diverged: nothing more to learn
+                break
         return x, r, self.converged(r, x)
 
 

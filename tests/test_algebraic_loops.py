@@ -106,6 +106,31 @@ def test_a_linear_loop_is_solved_to_1e_12(loop_fmus, kind, algorithm):
     assert solver.loop.text == "a.y -> b.u -> b.y -> a.u -> a.y"
 
 
+def test_a_loop_of_three_with_a_reader_outside_it(loop_fmus):
+    """a -> b -> c -> a (gains 2, -0.5, 1.5, offsets 1, 0, -2; a with 2 t) and d
+    reading c outside the loop (y = 3 u): one tear; x = a.u solves x = 1.5 (-0.5
+    (2 x + 1 + 2 t)) - 2, so x = (-2.75 - 1.5 t) / 2.5, and d.y = 3 c.y = 3 x at
+    every row (measured errors 2.2e-16 and 8.9e-16)."""
+    fmu = loop_fmus["fd"]
+    system = System(
+        name="three", source="<test>",
+        components={"a": Component("a", fmu, {"k": 2.0, "c": 1.0, "s": 2.0}),
+                    "b": Component("b", fmu, {"k": -0.5}),
+                    "c": Component("c", fmu, {"k": 1.5, "c": -2.0}),
+                    "d": Component("d", fmu, {"k": 3.0})},
+        connections=[Connection("a", "y", "b", "u"), Connection("b", "y", "c", "u"),
+                     Connection("c", "y", "a", "u"), Connection("c", "y", "d", "u")],
+        experiment=Experiment(stop_time=0.1, step=0.01, algebraic_loops="solve",
+                              loop_tolerance=1e-13))
+    master = Master(system)
+    r = master.run()
+    assert r.error is None, r.error
+    x = (-2.75 - 1.5 * r.rows["time"]) / 2.5
+    assert [len(loop.tears) for loop in master.loops] == [1]
+    assert np.max(np.abs(r.rows["c.y"] - x)) <= 1e-12
+    assert np.max(np.abs(r.rows["d.y"] - 3 * x)) <= 1e-12
+
+
 #: a: y = 0.5 u^2 + 0.32 + 0.32 t; b: y = u. x = a.u solves x = 0.5 x^2 + 0.32 (1 + t)
 NONLINEAR = dict(a_values={"a": 0.5, "k": 0.0, "c": 0.32, "s": 0.32}, b_values={})
 
@@ -185,7 +210,8 @@ def test_a_loop_with_no_solution_stops_the_run_naming_it(loop_fmus, tmp_path):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1, p.stderr
     assert lines[0].startswith(f"error: {scenario}: algebraic loop a.y -> b.u -> b.y "
-                               "-> a.u -> a.y not solved at t=0.06 s: residual ")
+                               "-> a.u -> a.y not solved at t=0.06 s: smallest "
+                               "residual 0.01 (")      # min of x^2 - x + 0.26: 0.01
     assert lines[0].endswith("(Newton, damped fixed point, Newton again, at most 50 "
                              "iterations each; loop_tolerance 1e-10)")
     rows = read_csv(str(out))
