@@ -2,8 +2,6 @@
 orchestrator/loops.py) on two feedthrough C FMUs of our own (tests/fmus/c/loops.c:
 y = a u^2 + k u + c + s t), each result against the loop's closed-form solution."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from fmpy.util import read_csv
