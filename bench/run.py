@@ -81,6 +81,16 @@ R  many runs in one process (orchestrator.pool): Case 2 over 0.05 s run 2000 tim
    of M (1 worker, in this process) with pool.policy "none" and with the default
    ("known"): throughput of each and their ratio. --quick: 400 reused and 150 fresh
    runs, 40 campaign runs.
+K  error-controlled steps (orchestrator/algorithm/step_control.py) against the fixed
+   grid at equal error, on the test suite's two masses with a spring and a damper
+   split over two C FMUs (tests/test_step_control.py, tests/fmus/c/masses.c), 10 s,
+   Jacobi: for each tolerance 1e-3 .. 1e-8 (to 1e-6 with --quick) the controlled
+   run's global error against the analytic solution, its accepted and rejected
+   steps and wall time; then the fixed grid with the same error (the fixed error is
+   first order in h: the step scaled from a 1000-step probe, rounded to whole
+   nanoseconds, run and its error reported), and the ratios controlled / fixed of
+   steps and of wall time (no target: the controlled run takes 3 macro steps and a
+   state save and restore per accepted step).
 """
 
 import argparse
@@ -99,7 +109,7 @@ REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 CIRCLE = REPO / "scenarios" / "vehicle" / "circle.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMNRSV"
+FIGURES = "ABCDEKMNRSV"
 RSS_RUNS = (100, 1000, 2000)       # R: RSS read after this many runs
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
@@ -534,6 +544,47 @@ def figure_c(s: Settings):
     return rows
 
 
+# -- K: step control against the fixed grid at equal error ----------------------------
+
+def figure_k(s: Settings):
+    sys.path.insert(0, str(REPO / "tests"))
+    import test_step_control as masses
+    from orchestrator.master import Master
+    from orchestrator.system import StepControl
+    from typed_fmus import C_SOURCES, compile_library, pack
+    out = s.tmp / "masses"
+    out.mkdir(exist_ok=True)
+    fmu = pack(out / "Mass.fmu", masses.model_description(),
+               compile_library(C_SOURCES / "masses.c", out, "Mass"), "Mass")
+
+    def timed_run(system):
+        started = time.perf_counter()
+        r = Master(system).run()
+        return r, time.perf_counter() - started
+
+    probe, _ = timed_run(masses.pair(fmu, step=masses.STOP / 1000))
+    probe_error = masses.error(probe.rows)
+    rows, details = [], []
+    for tolerance in (1e-3, 1e-4, 1e-5, 1e-6) + (() if s.quick else (1e-7, 1e-8)):
+        r, wall = timed_run(masses.pair(fmu, StepControl(tolerance, 1e-9, 1.0)))
+        error = masses.error(r.rows)
+        n = masses.fixed_grid_steps(1000 * probe_error / error)
+        fixed, fixed_wall = timed_run(masses.pair(fmu, step=masses.STOP / n))
+        d = dict(tolerance=tolerance, error=error, accepted=r.step_control["accepted"],
+                 rejected=r.step_control["rejected"], wall_s=wall, fixed_steps=n,
+                 fixed_error=masses.error(fixed.rows), fixed_wall_s=fixed_wall)
+        details.append(d)
+        note = (f"error {error:.2e} in {d['accepted']} steps ({d['rejected']} rejected, "
+                f"{wall:.2f} s); fixed {n} steps, error {d['fixed_error']:.2e}, "
+                f"{fixed_wall:.2f} s")
+        rows += [Row(f"K.{tolerance:g}.steps", f"step control tol {tolerance:g}: steps / "
+                     "fixed grid's at equal error", d["accepted"] / n, "x", note=note),
+                 Row(f"K.{tolerance:g}.wall", f"step control tol {tolerance:g}: wall / "
+                     "fixed grid's at equal error", wall / fixed_wall, "x")]
+    s.details["K"] = details
+    return rows
+
+
 # -- D: reproduce on 2 workers and on 1 --------------------------------------------------
 
 def figure_d(s: Settings):
@@ -960,7 +1011,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R,S)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,K,M,N,R,S,V)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -972,7 +1023,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R, S)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, K, M, N, R, S, V)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -985,7 +1036,7 @@ def main(argv=None):
         if path not in sys.path:
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
-               "M": figure_m, "N": figure_n, "R": figure_r, "S": figure_s,
+               "K": figure_k, "M": figure_m, "N": figure_n, "R": figure_r, "S": figure_s,
                "V": figure_v}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}

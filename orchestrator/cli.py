@@ -188,7 +188,8 @@ def _metadata(args, scenario, scenario_id, values, result):
                         "read after the exchange of that point",
             "error": None if result.error is None else str(result.error),
             "terminated": result.terminated,
-            "real_time": result.real_time}
+            "real_time": result.real_time,
+            "step_control": result.step_control}
 
 
 def cmd_run(args):

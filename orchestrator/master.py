@@ -59,6 +59,7 @@ import numpy as np
 from . import pool
 from .algorithm.fixed_step import FixedStep
 from .algorithm.real_time import RealTime
+from .algorithm.step_control import StepControl
 from .dependencies import (AlgebraicLoopError, _output_dependencies,  # noqa: F401
                            algebraic_loops, exchange_order, exchange_plan)
 from .errors import MasterError
@@ -90,6 +91,8 @@ class RunResult:
     n_rows: int | None = None
     #: paced in real time: the pacer's report (overruns, worst, when), else None
     real_time: dict | None = None
+    #: with step control: accepted and rejected steps, their sizes, else None
+    step_control: dict | None = None
 
 
 _running = weakref.WeakSet()         # the Masters in a run, for stop_on_signals
@@ -128,7 +131,7 @@ class stop_on_signals:
         return False
 
 
-class Master(FixedStep):
+class Master(FixedStep, StepControl):
     """Runs one System. A :class:`~orchestrator.recording.Recorder` passes the rows
     to ``sinks`` (e.g. a :class:`~orchestrator.recording.ResultFile`) a chunk at a
     time and keeps the first ``keep_bytes`` of them (None: every row) for
@@ -169,6 +172,7 @@ class Master(FixedStep):
         self.time = None
         self.stop_requested = None
         self.loops, self.torn, self.loop_ops = [], frozenset(), []
+        self.step_report = None
 
     def run(self) -> RunResult:
         """Load, initialize and step to the stop time. An FMU failure (or Ctrl-C)
@@ -185,7 +189,10 @@ class Master(FixedStep):
             self._initialize()
             if self.real_time is not None:
                 self.pacer = RealTime(self.real_time, self.time)
-            self._loop()
+            if self.system.experiment.step_control is not None:
+                self._loop_controlled()
+            else:
+                self._loop()
             clean = self.stop_requested is None
         except FMUError as e:
             if e.terminate_request:
@@ -210,14 +217,14 @@ class Master(FixedStep):
         paced = None if self.pacer is None else self.pacer.report()
         if self.recorder is None:
             return RunResult(None, error, order, wallclock.perf_counter() - started,
-                             terminated, 0, paced)
+                             terminated, 0, paced, self.step_report)
         try:            # the rows of the last chunk, however the run ended
             self.recorder.flush()
         except OutputError as e:
             error = error or e
         return RunResult(self.recorder.result(), error, order,
                          wallclock.perf_counter() - started, terminated,
-                         self.recorder.count, paced)
+                         self.recorder.count, paced, self.step_report)
 
     # -- setup -------------------------------------------------------------------
 

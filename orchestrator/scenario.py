@@ -16,6 +16,8 @@
     # algebraic_loops = "solve"        # or "refuse" (default): loops solved by Newton
     # loop_tolerance = 1e-10           # |residual| <= tol max(1, |value|)
     # loop_iterations = 50             # Newton's cap (and the fallback's)
+    # step_control = { tolerance = 1e-6, min_step = 1e-6, max_step = 0.1 }
+                                       # step doubling from step (FMU states needed)
     # fmus = "native"                  # FMU folder: "python" build/fmus (default),
                                        # "native" build/fmus-native (no Python needed)
     [components.plant]
@@ -67,8 +69,8 @@ from pathlib import Path
 import fmpy
 
 from .errors import ScenarioError  # noqa: F401  (re-exported: scenario.ScenarioError)
-from .system import (ALGORITHMS, LOOP_POLICIES, Component, Connection, Experiment, System,
-                     Variant)
+from .system import (ALGORITHMS, LOOP_POLICIES, Component, Connection, Experiment,
+                     StepControl, System, Variant)
 from .timegrid import StepGrid
 
 log = logging.getLogger("orchestrator")
@@ -417,7 +419,8 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
 
 #: [experiment] keys
 EXPERIMENT_KEYS = {"start_time", "stop_time", "step", "algorithm", "order", "feedthrough",
-                   "fmus", "algebraic_loops", "loop_tolerance", "loop_iterations"}
+                   "fmus", "algebraic_loops", "loop_tolerance", "loop_iterations",
+                   "step_control"}
 
 
 def _experiment(exp, where, fmu_dir):
@@ -445,11 +448,20 @@ def _experiment(exp, where, fmu_dir):
                                                "loop_tolerance")
     if "loop_iterations" in exp:
         experiment["loop_iterations"] = exp["loop_iterations"]
+    if "step_control" in exp:
+        control = _table(exp["step_control"], where, "step_control")
+        unknown = set(control) - {"tolerance", "min_step", "max_step"}
+        if unknown:
+            raise ScenarioError(f"{where} step_control: unknown keys {sorted(unknown)}")
+        experiment["step_control"] = StepControl(**{
+            key: _number(value, f"{where} step_control", key)
+            for key, value in control.items()})
     return times, experiment, fmu_dir
 
 
-def _check_loop_settings(exp, where):
-    """The algebraic-loop settings of an Experiment (orchestrator.loops)."""
+def _check_solver_settings(exp, where):
+    """The algebraic-loop (orchestrator.loops) and step-control
+    (orchestrator.algorithm.step_control) settings of an Experiment."""
     if exp.algebraic_loops not in LOOP_POLICIES:
         raise ScenarioError(f"{where} algebraic_loops must be one of "
                             f"{', '.join(map(repr, LOOP_POLICIES))}, not "
@@ -462,6 +474,13 @@ def _check_loop_settings(exp, where):
     if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 10**6:
         raise ScenarioError(f"{where} loop_iterations must be a whole number from 1 "
                             f"to 1000000, not {kind_of(n)}")
+    control = exp.step_control
+    if control is not None and not (
+            control.tolerance > 0 and 0 < control.min_step <= control.max_step):
+        raise ScenarioError(f"{where} step_control needs tolerance > 0 and 0 < "
+                            f"min_step <= max_step (tolerance={control.tolerance!r}, "
+                            f"min_step={control.min_step!r}, "
+                            f"max_step={control.max_step!r})")
 
 
 def check_variants(system):
@@ -929,7 +948,7 @@ def check(system: System, descriptions=None):
         raise ScenarioError(f"{where} algorithm {exp.algorithm!r} is not one "
                             f"of {', '.join(ALGORITHMS)}")
     _bool(exp.feedthrough, where, "feedthrough")
-    _check_loop_settings(exp, where)
+    _check_solver_settings(exp, where)
     if not exp.step > 0 or not exp.stop_time > exp.start_time:
         raise ScenarioError(f"{where} needs step > 0 and stop_time > "
                             f"start_time (step={exp.step!r}, start_time="

@@ -30,7 +30,7 @@ from lxml import etree
 from .archive import ArchiveError, inside, private_folder, safe_extract
 from .leftovers import folder_prefix
 from .scenario import ScenarioError, check, check_variants, finite
-from .system import Component, Connection, Experiment, System, Variant
+from .system import Component, Connection, Experiment, StepControl, System, Variant
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -488,8 +488,8 @@ def load(path, step=None) -> System:
 
 
 def _loop_attributes(exp):
-    """Our m:Master's attributes of the algebraic-loop settings that differ from the
-    defaults."""
+    """Our m:Master's attributes of the algebraic-loop and step-control settings
+    that differ from the defaults."""
     attributes = {}
     if exp.algebraic_loops != Experiment.algebraic_loops:
         attributes["algebraicLoops"] = exp.algebraic_loops
@@ -497,6 +497,12 @@ def _loop_attributes(exp):
         attributes["loopTolerance"] = repr(exp.loop_tolerance)
     if exp.loop_iterations != Experiment.loop_iterations:
         attributes["loopIterations"] = str(exp.loop_iterations)
+    if exp.step_control is not None:
+        c, default = exp.step_control, StepControl()
+        attributes["stepTolerance"] = repr(c.tolerance)
+        for key, field in (("minStep", "min_step"), ("maxStep", "max_step")):
+            if getattr(c, field) != getattr(default, field):
+                attributes[key] = repr(getattr(c, field))
     return attributes
 
 
@@ -512,6 +518,11 @@ def _loop_settings(master, where):
     if master.get("loopIterations") is not None:
         settings["loop_iterations"] = _integer(master.get("loopIterations"), where,
                                                "loopIterations")
+    if master.get("stepTolerance") is not None:
+        settings["step_control"] = StepControl(**{
+            field: _real(master.get(key), where, key) for key, field in (
+                ("stepTolerance", "tolerance"), ("minStep", "min_step"),
+                ("maxStep", "max_step")) if master.get(key) is not None})
     return settings
 
 

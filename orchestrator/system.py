@@ -5,6 +5,7 @@ A plain data model, free of any file format: the TOML scenario loader
 (:mod:`orchestrator.master`) takes it.
 """
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -56,6 +57,19 @@ class Experiment:
     algebraic_loops: str = "refuse"
     loop_tolerance: float = 1e-10
     loop_iterations: int = 50
+    # error-controlled communication steps (orchestrator.algorithm.step_control):
+    # a StepControl, or None for the fixed grid
+    step_control: "StepControl | None" = None
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """Step doubling: a step is accepted when one step and two half steps give
+    connected outputs within ``tolerance`` (scaled by max(1, |value|)); the step
+    then adapts within [min_step, max_step], starting at the experiment's step."""
+    tolerance: float = 1e-6
+    min_step: float = 1e-9
+    max_step: float = math.inf
 
 
 @dataclass(frozen=True)

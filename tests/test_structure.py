@@ -11,7 +11,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 ENGINE = ("system", "scenario", "ssp", "master", "slave", "recording", "stepper",
           "archive", "container", "api", "timegrid", "cli", "errors", "exchange",
-          "dependencies", "algorithm.fixed_step", "algorithm.real_time", "loops")
+          "dependencies", "algorithm.fixed_step", "algorithm.real_time",
+          "algorithm.step_control", "loops")
 
 
 def test_engine_imports_no_study_code():
