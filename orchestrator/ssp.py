@@ -39,7 +39,7 @@ from lxml import etree
 from .archive import ArchiveError, inside, private_folder, safe_extract
 from .leftovers import folder_prefix
 from .scenario import ScenarioError, check, check_variants, finite
-from .system import Component, Connection, Experiment, System, Variant
+from .system import Component, Connection, Experiment, StepControl, System, Variant
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -363,6 +363,8 @@ def _export_master(default, system, out):
         etree.SubElement(master, _q("m", "Record"), variable=item)
     if system.record_interval != 1:
         master.set("recordInterval", str(system.record_interval))
+    for key, value in _loop_attributes(exp).items():
+        master.set(key, value)
     tables = {}
     for table in system.inputs:
         resource = f"resources/inputs/{table.component}.csv"
@@ -634,6 +636,45 @@ def load(path, step=None) -> System:
         raise
 
 
+def _loop_attributes(exp):
+    """Our m:Master's attributes of the algebraic-loop and step-control settings
+    that differ from the defaults."""
+    attributes = {}
+    if exp.algebraic_loops != Experiment.algebraic_loops:
+        attributes["algebraicLoops"] = exp.algebraic_loops
+    if exp.loop_tolerance != Experiment.loop_tolerance:
+        attributes["loopTolerance"] = repr(exp.loop_tolerance)
+    if exp.loop_iterations != Experiment.loop_iterations:
+        attributes["loopIterations"] = str(exp.loop_iterations)
+    if exp.step_control is not None:
+        c, default = exp.step_control, StepControl()
+        attributes["stepTolerance"] = repr(c.tolerance)
+        for key, field in (("minStep", "min_step"), ("maxStep", "max_step")):
+            if getattr(c, field) != getattr(default, field):
+                attributes[key] = repr(getattr(c, field))
+    return attributes
+
+
+def _loop_settings(master, where):
+    """The algebraic-loop settings of our m:Master annotation (Experiment fields;
+    scenario.check tests their values)."""
+    settings = {}
+    if master.get("algebraicLoops") is not None:
+        settings["algebraic_loops"] = master.get("algebraicLoops")
+    if master.get("loopTolerance") is not None:
+        settings["loop_tolerance"] = _real(master.get("loopTolerance"), where,
+                                           "loopTolerance")
+    if master.get("loopIterations") is not None:
+        settings["loop_iterations"] = _integer(master.get("loopIterations"), where,
+                                               "loopIterations")
+    if master.get("stepTolerance") is not None:
+        settings["step_control"] = StepControl(**{
+            field: _real(master.get(key), where, key) for key, field in (
+                ("stepTolerance", "tolerance"), ("minStep", "min_step"),
+                ("maxStep", "max_step")) if master.get(key) is not None})
+    return settings
+
+
 def _load(folder, data, source, stem, step, workspace) -> System:
     named = f"{source}: SystemStructure.ssd" if workspace is not None else source
     root = _parse(data, source, named)
@@ -671,7 +712,7 @@ def _load(folder, data, source, stem, step, workspace) -> System:
     system = System(name=root.get("name") or stem, components=components,
                     connections=connections,
                     experiment=Experiment(start, stop, ours.step, ours.algorithm,
-                                          ours.order, ours.feedthrough),
+                                          ours.order, ours.feedthrough, **ours.loops),
                     record=ours.record, source=source, variants=ours.variants,
                     inputs=tuple(ours.inputs), workspace=workspace,
                     record_interval=ours.interval)
@@ -750,6 +791,7 @@ class _Master:
     record: tuple | None = None
     inputs: list = field(default_factory=list)
     variants: dict = field(default_factory=dict)
+    loops: dict = field(default_factory=dict)     # the loop and step-control settings
 
 
 def _load_master(master, source, folder, components, step):
@@ -762,6 +804,7 @@ def _load_master(master, source, folder, components, step):
     ours.algorithm = master.get("algorithm", ours.algorithm)
     ours.feedthrough = _boolean(master.get("feedthrough", "true"), where, "feedthrough")
     ours.interval = _integer(master.get("recordInterval", "1"), where, "recordInterval")
+    ours.loops = _loop_settings(master, where)
     for m in master.findall("m:Component", NS):
         if m.get("name") not in components:
             raise ScenarioError(f"{where}: m:Component names no component: "
