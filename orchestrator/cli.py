@@ -5,7 +5,8 @@
   it, and optionally a figure; a closed-loop result's metrics are printed, beside the
   paper's Tables 2 and 3 where the run covers the paper's windows.
 - the front ends in :data:`FRONT_ENDS` add their own sub-commands (the quadrotor
-  study's ``reference``, ``compare``, ``reproduce`` and ``campaign``: ``studies.commands``)
+  study's ``reference``, ``compare``, ``reproduce`` and ``campaign``: ``studies.commands``;
+  ``tune``: ``studies.tune_command``)
   and what ``run`` prints and draws of a result. They are imported when the command
   line is built, never by the engine's modules.
 - ``describe FILE`` prints an FMU's ports and parameters, or a scenario's components,
@@ -31,7 +32,7 @@ from .recording import ResultFile
 #: Modules that add sub-commands to this command line (``add_commands(sub)``) and may
 #: report a result of ``run`` (``report_run(...)``): imported by :func:`build_parser`
 #: and by ``run``, so the engine's modules never import a study.
-FRONT_ENDS = ("studies.commands",)
+FRONT_ENDS = ("studies.commands", "studies.tune_command")
 
 
 def front_ends():
@@ -508,6 +509,15 @@ def build_parser(prog=None):
     def with_common(*a, **k):
         return add_parser(*a, parents=[common], **k)
     sub.add_parser = with_common
+    _add_run(sub)
+    _add_inspection(sub)
+    for module in front_ends():
+        module.add_commands(sub)
+    return parser
+
+
+def _add_run(sub):
+    """The ``run`` sub-command."""
     run = sub.add_parser("run", help="co-simulate a scenario file or an SSP",
                          description="Co-simulate a scenario (.toml) or an SSP (.ssp, or "
                                      "a SystemStructure.ssd in its folder) with the "
@@ -539,6 +549,9 @@ def build_parser(prog=None):
     run.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     run.set_defaults(run=cmd_run)
 
+
+def _add_inspection(sub):
+    """``export-ssp``, ``describe`` and ``doc``."""
     export = sub.add_parser("export-ssp", help="write a scenario as an SSP archive",
                             description="Write SystemStructure.ssd (validated against the "
                                         "SSP 1.0 schema) and the FMUs as an .ssp file.")
@@ -571,9 +584,6 @@ def build_parser(prog=None):
     doc.add_argument("--no-open", action="store_true",
                      help="write the file only, do not open a browser")
     doc.set_defaults(run=cmd_doc)
-    for module in front_ends():
-        module.add_commands(sub)
-    return parser
 
 
 class _Terminated(BaseException):

@@ -290,22 +290,11 @@ KEYS = {"scenario", "variants", "metrics", "samples", "seed", "time_limit", "exp
 def load_campaign(path, fmu_dir=None):
     """Read and check a campaign file against its scenario and FMUs (CampaignError,
     one line, for any mistake): nothing is run."""
-    from orchestrator.api import apply_overrides
-    from orchestrator.scenario import DEFAULT_FMU_DIR, _model_description, load
+    from orchestrator.scenario import DEFAULT_FMU_DIR, load
 
     path = Path(path)
     where = f"{path}:"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CampaignError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise CampaignError(f"{path}: cannot read it: {getattr(e, 'strerror', None) or e}") \
-            from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise CampaignError(f"{path}: not valid TOML: {e}") from None
+    text, data = _read(path)
     unknown = sorted(set(data) - KEYS)
     if unknown:
         raise CampaignError(f"{where} unknown key {unknown[0]!r} (known: "
@@ -318,7 +307,34 @@ def load_campaign(path, fmu_dir=None):
         system = load(scenario, fmu_dir)
     except ScenarioError as e:
         raise CampaignError(f"{where} scenario: {e}") from None
+    samples, seed, time_limit, metrics, experiment = _settings(data, where)
+    variants = _variants(data, system, scenario, where)
+    grid, random = _ranges(data, where)
+    campaign = Campaign(path, text, scenario, fmu_dir, variants, grid, random, samples,
+                        seed, tuple(metrics), dict(experiment), time_limit)
+    for label, variant in variants.items():
+        _check_variant(campaign, system.with_variant(variant) if variant else system,
+                       label, variant, where)
+    return campaign
 
+
+def _read(path):
+    """(text, TOML data) of a campaign file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CampaignError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise CampaignError(f"{path}: cannot read it: {getattr(e, 'strerror', None) or e}") \
+            from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise CampaignError(f"{path}: not valid TOML: {e}") from None
+
+
+def _settings(data, where):
+    """samples, seed, time_limit, metrics and [experiment] of a campaign file."""
     def integer(key, default, low):
         value = data.get(key, default)
         if not isinstance(value, int) or isinstance(value, bool) or value < low:
@@ -342,7 +358,11 @@ def load_campaign(path, fmu_dir=None):
     for k, v in experiment.items():
         if not (_number(v) and v > 0):
             raise CampaignError(f"{where} [experiment] {k} must be a positive number")
+    return samples, seed, time_limit, metrics, experiment
 
+
+def _variants(data, system, scenario, where):
+    """{label: the scenario's variant name, or None for the scenario as written}."""
     labels = data.get("variants", [BASE])
     if not (isinstance(labels, list) and labels and all(isinstance(x, str) for x in labels)):
         raise CampaignError(f"{where} variants must be a non-empty list of names")
@@ -361,7 +381,11 @@ def load_campaign(path, fmu_dir=None):
                 f"variants: {', '.join(system.variants) or 'none'}; {BASE!r} or the name "
                 f"of one of its own FMUs, {', '.join(sorted(own))}, is the scenario as "
                 f"written)")
+    return variants
 
+
+def _ranges(data, where):
+    """({name: grid}, {name: Distribution}) of the [grid] and [random] tables."""
     grid_table, random_table = data.get("grid", {}), data.get("random", {})
     for key, table in (("grid", grid_table), ("random", random_table)):
         if not isinstance(table, dict):
@@ -374,58 +398,63 @@ def load_campaign(path, fmu_dir=None):
     both = set(grid) & set(random)
     if both:
         raise CampaignError(f"{where} {sorted(both)[0]} is both in [grid] and [random]")
+    return grid, random
 
-    campaign = Campaign(path, text, scenario, fmu_dir, variants, grid, random, samples,
-                        seed, tuple(metrics), dict(experiment), time_limit)
-    # every varied name against every variant's FMUs, with its value there, before
-    # anything runs
-    for label, variant in variants.items():
-        system_v = system.with_variant(variant) if variant else system
-        nominal = campaign.nominal[label] = {}
-        for name in campaign.parameters:
-            section = "grid" if name in grid else "random"
-            at = f"{where} [{section}] {name}:"
-            comp, dot, var = name.partition(".")
-            if not dot or comp not in system_v.components:
-                raise CampaignError(f"{at} no component {comp!r} in {scenario.name} "
-                                    f"(components: {', '.join(system_v.components)})")
-            c = system_v.components[comp]
-            md = _model_description(c.fmu, at)
-            v = next((x for x in md.modelVariables if x.name == var), None)
-            if v is None:
-                raise CampaignError(f"{at} unknown parameter: {c.fmu.name} (component "
-                                    f"{comp}" + (f", variant {label}" if variant else "")
-                                    + f") has no variable {var!r}")
-            value = c.values.get(var, v.start)
-            if isinstance(value, str) and var not in c.values:   # FMPy's start text
-                value = {"Real": float, "Integer": int, "Enumeration": int}.get(
-                    v.type, str)(value)
-            nominal[name] = value
-            relative = grid[name][1] if name in grid else random[name].relative
-            if relative and not (_number(value) and value != 0):
-                raise CampaignError(f"{at} a relative range on {comp}.{var} = "
-                                    f"{value!r} (the scenario's value): relative to zero "
-                                    f"is zero; give absolute values")
-        # every value a run may set, as the runs set it: each grid value (a linear
-        # or log grid lies between its ends), the bounds of a bounded distribution,
-        # one draw of a normal one
-        checks = [("grid", n, campaign._value(label, n, x, r)) for n, (xs, r)
-                  in grid.items() for x in ((xs[0], xs[-1]) if isinstance(xs, Spaced)
-                                            else xs)]
-        checks += [("random", n, campaign._value(label, n, x, d.relative))
-                   for n, d in random.items() for x in _extremes(d, seed, n)]
-        for section, name, value in checks:
-            try:
-                apply_overrides(system_v, values={name: value})
-            except ScenarioError as e:
-                why = str(e).split(f"--set {name}: ", 1)[-1]
-                raise CampaignError(f"{where} [{section}] {name}: {why}"
-                                    + (f" (variant {label})" if variant else "")) from None
+
+def _check_variant(campaign, system_v, label, variant, where):
+    """Every varied name against the variant's FMUs, its nominal value noted, and
+    every value a run may set, as the runs set it (each grid value: a linear or log
+    grid lies between its ends; the bounds of a bounded distribution, one draw of a
+    normal one), before anything runs."""
+    from orchestrator.api import apply_overrides
+    grid, random = campaign.grid, campaign.random
+    nominal = campaign.nominal[label] = {}
+    for name in campaign.parameters:
+        section = "grid" if name in grid else "random"
+        relative = grid[name][1] if name in grid else random[name].relative
+        nominal[name] = _nominal(system_v, name, relative, label, variant,
+                                 f"{where} [{section}] {name}:", campaign.scenario.name)
+    checks = [("grid", n, campaign._value(label, n, x, r)) for n, (xs, r)
+              in grid.items() for x in ((xs[0], xs[-1]) if isinstance(xs, Spaced)
+                                        else xs)]
+    checks += [("random", n, campaign._value(label, n, x, d.relative))
+               for n, d in random.items() for x in _extremes(d, campaign.seed, n)]
+    for section, name, value in checks:
         try:
-            apply_overrides(system_v, **experiment)
+            apply_overrides(system_v, values={name: value})
         except ScenarioError as e:
-            raise CampaignError(f"{where} [experiment]: {e}") from None
-    return campaign
+            why = str(e).split(f"--set {name}: ", 1)[-1]
+            raise CampaignError(f"{where} [{section}] {name}: {why}"
+                                + (f" (variant {label})" if variant else "")) from None
+    try:
+        apply_overrides(system_v, **campaign.experiment)
+    except ScenarioError as e:
+        raise CampaignError(f"{where} [experiment]: {e}") from None
+
+
+def _nominal(system_v, name, relative, label, variant, at, scenario_name):
+    """The value the scenario (or the variant) gives ``name``, else the FMU's start."""
+    from orchestrator.scenario import _model_description
+    comp, dot, var = name.partition(".")
+    if not dot or comp not in system_v.components:
+        raise CampaignError(f"{at} no component {comp!r} in {scenario_name} "
+                            f"(components: {', '.join(system_v.components)})")
+    c = system_v.components[comp]
+    md = _model_description(c.fmu, at)
+    v = next((x for x in md.modelVariables if x.name == var), None)
+    if v is None:
+        raise CampaignError(f"{at} unknown parameter: {c.fmu.name} (component "
+                            f"{comp}" + (f", variant {label}" if variant else "")
+                            + f") has no variable {var!r}")
+    value = c.values.get(var, v.start)
+    if isinstance(value, str) and var not in c.values:   # FMPy's start text
+        value = {"Real": float, "Integer": int, "Enumeration": int}.get(
+            v.type, str)(value)
+    if relative and not (_number(value) and value != 0):
+        raise CampaignError(f"{at} a relative range on {comp}.{var} = "
+                            f"{value!r} (the scenario's value): relative to zero "
+                            f"is zero; give absolute values")
+    return value
 
 
 def _extremes(dist, seed, name):
@@ -453,7 +482,9 @@ def execute(task):
     """Run one campaign run here and return its row: never raises, a failure is a row
     with status and error (also what each Dask worker executes)."""
     index, scenario, fmu_dir, label, variant, values, experiment, metrics, time_limit, \
-        traces = task
+        traces = task[:10]
+    # an 11th item: the run's measure(rows) -> {name: value} (studies.tune's cost)
+    measure = task[10] if len(task) > 10 else _metrics
     started = time.perf_counter()
     row = {"index": index, "variant": label, **{k: v for k, v in values.items()},
            **{m: math.nan for m in metrics}, "status": "ok", "error": None,
@@ -489,7 +520,7 @@ def execute(task):
                 row["error"] = f"{bad[0]} is not finite from t=" \
                     f"{rows['time'][~np.isfinite(rows[bad[0]])][0]:.9g} s"
             else:
-                m = _metrics(unqualified(rows))
+                m = measure(unqualified(rows))
                 for name in metrics:
                     row[name] = math.nan if m.get(name) is None else m[name]
     except Exception as e:  # noqa: BLE001 - a run's failure is data, never the end
@@ -726,12 +757,11 @@ def _batches(items, size):
 
 
 def _on_dask(campaign, todo, trace_dir, results, progress, scheduler, workers, announce):
-    from .dask_runs import BatchRunner, NoWorkers
-    from .study import _announce_dashboard
+    from .dask_runs import BatchRunner, NoWorkers, announce_dashboard
     variants = [v or None for v in sorted({v or "" for v in campaign.variants.values()})]
 
     def start(client):          # imports and the scenario on every worker, first
-        _announce_dashboard(client, announce)
+        announce_dashboard(client, announce)
         try:
             client.run(warm, str(campaign.scenario), str(campaign.fmu_dir), variants)
         except Exception as e:  # noqa: BLE001 - a worker without our code or files

@@ -39,6 +39,25 @@ IN_FLIGHT_PER_THREAD = 20
 SUSPECT_DEATHS = 3
 
 
+def dashboard(client):
+    """The address of the cluster's Dask dashboard, or None if none is served."""
+    import importlib.util
+    link = client.dashboard_link if "dashboard" in (
+        client.scheduler_info().get("services") or {}) else None
+    if not link:
+        return None
+    if importlib.util.find_spec("bokeh") is None:
+        link += " (its pages need bokeh, which is not installed: pip install bokeh)"
+    return link
+
+
+def announce_dashboard(client, announce):
+    """``announce`` the cluster's dashboard address, if it serves one."""
+    link = dashboard(client)
+    if link and announce:
+        announce(f"Dask dashboard: {link}")
+
+
 class NoWorkers(RuntimeError):
     """The cluster had no worker for too long: ``lost`` unfinished runs were
     recorded lost, and no more were submitted."""

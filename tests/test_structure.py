@@ -32,7 +32,57 @@ def test_command_line_still_has_the_study_commands():
     from orchestrator.cli import build_parser
     parser = build_parser("prog")
     sub = next(a for a in parser._actions if a.dest == "command")
-    assert {"run", "describe", "reference", "compare", "reproduce"} <= set(sub.choices)
+    assert {"run", "describe", "reference", "compare", "reproduce", "tune"} <= \
+        set(sub.choices)
+
+
+def _imports(path, package):
+    """The modules of ``package`` that the file imports, at its top or inside a
+    function (``from .x import``, ``from package.x import``, ``import package.x``)."""
+    import ast
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 1 and node.module:
+                found.add(node.module.split(".")[0])
+            elif node.level == 1:
+                found.update(a.name for a in node.names)
+            elif node.module and node.module.startswith(package + "."):
+                found.add(node.module.split(".")[1])
+        elif isinstance(node, ast.Import):
+            found.update(a.name.split(".")[1] for a in node.names
+                         if a.name.startswith(package + "."))
+    return found
+
+
+def test_the_study_modules_import_no_circle():
+    """No module of studies/ imports, directly or through others (also inside a
+    function), one that imports it back: each concept depends one way."""
+    folder = ROOT / "studies"
+    graph = {p.stem: _imports(p, "studies") & {q.stem for q in folder.glob("*.py")}
+             for p in folder.glob("*.py")}
+    assert graph["campaign"] and "study" in graph     # the check sees the imports
+
+    def reach(start):
+        seen, todo = set(), [start]
+        while todo:
+            for nxt in graph[todo.pop()] - seen:
+                seen.add(nxt)
+                todo.append(nxt)
+        return seen
+    circles = sorted(m for m in graph if m in reach(m))
+    assert circles == []
+
+
+def test_functions_of_the_study_and_command_line_are_under_80_lines():
+    import ast
+    files = [ROOT / "orchestrator" / "cli.py"] + [
+        ROOT / "studies" / f"{m}.py" for m in ("campaign", "study", "tune", "tune_command",
+                                               "dask_runs", "paper_costs")]
+    long = [(f.name, n.name, n.end_lineno - n.lineno + 1) for f in files
+            for n in ast.walk(ast.parse(f.read_text()))
+            if isinstance(n, ast.FunctionDef) and n.end_lineno - n.lineno + 1 >= 80]
+    assert long == []
 
 
 def test_the_suites_subprocesses_import_this_checkout(tmp_path):
