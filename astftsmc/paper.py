@@ -89,14 +89,42 @@ ASTSMC_ROBUSTNESS = (ASTSMCGains(c_phi=5.0, c_theta=2.0, c_psi=1.0, rho1=0.8, om
                      (3.0, 2.0, 3.0))
 
 
-def astntsmc_settings(case: ClosedLoopCase):
-    """ASTNTSMC gains and alpha(0) for a case: the adaptation of the case's ASTFTSMC
-    (om1, l1, mu, Km, eta, eps, K1(0) as alpha(0)), p/q = 5/3 and beta from
-    :func:`astftsmc.baselines.astntsmc_beta` (same surface error rate at 0.1 rad)."""
+def astntsmc_rule_settings(case: ClosedLoopCase):
+    """The ASTNTSMC gains of the rule used before issue 24 (kept for reference,
+    docs/tuning.md): the adaptation of the case's ASTFTSMC (om1, l1, mu, Km, eta, eps,
+    K1(0) as alpha(0)), p/q = 5/3 and beta from
+    :func:`astftsmc.baselines.astntsmc_beta` (same surface error rate at 0.1 rad).
+    It scored 4 to 8 times the paper's ASTNTSMC MSE and EV: its boundary layer
+    mu = 0.05 is in units of s, which for the terminal surface is rad, so the
+    adaptation let alpha fall to Km with 0.02-0.04 rad of error left."""
     g = case.gains
     betas = [astntsmc_beta(g.lam, g.a, q) for q in (g.q_phi, g.q_theta, g.q_psi)]
     return (ASTNTSMCGains(*betas, p_over_q=5.0 / 3.0, om1=g.om1, l1=g.l1, mu=g.mu,
                           Km=g.Km, eta=g.eta, eps=g.eps), tuple(case.K1_0))
+
+
+#: ASTNTSMC's beta, mu, Km and eps per case, tuned by `tune` to the paper's own
+#: Table 2 and 3 rows of it (cost studies.paper_costs: max |ln(ours / paper)| over
+#: MSE and EV, 48 trials, seed 0; the commands are in docs/tuning.md); the rest is
+#: the rule's (:func:`astntsmc_rule_settings`). Measured ours / paper: Case 1 MSE
+#: 0.928, EV 1.094 (cost 0.0897); Case 2 MSE 0.992, EV 0.992 (cost 0.0080); the rule
+#: scored MSE 5.12, EV 3.99 (Case 1) and MSE 7.79, EV 7.88 (Case 2).
+ASTNTSMC_TUNED = {
+    "case1": dict(beta_phi=10.502987006204938, beta_theta=1.2522146313875242,
+                  beta_psi=2.9522660066589146, mu=0.013109579441555282,
+                  Km=0.5460121651977388, eps=0.5933154579622407),
+    "case2": dict(beta_phi=29.80233777786256, beta_theta=14.893086673700084,
+                  beta_psi=12.08135841842034, mu=0.0009670755270054537,
+                  Km=0.05663418901969513, eps=0.7514941208617097),
+}
+
+
+def astntsmc_settings(case: ClosedLoopCase):
+    """ASTNTSMC gains and alpha(0) for a case: the rule's
+    (:func:`astntsmc_rule_settings`) with the gains tuned to the paper's row of it
+    (:data:`ASTNTSMC_TUNED`) where the paper has one (Cases 1 and 2)."""
+    gains, alpha0 = astntsmc_rule_settings(case)
+    return gains._replace(**ASTNTSMC_TUNED.get(case.name, {})), alpha0
 
 
 def pid_settings(case: ClosedLoopCase):

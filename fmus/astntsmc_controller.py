@@ -5,10 +5,12 @@ not available.
 s = e + (1/beta) sig(ed)^(p/q), ed = x2 - x1d',
 U = N x2 + J Psi {x1d'' - beta (q/p) sig(ed)^(2 - p/q) - alpha sig(s)^(1/2) + nu},
 nu' = -2 eps alpha sign(s), alpha adapted by the law of K1 (eq. 10).
-Gains by a documented rule, not tuned against the proposed controller: beta gives
-the terminal surface the ASTFTSMC surface's error rate at 0.1 rad
-(astftsmc.baselines.astntsmc_beta), the adaptation is the case's ASTFTSMC one, and
-alpha(0) its K1(0). Defaults: the paper's Case 2. Outputs K1_* = alpha and
+Gains tuned to the paper's own rows of it, not against the proposed controller:
+beta, mu, Km and eps chosen by `tune` so that its MSE and EV match the paper's
+Table 2 and 3 rows (astftsmc.paper.ASTNTSMC_TUNED, docs/tuning.md); om1, l1, eta and
+alpha(0) = K1(0) are the case's ASTFTSMC ones. Defaults: the paper's Case 2 (before
+issue 24 the rule of astftsmc.baselines.astntsmc_beta, kept as
+astftsmc.paper.astntsmc_rule_settings). Outputs K1_* = alpha and
 K2_* = 2 eps alpha keep the controller port contract.
 """
 

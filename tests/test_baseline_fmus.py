@@ -260,12 +260,15 @@ def terminal_beta(lam, a, q, e0=0.1, pq=5.0 / 3.0):
     return ((lam * e0 ** (1.0 / a - 1.0) + q) * e0 ** (1.0 - 1.0 / pq)) ** pq
 
 
-#: ASTNTSMC defaults: Case 2's adaptation (om1, l1, mu, Km, eta, eps = 0.1, alpha(0)
-#: = Case 2's K1(0) = (3.5, 5, 5.5)), p/q = 5/3, beta by :func:`terminal_beta`.
-ASTNTSMC_DEFAULT = dict(**_per_axis("beta", [terminal_beta(_LAM, _A, q) for q in _Q]),
-                        p_over_q=5.0 / 3.0, om1=6.0, l1=2.0, mu=0.05, Km=0.8, eta=0.8,
-                        eps=0.1, alpha_phi0=3.5, alpha_theta0=5.0, alpha_psi0=5.5,
-                        **dict(zip(("Jxx", "Jyy", "Jzz"), J_PAPER)), internal_step=1e-4)
+#: ASTNTSMC defaults: Case 2's adaptation (om1, l1, eta, alpha(0) = Case 2's K1(0) =
+#: (3.5, 5, 5.5)), p/q = 5/3, and beta, mu, Km, eps as tuned to the paper's Table 3
+#: row (astftsmc.paper.ASTNTSMC_TUNED, issue 24; beta by :func:`terminal_beta` before).
+ASTNTSMC_DEFAULT = dict(beta_phi=29.80233777786256, beta_theta=14.893086673700084,
+                        beta_psi=12.08135841842034, p_over_q=5.0 / 3.0, om1=6.0, l1=2.0,
+                        mu=0.0009670755270054537, Km=0.05663418901969513, eta=0.8,
+                        eps=0.7514941208617097, alpha_phi0=3.5, alpha_theta0=5.0,
+                        alpha_psi0=5.5, **dict(zip(("Jxx", "Jyy", "Jzz"), J_PAPER)),
+                        internal_step=1e-4)
 
 #: PID defaults: Ka = w/2, Kr = 2 w, Ki = 0.2 w^2 with w = Case 2's q per axis.
 PID_DEFAULT = dict(**_per_axis("Ka", [w / 2 for w in _Q]),
