@@ -352,7 +352,9 @@ def controller_inputs(t):
 
 def check_no_sign_trap(model, P, u0):
     """The sign() arguments at t = 0 (s, and |s| - mu of eq. 10) are not near 0, so
-    the first direction of every state is not decided by a rounding error."""
+    the first direction of every state is not decided by a rounding error: at least
+    2e-3 from it, 1e9 times the comparison's TOL (the tuned ASTNTSMC defaults of
+    issue 24, mu = 9.7e-4, put theta's |s| - mu at 2.7e-3 here)."""
     if model == "CascadedPID":
         return
     x1, x2, xd, dxd, _ = _split(u0)
@@ -361,7 +363,7 @@ def check_no_sign_trap(model, P, u0):
         s = ed + _vec(P, "c") * (x1 - xd)
     else:
         s = (x1 - xd) + sig(ed, P["p_over_q"]) / _vec(P, "beta")
-    assert np.min(np.abs(s)) > 5e-3 and np.min(np.abs(np.abs(s) - P["mu"])) > 5e-3, s
+    assert np.min(np.abs(s)) > 2e-3 and np.min(np.abs(np.abs(s) - P["mu"])) > 2e-3, s
 
 
 T, H = 0.5, 1e-3
