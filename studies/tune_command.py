@@ -14,7 +14,8 @@ def _fail(message):
 
 
 def cmd_tune(args):
-    from .tune import TuneError, load_tuning, tune, write_results
+    from .campaign import CampaignError
+    from .tune import load_tuning, tune
     if args.budget < 1:
         return _fail(f"--budget {args.budget}: must be at least 1")
     if args.workers < 1:
@@ -27,7 +28,7 @@ def cmd_tune(args):
         study = tune(tuning, out, args.budget, args.seed, args.workers, args.scheduler,
                      args.resume, _progress(args.budget), announce=_say,
                      command=_command(args, out))
-    except TuneError as e:
+    except CampaignError as e:      # TuneError, or a --scheduler that cannot be reached
         return _fail(str(e))
     done = [t for t in study.trials if t.value is not None]
     if not done:
@@ -37,8 +38,7 @@ def cmd_tune(args):
           f"{best.number}): " + ", ".join(f"{k} = {v:.6g}" for k, v in best.params.items()))
     print(f"results in {out}: trials.parquet, best.toml ([variants.{tuning.label()}-tuned]),"
           f" history.png, importance.png")
-    failed = sum(1 for t in study.trials if t.value is None)
-    return 1 if failed == len(study.trials) else 0
+    return 0
 
 
 def _command(args, out):
@@ -65,7 +65,7 @@ def _progress(budget):
         what = f"cost {cost:.4g}" if row["status"] == "ok" and math.isfinite(cost) \
             else f"{row['status']}: {row.get('error')}"
         best = f", best {min(costs):.4g}" if costs else ""
-        _say(f"trial {row['index']} of {budget}: {what}{best}")
+        _say(f"trial {row['index'] + 1} of {budget}: {what}{best}")
     return show
 
 

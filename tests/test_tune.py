@@ -32,31 +32,42 @@ def toy_optimum():
     return line, toy_cost(*line)
 
 
-def test_tune_finds_the_toys_least_squares_line_on_dask_workers(tmp_path, fmu_dir):
+def test_tune_finds_the_toys_least_squares_line(tmp_path, fmu_dir):
+    """60 trials in this process (deterministic for the seed; 6 s of CPU)."""
     tuning = load_tuning(TOY, "plant", RANGES, "mse", fmu_dir)
-    study = tune(tuning, tmp_path / "toy", 40, seed=0, workers=2,
+    study = tune(tuning, tmp_path / "toy", 60, seed=0, workers=1,
                  announce=lambda text: None)
     (phi0, dphi0), least = toy_optimum()        # (0.1213, -0.0759), 2.05e-5
     best = study.best_trial
-    assert len(study.trials) == 40
-    assert {t.user_attrs["worker"] for t in study.trials} - {None}, "no worker named"
-    # the cost of every trial is the toy's MSE at its parameters (the plant is exact)
-    for t in study.trials[:5]:
-        assert t.value == pytest.approx(toy_cost(t.params["phi0"], t.params["dphi0"]),
-                                        rel=1e-9)
-    # measured with seed 0 on 2 workers: best cost 1.6 times the least, phi0 off
-    # by 0.009 and dphi0 by 0.006 (of a range of 0.4); bounds twice those
-    assert best.value < 3.0 * least
-    assert abs(best.params["phi0"] - phi0) < 0.02
-    assert abs(best.params["dphi0"] - dphi0) < 0.015
+    assert len(study.trials) == 60
+    # measured with seed 0: best cost 1.31 times the least, phi0 off by 0.0062 and
+    # dphi0 by 0.0020 (of ranges of 0.4); bounds about twice those
+    assert best.value < 2.0 * least
+    assert abs(best.params["phi0"] - phi0) < 0.015
+    assert abs(best.params["dphi0"] - dphi0) < 0.01
     table = pq.read_table(tmp_path / "toy" / "trials.parquet").to_pydict()
-    assert table["number"] == list(range(40)) and set(table["state"]) == {"COMPLETE"}
+    assert table["number"] == list(range(60)) and set(table["state"]) == {"COMPLETE"}
     assert min(table["cost"]) == best.value
     snippet = (tmp_path / "toy" / "best.toml").read_text()
     assert "[variants.QuadrotorAttitude-tuned]" in snippet
     assert f"phi0 = {best.params['phi0']!r}" in snippet
     for name in ("history.png", "importance.png"):
         assert (tmp_path / "toy" / name).stat().st_size > 10_000
+
+
+def test_trials_run_as_campaign_runs_on_dask_workers(tmp_path, fmu_dir):
+    """On a local cluster of 2 worker processes: every trial's cost is the toy's MSE
+    at its parameters (the plant is exact), computed on the workers."""
+    import os
+    tuning = load_tuning(TOY, "plant", RANGES, "mse", fmu_dir)
+    study = tune(tuning, tmp_path / "dask", 6, seed=0, workers=2,
+                 announce=lambda text: None)
+    assert len(study.trials) == 6
+    for t in study.trials:
+        assert t.value == pytest.approx(toy_cost(t.params["phi0"], t.params["dphi0"]),
+                                        rel=1e-9)
+    workers = {t.user_attrs["worker"] for t in study.trials}
+    assert None not in workers and f":{os.getpid()}" not in " ".join(workers)
 
 
 def test_resume_continues_the_study_without_repeating_a_trial(tmp_path, fmu_dir):
