@@ -45,8 +45,14 @@ C  master cost per communication step on a chain source -> gain -> gain -> gain
    run of ours first pays the one-off imports of the chain's FMUs for every tool (they
    share this process); then each tool runs ``repeats`` times interleaved, and the
    fastest repeat counts (the machine is shared; the JSON keeps every repeat).
-D  ``studies.study.reproduce(tmp, workers=2)`` wall time (target < 20 s) and its
+D  ``studies.study.reproduce(tmp, workers=2)`` wall time, both comparisons (19 runs;
+   target < 60 s, issue 24; 20 s for the 10 runs of comparison (a) before) and its
    speed-up over ``workers=1`` (target >= 1.8); ``--skip-d1`` skips the 1-worker run.
+T  the tune command (studies.tune.tune): trials per second on the toy of
+   scenarios/examples/tune_toy.toml (2 s at 10 ms per trial, TPE on 2 parameters),
+   40 trials (16 with --quick) with ``workers=1`` (in this process) and on a local
+   Dask cluster of 2 worker processes, in one run; the rate over the trials after the
+   first is told (cluster start and imports excluded); T.speedup = 2 workers / 1.
 M  a campaign (studies.campaign.run_campaign) of 200 runs of the robustness scenario
    over 0.1 s simulated each (initial phi0 drawn per run; 40 runs with --quick) with
    ``workers=1`` (what ``--workers 1`` does: the runs in this process) and on a local
@@ -99,7 +105,7 @@ REPO = HERE.parent
 CASE2 = REPO / "scenarios" / "case2.toml"
 CIRCLE = REPO / "scenarios" / "vehicle" / "circle.toml"
 DEFAULT_JSON = REPO / "results" / "bench" / "bench.json"
-FIGURES = "ABCDEMNRSV"
+FIGURES = "ABCDEMNRSTV"
 RSS_RUNS = (100, 1000, 2000)       # R: RSS read after this many runs
 MB = 1024 * 1024
 PYTHON_KERNELS = {f"{c}.kernel": "python"
@@ -553,8 +559,8 @@ def figure_d(s: Settings):
     s.details["D"] = walls
     w2, w1 = walls.get(2, {}), walls.get(1, {})
     what2 = "reproduce wall time, 2 workers"
-    rows.append(Row("D.w2", what2, w2["wall_s"], "s", ("<", 20)) if "wall_s" in w2
-                else na("D.w2", what2, "s", w2.get("error", "not run"), ("<", 20)))
+    rows.append(Row("D.w2", what2, w2["wall_s"], "s", ("<", 60)) if "wall_s" in w2
+                else na("D.w2", what2, "s", w2.get("error", "not run"), ("<", 60)))
     if "wall_s" in w1:
         rows.append(Row("D.w1", "reproduce wall time, 1 worker", w1["wall_s"], "s"))
     what = "reproduce speed-up, 2 workers / 1"
@@ -563,6 +569,44 @@ def figure_d(s: Settings):
     else:
         rows.append(na("D.speedup", what, "x", "skipped (--skip-d1)" if s.skip_d1
                        else w1.get("error", w2.get("error", "not run")), (">=", 1.8)))
+    return rows
+
+
+# -- T: tune trials per second, 1 and 2 workers ----------------------------------------
+
+def tune_rate(s: Settings, workers, trials):
+    """Trials per wall second from the first trial told to the last, and the whole
+    call's wall time."""
+    from studies.tune import load_tuning, tune
+    tuning = load_tuning(REPO / "scenarios" / "examples" / "tune_toy.toml", "plant",
+                         "phi0=-0.2:0.2,dphi0=-0.2:0.2", "mse")
+    told = []
+    wall, _ = timed(tune, tuning, s.tmp / f"tune_w{workers}", trials, workers=workers,
+                    progress=lambda study, row: told.append(time.perf_counter()),
+                    announce=lambda text: None)
+    return {"trials_per_s": (len(told) - 1) / (told[-1] - told[0]), "wall_s": wall,
+            "trials": len(told)}
+
+
+def figure_t(s: Settings):
+    trials = 16 if s.quick else 40
+    rates, rows = {}, []
+    for workers in (1, 2):
+        try:
+            rates[workers] = tune_rate(s, workers, trials)
+            log(f"tune on {workers} worker(s): {rates[workers]['trials_per_s']:.2f} "
+                f"trials/s")
+        except Exception as e:  # noqa: BLE001
+            rates[workers] = {"error": f"{type(e).__name__}: {e}"}
+    s.details["T"] = rates
+    for workers in (1, 2):
+        what = f"tune trials per second, {workers} worker{'s' * (workers > 1)}"
+        r = rates[workers]
+        rows.append(Row(f"T.w{workers}", what, r["trials_per_s"], "1/s")
+                    if "trials_per_s" in r else na(f"T.w{workers}", what, "1/s", r["error"]))
+    if all("trials_per_s" in rates[w] for w in (1, 2)):
+        rows.append(Row("T.speedup", "tune trials per second, 2 workers / 1",
+                        rates[2]["trials_per_s"] / rates[1]["trials_per_s"], "x"))
     return rows
 
 
@@ -960,7 +1004,7 @@ def print_table(header, rows, out=sys.stdout):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default=FIGURES,
-                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R,S)")
+                        help="figures to run, e.g. A,C (default: all of A,B,C,D,E,M,N,R,S,T,V)")
     parser.add_argument("--quick", action="store_true",
                         help="short runs, one repeat, D skipped unless --only names it")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON,
@@ -972,7 +1016,7 @@ def parse_args(argv=None):
     only = [c for f in only for c in f]
     bad = [f for f in only if f not in FIGURES]
     if bad:
-        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R, S)")
+        parser.error(f"--only: unknown figure(s) {', '.join(bad)} (figures: A-E, M, N, R, S, T, V)")
     args.figures = [f for f in FIGURES if f in only]
     if args.quick and args.only == FIGURES:
         args.figures.remove("D")
@@ -986,7 +1030,7 @@ def main(argv=None):
             sys.path.insert(0, path)
     figures = {"A": figure_a, "B": figure_b, "C": figure_c, "D": figure_d, "E": figure_e,
                "M": figure_m, "N": figure_n, "R": figure_r, "S": figure_s,
-               "V": figure_v}
+               "T": figure_t, "V": figure_v}
     info = {"machine": machine(), "commit": git_commit(), "quick": args.quick,
             "figures_run": args.figures}
     m = info["machine"]
