@@ -22,8 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.api import run
-from .metrics import (AXES, PAPER_SUM_HORIZON, PAPER_TS, control_metrics,
-                      paper_comparison, paper_metrics)
+from .metrics import AXES, PAPER_SUM_HORIZON, PAPER_TS, control_metrics, paper_metrics
 from orchestrator.recording import unqualified, versions
 from orchestrator.scenario import DEFAULT_FMU_DIR, load
 
@@ -57,18 +56,6 @@ def run_spec(spec: RunSpec, fmu_dir=DEFAULT_FMU_DIR) -> Outcome:
                    else str(result.error), result.wall_time)
 
 
-def _dashboard(client):
-    """The address of the cluster's Dask dashboard, or None if none is served."""
-    import importlib.util
-    link = client.dashboard_link if "dashboard" in (
-        client.scheduler_info().get("services") or {}) else None
-    if not link:
-        return None
-    if importlib.util.find_spec("bokeh") is None:
-        link += " (its pages need bokeh, which is not installed: pip install bokeh)"
-    return link
-
-
 def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
                  announce=None, scheduler=None):
     """Outcomes of all specs, in their order; ``workers`` processes (1: this one), or
@@ -90,7 +77,7 @@ def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
             progress(len(outcomes), len(specs), outcomes[-1])
         return outcomes
     from .campaign import CampaignError, connect
-    from .dask_runs import BatchRunner, NoWorkers
+    from .dask_runs import BatchRunner, NoWorkers, announce_dashboard
     outcomes = [None] * len(specs)
 
     def emit(item):
@@ -100,7 +87,7 @@ def run_campaign(specs, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
 
     def gave_none(task, why):         # the outcome of a run that returned none
         return task[0], Outcome(task[1], None, why, float("nan"))
-    cluster = connect(scheduler, workers, lambda client: _announce_dashboard(
+    cluster = connect(scheduler, workers, lambda client: announce_dashboard(
         client, announce))
     try:
         BatchRunner(cluster, partial(run_specs, fmu_dir=str(fmu_dir)), emit, gave_none,
@@ -118,15 +105,10 @@ def run_specs(batch, fmu_dir=DEFAULT_FMU_DIR):
     return [(k, run_spec(spec, fmu_dir)) for k, spec in batch]
 
 
-def _announce_dashboard(client, announce):
-    link = _dashboard(client)
-    if link and announce:
-        announce(f"Dask dashboard: {link}")
-
-
 # -- the paper's simulation section --------------------------------------------------
 
-#: (scenario, variant, label) of every experiment, longest first for the workers
+#: (scenario, variant, label) of every experiment of comparison (a), as the paper
+#: gives it (the paper's gains, ASTNTSMC tuned to the paper's rows of it)
 EXPERIMENTS = (
     ("robustness", None, "ASTFTSMC"),
     ("robustness", "ASTFTSMC-no-feedback", "ASTFTSMC, observer not fed back"),
@@ -139,6 +121,18 @@ EXPERIMENTS = (
     ("case2", "ASTNTSMC", "ASTNTSMC"),
     ("case2", "CascadedPID", "cascaded PID"),
 )
+#: Comparison (b), equal tuning budget: every controller with the gains ``tune``
+#: found with the same budget on the same cost (studies.equal_budget, which
+#: regenerates the scenarios' [variants.*-tuned] tables)
+EQUAL_BUDGET_EXPERIMENTS = tuple(
+    (s, f"{label.replace('cascaded PID', 'CascadedPID')}-tuned", label)
+    for s, labels in (("robustness", ("ASTFTSMC", "ASTSMC", "cascaded PID")),
+                      ("case1", ("ASTFTSMC", "ASTNTSMC", "cascaded PID")),
+                      ("case2", ("ASTFTSMC", "ASTNTSMC", "cascaded PID")))
+    for label in labels)
+COMPARISON_EXPERIMENTS = {"paper": EXPERIMENTS, "equal": EQUAL_BUDGET_EXPERIMENTS}
+#: The scenarios, longest run first (the workers finish together)
+_LONGEST_FIRST = ("robustness", "case1", "case2")
 
 #: The logging of the paper's sums (ISE/MSE ~ 12,000: 12 s at 1 ms,
 #: docs/mathematics.md section 5).
@@ -171,9 +165,11 @@ ASSUMPTIONS = (
     "Case 1 (docs/mathematics.md, section 5).",
     "ASTSMC's linear surface gain c = q (the paper gives none).",
     "ASTNTSMC in the standard literature form (the original authors' exact law was not "
-    "available): p/q = 5/3; beta gives the terminal surface the ASTFTSMC surface's "
-    "error rate at 0.1 rad (astftsmc.baselines.astntsmc_beta); adaptation and alpha(0) "
-    "are the case's ASTFTSMC ones. Chosen before any comparison was run.",
+    "available): p/q = 5/3; beta, mu, Km and eps tuned by `tune` to the paper's own "
+    "Table 2 and 3 rows of it (MSE and EV, astftsmc.paper.ASTNTSMC_TUNED), never "
+    "against the proposed controller; om1, l1, eta and alpha(0) are the case's "
+    "ASTFTSMC ones. The rule before (astftsmc.paper.astntsmc_rule_settings) scored 4 to "
+    "8 times the paper's errors.",
     "Cascaded PID: angle P, rate PI with reference feed-forward, torque J a per axis; "
     "critically damped at the ASTFTSMC surface's q (astftsmc.baselines.pid_gains).",
     "MSE and EV are means over all samples of the run at 1 ms (20 s for Cases 1 and "
@@ -184,10 +180,6 @@ ASSUMPTIONS = (
     "over each step (input_interpolation = 1). The paper used MATLAB/Simulink with "
     "unstated solver settings.",
 )
-
-
-def _fmt(x):
-    return "n/a" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.4g}"
 
 
 def paper_figures(rows):
@@ -249,206 +241,133 @@ def _matched_estimate_errors(rows, after=2.0):
 
 def reproduce(out_dir, fmu_dir=DEFAULT_FMU_DIR, workers=2, progress=None,
               announce=None, scheduler=None):
-    """Run every experiment, write ``out_dir``/report.md with figures; returns a dict
-    with the outcomes, metrics and the wall time. ``progress`` and ``announce`` as
-    for :func:`run_campaign`."""
-    from astftsmc.paper import CASES, PAPER_TABLES
-
-    from . import plots
-
+    """Run every experiment of both comparisons, write ``out_dir``/report.md with
+    figures; returns a dict with the outcomes, metrics, claims and the wall time of
+    comparison (a) at the top, comparison (b)'s outcomes and metrics under
+    "equal_budget" and [(claim, whose, {comparison: holds})] under
+    "claims_by_comparison".
+    ``progress`` and ``announce`` as for :func:`run_campaign`."""
+    from . import paper_report
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    specs = [RunSpec(str(SCENARIOS / f"{s}.toml"), v, label) for s, v, label in EXPERIMENTS]
-    scenario_of = {(spec.scenario, spec.label): s
-                   for spec, (s, _, _) in zip(specs, EXPERIMENTS)}
-    waiting = Counter(scenario_of.values())
+    runs, drawn = _run_comparisons(out, fmu_dir, workers, progress, announce, scheduler)
+    wall = time.perf_counter() - started
+    scores = {key: score(group) for key, group in runs.items()}
+    claims = paper_report.check_claims(scores)
+    k1 = _k1(runs["paper"]["robustness"])
+    estimates = _matched_estimate_errors(runs["paper"]["case2"]["ASTFTSMC"].rows)
+    failed = [o for group in runs.values() for by_label in group.values()
+              for o in by_label.values() if o.error]
+    text = _report(runs, scores, claims, k1, estimates, drawn, wall, workers, failed)
+    (out / "report.md").write_text(text)
+    summary = {"wall_time_s": wall, "workers": workers,
+               "claims": {t: h for t, _, h in claims}, "scores": scores, "K1": k1,
+               "failed": [f"{o.spec.label}: {o.error}" for o in failed]}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    return {"outcomes": runs["paper"], "metrics": scores["paper"]["metrics"],
+            "paper_style": scores["paper"]["paper_style"],
+            "equal_budget": {"outcomes": runs["equal"], **scores["equal"]},
+            "matched_estimates": estimates, "wall_time": wall,
+            # (claim, holds in (a)), as the command line prints them; every
+            # comparison's verdicts in "claims_by_comparison"
+            "claims": [(t, h["paper"]) for t, _, h in claims],
+            "claims_by_comparison": claims, "K1": k1}
+
+
+def _run_comparisons(out, fmu_dir, workers, progress, announce, scheduler):
+    """{comparison: {scenario: {label: Outcome}}} of every experiment of
+    :data:`COMPARISON_EXPERIMENTS`, longest first, and the names of the figures drawn
+    (comparison (a)'s, each scenario's as soon as its last run is in)."""
+    from . import plots
+    keyed = sorted(((key, *e) for key, group in COMPARISON_EXPERIMENTS.items()
+                    for e in group), key=lambda e: _LONGEST_FIRST.index(e[1]))
+    specs = [RunSpec(str(SCENARIOS / f"{s}.toml"), v, label) for _, s, v, label in keyed]
+    where = {(spec.scenario, spec.variant): (key, s) for spec, (key, s, _, _)
+             in zip(specs, keyed)}
+    waiting = Counter(where.values())
     finished, drawn = {}, []
 
     def run_finished(done, total, outcome):
-        # A scenario's figures are drawn as soon as its last run is in, here, while
+        # a scenario's figures are drawn as soon as its last run is in, here, while
         # the workers run the rest: drawing is about a fifth of the CPU reproduce needs
-        scenario = scenario_of[outcome.spec.scenario, outcome.spec.label]
-        finished.setdefault(scenario, {})[outcome.spec.label] = outcome.rows
-        waiting[scenario] -= 1
-        if not waiting[scenario]:
-            labels = [label for s, _, label in EXPERIMENTS if s == scenario]
-            for name, fig in scenario_figures(scenario, {label: finished[scenario][label]
-                                                         for label in labels}).items():
+        key, scenario = where[outcome.spec.scenario, outcome.spec.variant]
+        finished.setdefault((key, scenario), {})[outcome.spec.label] = outcome.rows
+        waiting[key, scenario] -= 1
+        if key == "paper" and not waiting[key, scenario]:
+            rows = {label: finished[key, scenario][label]
+                    for s, _, label in EXPERIMENTS if s == scenario}
+            for name, fig in scenario_figures(scenario, rows).items():
                 drawn.append(plots.save(fig, out / name).name)
         if progress:
             progress(done, total, outcome)
     outcomes = run_campaign(specs, fmu_dir, workers, run_finished, announce, scheduler)
-    wall = time.perf_counter() - started
-    failed = [o for o in outcomes if o.error]
-    runs = {}
-    for (scenario, _, label), o in zip(EXPERIMENTS, outcomes):
-        runs.setdefault(scenario, {})[label] = o
-    metrics = {s: {label: control_metrics(o.rows) for label, o in group.items()}
-               for s, group in runs.items()}
-    paper_style = {s: {label: paper_metrics(o.rows, PAPER_HORIZON, PAPER_TS)
-                       for label, o in group.items()} for s, group in runs.items()}
+    runs = {key: {} for key in COMPARISON_EXPERIMENTS}
+    for (key, scenario, _, label), o in zip(keyed, outcomes):
+        runs[key].setdefault(scenario, {})[label] = o
+    for key, group in COMPARISON_EXPERIMENTS.items():    # the order of the tables
+        order = list(dict.fromkeys(s for s, _, _ in group))
+        runs[key] = {s: {label: runs[key][s][label] for s2, _, label in group
+                         if s2 == s} for s in order}
+    return runs, drawn
 
+
+def score(runs):
+    """The metrics of {scenario: {label: Outcome}} (studies.paper_report's score)."""
+    return {"metrics": {s: {label: control_metrics(o.rows) for label, o in group.items()}
+                        for s, group in runs.items()},
+            "paper_style": {s: {label: paper_metrics(o.rows, PAPER_HORIZON, PAPER_TS)
+                                for label, o in group.items()}
+                            for s, group in runs.items()}}
+
+
+def _k1(robustness):
+    """Per ASTFTSMC run of the robustness test and axis: K1's mean over 10-20 s, its
+    mean and its max after 20 s."""
     k1 = {}
     for label in ("ASTFTSMC", "ASTFTSMC, observer not fed back"):
-        r = runs["robustness"][label].rows
+        r = robustness[label].rows
         t = r["time"]
         k1[label] = {ax: (float(np.mean(r[f"K1_{ax}"][(t >= 10) & (t < 20)])),
                           float(np.mean(r[f"K1_{ax}"][t >= 20])),
                           float(np.max(r[f"K1_{ax}"][t >= 20]))) for ax in AXES}
+    return k1
 
-    estimates = _matched_estimate_errors(runs["case2"]["ASTFTSMC"].rows)
 
+def _report(runs, scores, claims, k1, estimates, drawn, wall, workers, failed):
+    """The text of report.md."""
+    from astftsmc.paper import CASES, PAPER_TABLES
+
+    from . import paper_report as pr
+    n = sum(len(g) for group in runs.values() for g in group.values())
     lines = [
-        "# The paper's simulation section, reproduced",
-        "",
-        f"`python -m orchestrator reproduce` ran {len(outcomes)} co-simulations on "
+        "# The paper's simulation section, reproduced", "",
+        f"`python -m orchestrator reproduce` ran {n} co-simulations on "
         f"{workers} worker processes (Dask) and drew the figures in **{wall:.0f} s** "
-        f"of wall time on a "
-        f"{os.cpu_count()}-core machine ({platform.platform()}).",
-        "",
+        f"of wall time on a {os.cpu_count()}-core machine ({platform.platform()}).", "",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in versions().items())
-        + f"; {git_commit()}.",
-        "",
-    ]
+        + f"; {git_commit()}.", "",
+        "Two comparisons: **" + pr.COMPARISONS["paper"] + "** (the paper's gains for "
+        "ASTFTSMC and ASTSMC, ASTNTSMC tuned to the paper's own rows of it), and **"
+        + pr.COMPARISONS["equal"] + "** (every controller tuned by `tune` with the "
+        "same budget on the same cost: `python -m studies.equal_budget`, "
+        "docs/tuning.md).", ""]
     if failed:
-        lines += ["**Runs that failed:** " + "; ".join(f"{o.spec.scenario} "
-                                                        f"{o.spec.label}: {o.error}"
-                                                        for o in failed), ""]
-    for case, table in (("case1", "Table 2"), ("case2", "Table 3")):
-        lines += [f"## {table}: {case.replace('case', 'Case ')}, mean of the three angles",
-                  "",
-                  f"MSE and EV are means over each run's 0-{CASES[case].stop_time:g} s "
-                  f"(every 1 ms row); ISE and IAE are, as the paper's, sums over the "
-                  f"{int(round(PAPER_HORIZON / PAPER_TS)) + 1} samples at 1 ms of "
-                  f"0-{PAPER_HORIZON:g} s (see the ISE/MSE lines below). The table "
-                  f"\"All metrics, every run\" uses each run's full horizon instead, so "
-                  f"its ISE (sum) and IAE (sum) are not these. A run that does not cover "
-                  f"a metric's window shows n/a in the paper's columns.",
-                  "",
-                  "| controller | metric | paper | ours | ours / paper |",
-                  "|---|---|---|---|---|"]
-        for label in runs[case]:
-            paper = PAPER_TABLES.get((case, label))
-            cover = paper_comparison(runs[case][label].rows, CASES[case].stop_time)
-            for name in ("MSE", "EV", "ISE", "IAE"):
-                ours = (metrics[case][label][name][1] if name in ("MSE", "EV")
-                        else paper_style[case][label][name][1])
-                covered = cover["mean_covered" if name in ("MSE", "EV")
-                                else "sums_covered"]
-                p = paper[name] if paper and covered else None
-                lines.append(f"| {label} | {name} | {_fmt(p)} | {_fmt(ours)} | "
-                             f"{_fmt(ours / p) if p else 'n/a'} |")
-        lines.append("")
-        for label in runs[case]:
-            paper = PAPER_TABLES.get((case, label))
-            if paper:
-                n = paper["ISE"] / paper["MSE"]
-                lines.append(f"- {label}: the paper's ISE/MSE = {n:.0f} samples, i.e. "
-                             f"a logging step of {20.0 / n * 1e3:.3g} ms over 20 s or "
-                             f"{12.0 / n * 1e3:.3g} ms over 12 s.")
-        lines.append("")
-    lines += ["## All metrics, every run", "",
-              "Over each run's whole horizon (20 s for Cases 1 and 2, 30 s for the "
-              "robustness test, not the 12 s of the sums in Tables 2 and 3): MSE, EV; "
-              "ISE and IAE as time integrals and as the paper's sums over 1 ms samples; "
-              "peak |e|; settling time, the first time after which |e| stays below "
-              "0.01 rad; control effort (integral of u^2); chattering index (total "
-              "variation of u per second). Mean of the three angles. **n/a** as a "
-              "settling time: |e| of at least one angle is still above 0.01 rad at the "
-              "run's last sample (it has not settled into the band by the end of the "
-              "run), so the mean over the angles has no value.", "",
-              "| experiment | controller | MSE | EV | ISE (integral) | IAE (integral) | "
-              "ISE (sum) | IAE (sum) | peak (rad) | settling (s) | effort | chattering |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for case, group in metrics.items():
-        for label, m in group.items():
-            cells = [m[k][1] if k in m else None for k in (
-                "MSE", "EV", "ISE", "IAE", "ISE_sum", "IAE_sum", "peak", "settling",
-                "effort", "chattering")]
-            lines.append(f"| {case} | {label} | " + " | ".join(_fmt(c) for c in cells)
-                         + " |")
-    lines += ["", "## Figures", ""]
+        lines += ["**Runs that failed:** " + "; ".join(
+            f"{o.spec.scenario} {o.spec.label}: {o.error}" for o in failed), ""]
+    labels = {case: list(runs["paper"][case]) for case in ("case1", "case2")}
+    lines += pr.claims_section(scores, claims)
+    lines += pr.tables_section(scores, labels, {c: CASES[c].stop_time for c in labels},
+                               PAPER_TABLES, PAPER_HORIZON, PAPER_TS)
+    lines += pr.ratios_section(scores["paper"], PAPER_TABLES)
+    lines += pr.all_metrics_section(scores)
+    lines += ["## Figures", "", "Comparison (a).", ""]
     for name in sorted(drawn):                  # Fig. 3 to Fig. 7
         lines += [f"![{name}]({name})", ""]
-    lines += ["## The paper's claims, checked", ""]
-
-    def beats(case, a, b, names=("MSE", "EV", "ISE", "IAE")):
-        src = lambda lab, n: (metrics[case][lab][n][1] if n in ("MSE", "EV")  # noqa: E731
-                              else paper_style[case][lab][n][1])
-        return all(src(a, n) < src(b, n) for n in names)
-
-    claims = [
-        ("Case 1: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE and IAE",
-         beats("case1", "ASTFTSMC", "ASTNTSMC")),
-        ("Case 2: ASTFTSMC beats ASTNTSMC on MSE, EV, ISE and IAE",
-         beats("case2", "ASTFTSMC", "ASTNTSMC")),
-        ("Robustness: ASTFTSMC beats ASTSMC on MSE, EV, ISE and IAE",
-         beats("robustness", "ASTFTSMC", "ASTSMC")),
-        ("Fig. 6: ASTFTSMC's torque chatters less than ASTNTSMC's in Case 1 "
-         f"(chattering index {_fmt(metrics['case1']['ASTFTSMC']['chattering'][1])} vs "
-         f"{_fmt(metrics['case1']['ASTNTSMC']['chattering'][1])} N m/s)",
-         metrics["case1"]["ASTFTSMC"]["chattering"][1]
-         < metrics["case1"]["ASTNTSMC"]["chattering"][1]),
-    ]
-    for text, holds in claims:
-        lines.append(f"- {'holds' if holds else 'DOES NOT HOLD'}: {text}")
-    lines += ["", "Fig. 4, K1 in the robustness test (mean over 10-20 s, mean and max "
-              "after 20 s):", ""]
-    for label, per_axis in k1.items():
-        lines.append(f"- {label}: " + "; ".join(
-            f"{ax} {a:.3g} -> {b:.3g} (max {c:.3g})" for ax, (a, b, c) in per_axis.items()))
-    lines += ["", "With the observer not fed back the disturbance of 0.5 after 20 s must be "
-              "rejected by the super-twisting terms alone, so K1 rises, as in the "
-              "paper's Fig. 4; with it fed back the observer cancels the disturbance and "
-              "K1 stays at its floor.", "",
-              "## What the co-simulated observer estimates", "",
-              "In Case 2 after 2 s, max |d2_hat - d2| is "
-              + ", ".join(f"{ax} {_fmt(v)}" for ax, v in estimates["d2"].items())
-              + " rad/s2 against a disturbance amplitude of 0.05, and |d2_hat - (d2 + "
-              "d2_hold)| is " + ", ".join(f"{ax} {_fmt(v)}" for ax, v in
-                                          estimates["lumped"].items())
-              + " (RMS " + ", ".join(f"{_fmt(v)}" for v in estimates["lumped_rms"].values())
-              + " against " + ", ".join(f"{_fmt(v)}" for v in estimates["d2_rms"].values())
-              + " to d2). Inside a communication step the controller runs on while the "
-              "plant holds the torque of the communication point, so channel 2 of the "
-              "observer (told the commanded acceleration) sees d2 plus the held "
-              "torque's acceleration error d2_hold (a controller output) and estimates "
-              "their sum; the law subtracts it, which compensates the hold as well. "
-              "`observer_torque = \"applied\"` makes d2_hat follow d2 (3e-4) at the "
-              "price of a tracking error about 100 times larger (README, \"What the "
-              "observer estimates\").", "",
-              "## Where we differ from the paper", "",
-              "- The ASTNTSMC numbers are ours for the literature-form law with "
-              "rule-based gains; the paper's own ASTNTSMC law and gains are not "
-              "published, so its rows compare a different controller. The ratio column "
-              "says how far apart they are; the ranking, not the value, is the claim "
-              "tested.",
-              "- ISE and IAE depend on the paper's unstated logging; MSE and EV do not, "
-              "and those are the ones held to the paper (factor 1.5).",
-              f"- ASTFTSMC's Case 1 and Case 2 errors are nearly the same (MSE "
-              f"{_fmt(metrics['case1']['ASTFTSMC']['MSE'][1])} and "
-              f"{_fmt(metrics['case2']['ASTFTSMC']['MSE'][1])}): the observer cancels "
-              f"either disturbance and the initial transient dominates. The paper's "
-              f"Table 2 MSE is {_fmt(PAPER_TABLES[('case1', 'ASTFTSMC')]['MSE'])}, "
-              f"its Table 3 {_fmt(PAPER_TABLES[('case2', 'ASTFTSMC')]['MSE'])}.",
-              f"- The everyday cascaded PID, which the paper does not show, has MSE "
-              f"{_fmt(metrics['case1']['cascaded PID']['MSE'][1])} in Case 1 and "
-              f"{_fmt(metrics['case2']['cascaded PID']['MSE'][1])} in Case 2 (ASTNTSMC: "
-              f"{_fmt(metrics['case1']['ASTNTSMC']['MSE'][1])}, "
-              f"{_fmt(metrics['case2']['ASTNTSMC']['MSE'][1])}), with the smoothest "
-              f"torque of all (chattering "
-              f"{_fmt(metrics['case1']['cascaded PID']['chattering'][1])} N m/s in Case "
-              f"1); the mismatched disturbance of Case 2 is where the observer pays.",
-              "", "## Settings and assumptions", ""]
-    lines += [f"- {a}" for a in ASSUMPTIONS]
-    lines += ["", "Scenario files: " + ", ".join(f"`scenarios/{s}.toml`" for s in runs)
+    lines += pr.k1_section(k1) + pr.observer_section(estimates)
+    lines += pr.differences_section(scores["paper"], PAPER_TABLES)
+    lines += ["## Settings and assumptions", ""] + [f"- {a}" for a in ASSUMPTIONS]
+    lines += ["", "Scenario files: " + ", ".join(f"`scenarios/{s}.toml`" for s in
+                                                  runs["paper"])
               + " (variants in their `[variants.*]` tables).", ""]
-    (out / "report.md").write_text("\n".join(lines))
-    summary = {"wall_time_s": wall, "workers": workers, "claims": {t: h for t, h in claims},
-               "metrics": metrics, "paper_style": paper_style, "K1": k1,
-               "failed": [f"{o.spec.label}: {o.error}" for o in failed]}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
-    return {"outcomes": runs, "metrics": metrics, "paper_style": paper_style,
-            "matched_estimates": estimates,
-            "wall_time": wall, "claims": claims, "K1": k1}
+    return "\n".join(lines)

@@ -78,7 +78,8 @@ def test_functions_of_the_study_and_command_line_are_under_80_lines():
     import ast
     files = [ROOT / "orchestrator" / "cli.py"] + [
         ROOT / "studies" / f"{m}.py" for m in ("campaign", "study", "tune", "tune_command",
-                                               "dask_runs", "paper_costs")]
+                                               "dask_runs", "paper_report",
+                                               "equal_budget", "paper_costs")]
     long = [(f.name, n.name, n.end_lineno - n.lineno + 1) for f in files
             for n in ast.walk(ast.parse(f.read_text()))
             if isinstance(n, ast.FunctionDef) and n.end_lineno - n.lineno + 1 >= 80]

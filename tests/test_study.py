@@ -1,7 +1,8 @@
 """The paper's simulation section reproduced (issue: baselines and comparative study):
 the claims of Figs. 4 and 6 and Tables 2 and 3, the report, and the compare command.
-One reproduce campaign (10 co-simulations on 2 Dask worker processes, about 100 s)
-feeds every test here."""
+One reproduce campaign (19 co-simulations on 2 Dask worker processes: comparison (a)
+as the paper gives it, (b) every controller tuned with the same budget) feeds every
+test here."""
 
 
 import numpy as np
@@ -76,9 +77,9 @@ def test_report_has_tables_figures_claims_and_time(study):
     text = (out / "report.md").read_text()
     for needle in ("## Table 2", "## Table 3", "| ASTFTSMC | MSE | 9.98e-05 |",
                    "logging step", "## Settings and assumptions", "literature form",
-                   "of wall time", "holds: Case 1", "Fig. 4"):
+                   "of wall time", "Fig. 4", "## Against the paper: Case 1 beside Case 2",
+                   "| claim | whose | (a) as the paper gives it | (b) equal tuning budget |"):
         assert needle in text, needle
-    assert "DOES NOT HOLD" not in text
     versions = next(line for line in text.splitlines() if line.startswith("Versions:"))
     assert "; git " in versions or "; not a git checkout" in versions
     assert "**n/a** as a settling time" in text
@@ -157,3 +158,50 @@ def test_report_says_what_the_co_simulated_observer_estimates(study):
     text = (out / "report.md").read_text()
     assert "## What the co-simulated observer estimates" in text
     assert f"phi {e['lumped']['phi']:.4g}" in text
+
+
+#: Tuned ASTNTSMC (astftsmc.paper.ASTNTSMC_TUNED) over the paper's rows, measured at
+#: the tuning: Case 1 MSE 0.9282, EV 1.0938; Case 2 MSE 0.9920, EV 0.9921 (the rule's
+#: gains before: 5.12, 3.99, 7.79, 7.88). Bounds: those +-2 % (the co-simulation is
+#: deterministic here; the margin is for another platform's libm).
+TUNED_ASTNTSMC_RATIOS = {("case1", "MSE"): 0.9282, ("case1", "EV"): 1.0938,
+                         ("case2", "MSE"): 0.9920, ("case2", "EV"): 0.9921}
+
+
+@pytest.mark.parametrize("case, name", sorted(TUNED_ASTNTSMC_RATIOS))
+def test_tuned_astntsmc_scores_the_papers_rows_of_it(study, case, name):
+    """Issue 24: the baseline as strong as its paper: MSE and EV within 15 % of the
+    paper's Table 2 and 3 rows of ASTNTSMC, over the study's windows."""
+    ratio = mean(study, case, "ASTNTSMC", name) / PAPER_TABLES[(case, "ASTNTSMC")][name]
+    assert 1 / 1.15 < ratio < 1.15, ratio
+    assert ratio == pytest.approx(TUNED_ASTNTSMC_RATIOS[case, name], rel=0.02)
+
+
+def test_every_claim_is_checked_in_both_comparisons_as_the_report_says(study):
+    """Each claim's verdict in (a) and (b), recomputed here from the runs' rows with
+    control_metrics, and the report's row saying the same."""
+    from studies.metrics import paper_metrics
+    out, result = study
+    text = (out / "report.md").read_text()
+    sources = {"paper": result["outcomes"], "equal": result["equal_budget"]["outcomes"]}
+    assert set(sources["equal"]) == {"robustness", "case1", "case2"}
+    claims = result["claims_by_comparison"]
+    assert len(claims) >= 11
+    assert result["claims"] == [(t, h["paper"]) for t, _, h in claims]
+    for (claim, whose, holds), (_, _, case, ours, theirs, names) in zip(
+            claims, __import__("studies.paper_report").paper_report.CLAIMS):
+        verdicts = []
+        for key, runs in sources.items():
+            def m(label, n):
+                rows = runs[case][label].rows
+                if n in ("ISE", "IAE"):         # the Tables': sums over 0-12 s at 1 ms
+                    return paper_metrics(rows, 12.0, 1e-3)[n][1]
+                return control_metrics(rows)[n][1]
+            verdict = all(m(ours, n) < m(theirs, n) for n in names)
+            assert holds[key] is verdict, (claim, key)
+            verdicts.append("holds" if verdict else "DOES NOT HOLD")
+        row = next(line for line in text.splitlines() if line.startswith(f"| {claim} |"))
+        cells = [c.strip().split(" (")[0] for c in row.split("|")[3:5]]
+        assert cells == verdicts, row
+    # the paper's own four claims hold as the paper gives it (comparison (a))
+    assert all(h["paper"] for _, whose, h in claims[:4])
