@@ -233,6 +233,7 @@ class _StudyProgress(_Progress):
 def cmd_reproduce(args):
     from orchestrator.scenario import ScenarioError
 
+    from .paper_report import COMPARISONS
     from .study import reproduce
 
     try:
@@ -243,8 +244,11 @@ def cmd_reproduce(args):
         return _fail(str(e).strip("'\""))
     out = Path(args.output_dir)
     print(f"wrote {out / 'report.md'} and its figures ({result['wall_time']:.0f} s)")
-    for text, holds in result["claims"]:
-        print(f"  {'holds' if holds else 'DOES NOT HOLD'}: {text}")
+    # each claim in both comparisons: (a) as the paper gives it, (b) equal budget
+    for text, _, holds in result["claims_by_comparison"]:
+        verdicts = ", ".join(f"{COMPARISONS[k][:3]} {'holds' if ok else 'DOES NOT HOLD'}"
+                             for k, ok in holds.items())
+        print(f"  {verdicts}: {text}")
     return 0
 
 
