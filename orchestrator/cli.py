@@ -198,6 +198,17 @@ def cmd_run(args):
                            check_provenance, ScenarioError)
 
 
+def _protected(scenario, system):
+    """[(path, what it is)] of the files a run's output must not overwrite."""
+    protect = [(scenario, "the scenario")]
+    protect += [(c.fmu, f"the FMU of component {n}") for n, c in system.components.items()]
+    protect += [(v.fmu, f"the FMU of variant {label}")
+                for label, v in system.variants.items() if v.fmu is not None]
+    protect += [(c.fmu, f"the FMU of variant {label}'s component {n}")
+                for label, v in system.variants.items() for n, c in v.components.items()]
+    return protect
+
+
 def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopError,
                 OutputError, WriteConflict, check_output, check_provenance,
                 ScenarioError):
@@ -214,14 +225,7 @@ def _run_loaded(args, loaded, values, apply_overrides, Master, AlgebraicLoopErro
     try:
         system = apply_overrides(loaded, args.stop_time, args.step, args.algorithm,
                                  values)
-        protect = [(scenario, "the scenario")]
-        protect += [(c.fmu, f"the FMU of component {n}")
-                    for n, c in system.components.items()]
-        protect += [(v.fmu, f"the FMU of variant {label}")
-                    for label, v in system.variants.items() if v.fmu is not None]
-        protect += [(c.fmu, f"the FMU of variant {label}'s component {n}")
-                    for label, v in system.variants.items()
-                    for n, c in v.components.items()]
+        protect = _protected(scenario, system)
         check_output(out, protect, _minimum_csv_bytes(system, out))
         _check_plot(args.plot, protect, out)
         if default_output and not args.force:

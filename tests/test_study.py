@@ -100,16 +100,18 @@ def test_report_tables_use_the_defined_metric_names(study):
     lines = (out / "report.md").read_text().splitlines()
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines
             if line.startswith("| ") and not line.startswith("|---")]
-    paper_rows = [r for r in rows if len(r) == 5 and r[1] != "metric"]
+    # Tables 2 and 3: controller, metric, paper, then ours and the ratio in (a), (b)
+    paper_rows = [r for r in rows if len(r) == 7 and r[1] != "metric"]
     assert {r[1] for r in paper_rows} == set(PAPER_FOUR)
-    header = next(r for r in rows if r[:2] == ["experiment", "controller"])
-    assert header[2:] == [label(n) for n in DEFINITIONS]
+    header = next(r for r in rows if r[:3] == ["comparison", "experiment", "controller"])
+    assert header[3:] == [label(n) for n in DEFINITIONS]
+    metrics = {"paper": result["metrics"], "equal": result["equal_budget"]["metrics"]}
     every = [r for r in rows if len(r) == len(header) and r is not header
-             and r[0] in result["metrics"]]
-    assert len(every) == sum(len(g) for g in result["metrics"].values())
+             and r[0] in metrics]
+    assert len(every) == sum(len(g) for c in metrics.values() for g in c.values())
     for r in every:
-        m = result["metrics"][r[0]][r[1]]
-        for name, cell in zip(DEFINITIONS, r[2:]):
+        m = metrics[r[0]][r[1]][r[2]]
+        for name, cell in zip(DEFINITIONS, r[3:]):
             if cell == NOT_SETTLED:
                 assert name == "settling" and np.isnan(m[name][1])
             else:
