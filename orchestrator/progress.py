@@ -38,8 +38,12 @@ class RunProgress:
     def _bar(self, k, n):
         if self.bar is None:
             from tqdm import tqdm
+            # a terminal that reports no size (a bare pty, some CI consoles) gets
+            # 80 x 24: tqdm would draw nothing there (no width, and no row to draw on)
+            sized = _columns(self.stream) > 0
             self.bar = tqdm(total=n, unit="step", file=self.stream, desc=self.what,
-                            dynamic_ncols=True, unit_scale=True)
+                            dynamic_ncols=sized, ncols=None if sized else 80,
+                            nrows=None if sized else 24, unit_scale=True)
         self.bar.update(k - self.bar.n)
         if k == n:
             self.bar.close()
@@ -53,3 +57,13 @@ class RunProgress:
         tail = f"~{elapsed * (n - k) / k:.1f} s left" if k < n else "done"
         print(f"{self.what}: t = {t:g} of {self.stop:g} s ({100 * k // n} %), "
               f"{elapsed:.1f} s, {tail}", file=self.stream, flush=True)
+
+
+def _columns(stream):
+    """The width the terminal of ``stream`` reports (0 when it reports no size)."""
+    import os
+    try:
+        size = os.get_terminal_size(stream.fileno())
+        return size.columns if size.lines else 0
+    except (OSError, ValueError, AttributeError):
+        return 0

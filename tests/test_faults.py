@@ -68,7 +68,7 @@ def test_a_signal_to_a_running_run_keeps_every_row_and_exits_128_plus_it(
                              stdout=subprocess.DEVNULL, stderr=its_side)
         os.close(its_side)
         try:
-            shown = _read_terminal(terminal, until=b"s left")  # the bar: stepping
+            shown = _read_terminal(terminal, until=b"step/s")  # tqdm's bar: stepping
             p.send_signal(signum)
             shown += _read_terminal(terminal)
             assert p.wait(timeout=60) == status, shown[-300:]
