@@ -253,84 +253,9 @@ fmi3Status fmi3EnterEventMode(fmi3Instance c) { (void)c; return fmi3Error; }
 fmi3Status fmi3Terminate(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance c) { start((Instance *)c); return fmi3OK; }
 
-fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock v[]) {
-    (void)c; (void)vr; (void)nvr; (void)v; return fmi3Error;
-}
-fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                        const fmi3Clock v[]) {
-    (void)c; (void)vr; (void)nvr; (void)v; return fmi3Error;
-}
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference vr, size_t *n) {
-    (void)c; (void)vr; (void)n; return fmi3Error;
-}
-fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dependent,
-                                       size_t e1[], fmi3ValueReference independents[],
-                                       size_t e2[], fmi3DependencyKind kinds[], size_t n) {
-    (void)c; (void)dependent; (void)e1; (void)independents; (void)e2; (void)kinds; (void)n;
-    return fmi3Error;
-}
-fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *s) { (void)c; (void)s; return fmi3Error; }
-fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState s) { (void)c; (void)s; return fmi3Error; }
-fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *s) { (void)c; (void)s; return fmi3Error; }
-fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState s, size_t *n) {
-    (void)c; (void)s; (void)n; return fmi3Error;
-}
-fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState s, fmi3Byte b[], size_t n) {
-    (void)c; (void)s; (void)b; (void)n; return fmi3Error;
-}
-fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte b[], size_t n, fmi3FMUState *s) {
-    (void)c; (void)b; (void)n; (void)s; return fmi3Error;
-}
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference u[], size_t nu,
-                                        const fmi3ValueReference k[], size_t nk,
-                                        const fmi3Float64 seed[], size_t ns,
-                                        fmi3Float64 sens[], size_t nsens) {
-    (void)c; (void)u; (void)nu; (void)k; (void)nk; (void)seed; (void)ns; (void)sens; (void)nsens;
-    return fmi3Error;
-}
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference u[], size_t nu,
-                                    const fmi3ValueReference k[], size_t nk,
-                                    const fmi3Float64 seed[], size_t ns,
-                                    fmi3Float64 sens[], size_t nsens) {
-    (void)c; (void)u; (void)nu; (void)k; (void)nk; (void)seed; (void)ns; (void)sens; (void)nsens;
-    return fmi3Error;
-}
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) { (void)c; return fmi3Error; }
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) { (void)c; return fmi3Error; }
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                  fmi3Float64 intervals[], fmi3IntervalQualifier q[]) {
-    (void)c; (void)vr; (void)n; (void)intervals; (void)q; return fmi3Error;
-}
-fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                   fmi3UInt64 counters[], fmi3UInt64 res[],
-                                   fmi3IntervalQualifier q[]) {
-    (void)c; (void)vr; (void)n; (void)counters; (void)res; (void)q; return fmi3Error;
-}
-fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                               fmi3Float64 shifts[]) {
-    (void)c; (void)vr; (void)n; (void)shifts; return fmi3Error;
-}
-fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                fmi3UInt64 counters[], fmi3UInt64 res[]) {
-    (void)c; (void)vr; (void)n; (void)counters; (void)res; return fmi3Error;
-}
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                  const fmi3Float64 intervals[]) {
-    (void)c; (void)vr; (void)n; (void)intervals; return fmi3Error;
-}
-fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                   const fmi3UInt64 counters[], const fmi3UInt64 res[]) {
-    (void)c; (void)vr; (void)n; (void)counters; (void)res; return fmi3Error;
-}
-fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                               const fmi3Float64 shifts[]) {
-    (void)c; (void)vr; (void)n; (void)shifts; return fmi3Error;
-}
-fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
-                                const fmi3UInt64 counters[], const fmi3UInt64 res[]) {
-    (void)c; (void)vr; (void)n; (void)counters; (void)res; return fmi3Error;
-}
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { (void)c; return fmi3Error; }
+#define FMI3_HAS_TYPES       /* every type: this file's own getters and setters */
+#define FMI3_HAS_SCHEDULED
+#include "fmi3_unsupported.h"
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *a, fmi3Boolean *b,
                                     fmi3Boolean *d, fmi3Boolean *e, fmi3Boolean *f,
                                     fmi3Float64 *g) {

@@ -1,7 +1,10 @@
-/* The FMI 3.0 functions a test FMU of tests/fmus/c/me3.c does not support (other
+/* The FMI 3.0 functions a test FMU of tests/fmus/c/ does not support (other
  * types, binaries, clocks, dependencies, FMU state, derivatives, configuration mode,
  * intervals and shifts, scheduled execution): each refuses with fmi3Error. Included
- * once, after fmi3Functions.h (fmi3.c has the same stubs inline: it came first). */
+ * once, after fmi3Functions.h, by me3.c, fmi3.c and fmi3_types.c. An FMU that has some
+ * of them defines, before the include, FMI3_HAS_TYPES (every type but Float64, Int32,
+ * Boolean and String, and Binary) or FMI3_HAS_SCHEDULED (the scheduled-execution pair). */
+#ifndef FMI3_HAS_TYPES
 #define UNSUPPORTED_GET(TYPE, NAME) \
     fmi3Status fmi3Get##NAME(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, \
                              TYPE v[], size_t nv) { \
@@ -27,6 +30,7 @@ fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n
                          const size_t sizes[], const fmi3Binary v[], size_t nv) {
     (void)c; (void)vr; (void)nvr; (void)sizes; (void)v; (void)nv; return fmi3Error;
 }
+#endif
 fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock v[]) {
     (void)c; (void)vr; (void)nvr; (void)v; return fmi3Error;
 }
@@ -105,6 +109,7 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], s
     (void)c; (void)vr; (void)n; (void)counters; (void)res; return fmi3Error;
 }
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { (void)c; return fmi3Error; }
+#ifndef FMI3_HAS_SCHEDULED
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clock, fmi3Float64 t) {
     (void)c; (void)clock; (void)t; return fmi3Error;
 }
@@ -119,3 +124,4 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String name, fmi3String token
     (void)clock; (void)lock; (void)unlock;
     return NULL;
 }
+#endif
