@@ -78,7 +78,7 @@ def declare_controller_inputs(slave):
     for name in STATE_INPUTS:
         if name in QUATERNION:
             slave.declare(name, "input", f"attitude quaternion component {name} "
-                          "([i, j, k, w], body to world)", None,
+                          "([i, j, k, w], body to world)", "1",
                           start=1.0 if name == "qw" else 0.0, invalidates=True)
         else:
             slave.declare(name, "input", f"vehicle state {name} (world frame z up; "
