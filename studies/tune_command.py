@@ -34,8 +34,9 @@ def cmd_tune(args):
     if not done:
         return _fail(f"{out}: no trial gave a cost (trials.parquet says why)")
     best = study.best_trial
+    # counted from 1, as the progress lines above count (trials.parquet's index is 0-based)
     print(f"best of {len(study.trials)} trials: cost {best.value:.6g} (trial "
-          f"{best.number}): " + ", ".join(f"{k} = {v:.6g}" for k, v in best.params.items()))
+          f"{best.number + 1}): " + ", ".join(f"{k} = {v:.6g}" for k, v in best.params.items()))
     print(f"results in {out}: trials.parquet, best.toml ([variants.{tuning.label()}-tuned]),"
           f" history.png, importance.png")
     return 0
