@@ -25,7 +25,8 @@ the same instantiated slave and completed XML; ``python build_fmus.py`` writes t
 build/fmus-native/ unless ``--no-native``, and skips them (one line, exit 0) without
 a C compiler. With ``fmi3_dir`` each is also built as a native FMI 3.0 FMU (the same
 C wrapper under an FMI 3.0 one, fmus/native/fmi3_model.c), into build/fmus-fmi3/
-unless ``--no-fmi3``.
+unless ``--no-fmi3``; a model without a native twin gets its FMI 3.0 FMU from
+pythonfmu3 there instead (fmus/pythonfmu3_build.py), where pythonfmu3 imports.
 """
 
 import argparse
@@ -49,7 +50,7 @@ from astftsmc import compiled
 from astftsmc.fmu_support import UNITS
 from astftsmc.third_party import VehicleExtraMissing, import_vehicle_extra
 
-from . import native
+from . import native, pythonfmu3_build
 from .documentation import index_html
 from .model_description import complete
 
@@ -319,7 +320,35 @@ def build_fmu(model: str, output_dir: Path = DEFAULT_OUTPUT,
     problems = validate_fmu(str(fmu))
     if problems:
         raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))
+    if fmi3_dir is not None and fmi3_with_pythonfmu3(model) and script is None:
+        _build_pythonfmu3(model, fmu, Path(fmi3_dir))
     return fmu
+
+
+def _build_pythonfmu3(model, fmi2_fmu, output_dir):
+    """``model``'s FMI 3.0 FMU built with pythonfmu3 (fmus/pythonfmu3_build.py) from
+    the same script and its FMI 2.0 build ``fmi2_fmu``, validated."""
+    output_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"build3_{model}_") as tmp:
+        work = Path(tmp)
+        staged = stage(HERE / {**FMUS, **THIRD_PARTY_FMUS}[model], work, model)
+        entry, core, module = pythonfmu3_build.restage(work, model, *staged)
+        _forget(entry.stem, module.stem, core.name)
+        try:
+            fmu = pythonfmu3_build.package(entry, core, module, output_dir)
+        finally:
+            _forget(entry.stem, module.stem, core.name)
+    replace, add = pythonfmu3_build.archive_changes(fmi2_fmu, fmu)
+    _rewrite_zip(fmu, replace=replace, add=add)
+    problems = validate_fmu(str(fmu))
+    if problems:
+        raise BuildError(f"{fmu}: fmpy validation failed:\n  " + "\n  ".join(problems))
+
+
+def fmi3_with_pythonfmu3(model):
+    """Whether ``model``'s FMI 3.0 build is pythonfmu3's (no native twin, and
+    pythonfmu3 imports here)."""
+    return model not in native.NATIVE_MODELS and pythonfmu3_build.available() is None
 
 
 def _build_or_error(model, output_dir, library, native_dir, fmi3_dir=None):
@@ -455,6 +484,9 @@ def build_from_args(args):
     models, note = models_to_build(args.models)
     if note:
         print(note)
+    if fmi3_dir is not None and pythonfmu3_build.available():
+        print(f"FMI 3.0 builds of the models without a native one skipped: "
+              f"{pythonfmu3_build.available()}")
     for model, fmu in build_each(models, args.output_dir, library, native_dir,
                                  fmi3_dir=fmi3_dir):
         if isinstance(fmu, Exception):
@@ -463,7 +495,8 @@ def build_from_args(args):
         else:
             print(f"built and validated {fmu}")
             for folder in (native_dir, fmi3_dir):
-                if folder is not None and model in native.NATIVE_MODELS:
+                if folder is not None and (model in native.NATIVE_MODELS or (
+                        folder == fmi3_dir and fmi3_with_pythonfmu3(model))):
                     print(f"built and validated {Path(folder) / (model + '.fmu')}")
     if failed:
         print(f"error: {failed} FMU(s) failed", file=sys.stderr)

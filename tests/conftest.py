@@ -239,9 +239,9 @@ def native_fmu_dir(fmu_dir):
 
 @pytest.fixture(scope="session")
 def fmi3_fmu_dir(fmu_dir):
-    """The native FMI 3.0 FMUs (fmus/native/fmi3_model.c), built with the others when
-    a collected test asks for them; needs a C compiler (skips without, fails under
-    CI=true)."""
+    """The FMI 3.0 FMUs (native: fmus/native/fmi3_model.c; the models without a native
+    build: pythonfmu3), built with the others when a collected test asks for them;
+    needs a C compiler (skips without, fails under CI=true)."""
     import needs
     needs.program("cc", "gcc")
     return fmu_dir / "fmi3"

@@ -3,8 +3,12 @@ fmus/native/fmi3_model.c on top of the FMI 2.0 wrapper). Each is checked against
 native FMI 2.0 twin, read by FMPy: the same variables, the same numbers under
 ``fmpy simulate`` and through our master (Case 2 bit for bit, alone and mixed with
 FMI 2.0 FMUs), the same refusals; then the FMI 3.0 FMU state and its serialization,
-and ``export-ssp --fmi 3``."""
+and ``export-ssp --fmi 3``. The models without a native build are built with
+pythonfmu3 (fmus/pythonfmu3_build.py) and checked against their pythonfmu FMI 2.0
+twins: variables, ``simulate_fmu``, and the gust circle through our master, alone
+and mixed with pythonfmu FMI 2.0 FMUs."""
 
+import math
 import zipfile
 from pathlib import Path
 
@@ -13,9 +17,11 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
+from fmus import pythonfmu3_build
+from fmus.build import FMUS, THIRD_PARTY_FMUS, vehicle_extra_problem
 from fmus.model_description import FMI3_TYPES
 from fmus.native import NATIVE_MODELS
-from independent import fmpy_cli, memoized, orchestrator_cli
+from independent import fmpy_cli, input_table, memoized, orchestrator_cli
 from orchestrator import scenario as scenario_module
 from orchestrator import ssp
 from orchestrator.api import run
@@ -65,8 +71,17 @@ def test_fmi3_model_description_is_the_fmi2_ones(fmi3_paths, fmi2_paths, model):
     reference, causality, variability, initial, start, unit, description, min/max
     and dependencies (by name), its type as FMI 3.0 names it; plus FMI 3.0's
     independent variable time; the capabilities."""
-    three = read_model_description(str(fmi3_paths[model]))
-    two = read_model_description(str(fmi2_paths[model]))
+    three, two = _same_variables(fmi3_paths[model], fmi2_paths[model])
+    cs = three.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert not cs.needsExecutionTool and not cs.hasEventMode
+
+
+def _same_variables(fmi3_fmu, fmi2_fmu):
+    """The FMI 3.0 model description carries the FMI 2.0 one's variables, structure,
+    units and default experiment; returns both as FMPy reads them."""
+    three = read_model_description(str(fmi3_fmu))
+    two = read_model_description(str(fmi2_fmu))
     assert three.fmiVersion == "3.0" and two.fmiVersion == "2.0"
     v3, v2 = _variables(three), _variables(two)
     assert list(v3) == list(v2) + ["time"]
@@ -79,18 +94,17 @@ def test_fmi3_model_description_is_the_fmi2_ones(fmi3_paths, fmi2_paths, model):
                     "description", "min", "max"):
             assert getattr(new, key) == getattr(old, key), (name, key)
         assert str(new.start) == str(old.start), name
-    assert three.defaultExperiment.stopTime == two.defaultExperiment.stopTime
-    assert three.defaultExperiment.stepSize == two.defaultExperiment.stepSize
+    experiment = lambda md: md.defaultExperiment and (  # noqa: E731
+        md.defaultExperiment.stopTime, md.defaultExperiment.stepSize)
+    assert experiment(three) == experiment(two)
     def structure(md, kind):
         return [(u.variable.name, sorted(d.name for d in u.dependencies))
                 for u in getattr(md, kind)]
     for kind in ("outputs", "initialUnknowns"):
         assert structure(three, kind) == structure(two, kind), kind
     assert [u.name for u in three.unitDefinitions] == [u.name for u in two.unitDefinitions]
-    cs = three.coSimulation
-    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
-    assert not cs.needsExecutionTool and not cs.hasEventMode
     assert three.guid != two.guid
+    return three, two
 
 
 # -- fmpy simulate: the same numbers as the FMI 2.0 build -------------------------------
@@ -344,3 +358,126 @@ def test_export_ssp_fmi3_packs_the_fmi3_builds(fmi3_fmu_dir, native_fmu_dir, tmp
         "--fmi 3: not FMI 3.0 FMUs: reference (AttitudeReference.fmu, FMI 2.0), "
         "disturbance (Disturbance.fmu, FMI 2.0), plant (QuadrotorAttitude.fmu, FMI 2.0), "
         "controller (ASTFTSMC.fmu, FMI 2.0)"), bad.stderr
+
+
+# -- the pythonfmu3 builds: the models without a native twin ---------------------------
+
+GUST = REPO / "scenarios" / "vehicle" / "gust.toml"
+
+
+@pytest.fixture(scope="module")
+def pythonfmu3_paths(fmi3_fmu_dir, fmu_dir):
+    """model -> (its pythonfmu3 FMI 3.0 build, its pythonfmu FMI 2.0 twin); the
+    third-party ones only where the vehicle extra imports (as for FMI 2.0)."""
+    if pythonfmu3_build.available():
+        pytest.skip(pythonfmu3_build.available())
+    models = [m for m in (*FMUS, *THIRD_PARTY_FMUS) if m not in NATIVE_MODELS]
+    if vehicle_extra_problem():
+        models = [m for m in models if m not in THIRD_PARTY_FMUS]
+    return {m: (fmi3_fmu_dir / f"{m}.fmu", fmu_dir / f"{m}.fmu") for m in models}
+
+
+PYTHONFMU3_MODELS = ("PlantInDegrees", "Wind", "RotorPyMultirotor", "SE3Control",
+                     "Mellinger")
+
+
+def _pythonfmu3(paths, model):
+    if model not in paths:
+        pytest.skip(f"{model}: not built here ({vehicle_extra_problem()})")
+    return paths[model]
+
+
+@pytest.mark.parametrize("model", PYTHONFMU3_MODELS)
+def test_pythonfmu3_build_validates_and_has_its_twins_variables(pythonfmu3_paths, model):
+    """fmpy validate; the FMI 2.0 pythonfmu build's variables (names, value
+    references, causality, variability, initial, start, unit, dependencies); no FMU
+    state (pythonfmu3 0.3.4 would save the variables only, not the slave's state)."""
+    three, two = _pythonfmu3(pythonfmu3_paths, model)
+    assert validate_fmu(str(three)) == []
+    md, _ = _same_variables(three, two)
+    cs = md.coSimulation
+    assert cs.needsExecutionTool and not cs.hasEventMode
+    assert not cs.canGetAndSetFMUstate and not cs.canSerializeFMUstate
+    assert md.generationTool.startswith("PythonFMU3 with PythonFMU 0.7.0")
+
+
+def _t():
+    return np.arange(0.0, 0.2 + 1e-9, 1e-3)
+
+
+#: model -> (input table or None, start values): a gust on each axis, torques about
+#: each axis, rotor commands stepping off hover
+PYTHONFMU3_CASES = {
+    "Wind": (None, {"kind": "gust", "gust_shape": "1-cosine", "gust_onset_x": 0.02,
+                    "gust_length_x": 0.1, "gust_onset_y": 0.05, "gust_amplitude_y": -2.0,
+                    "gust_onset_z": 0.0, "gust_length_z": 0.3}),
+    "PlantInDegrees": (lambda: input_table(_t(), {
+        "tau_x_mNm": 50 * np.sin(30 * _t()), "tau_y_mNm": -20 * _t(),
+        "tau_z_mNm": 10 * np.cos(20 * _t())}), {}),
+    "RotorPyMultirotor": (lambda: input_table(_t(), {
+        f"rotor_speed_cmd_{i}": 469.2042233735731 + 40 * i * np.sin(10 * i * _t())
+        for i in range(1, 5)}), {"vehicle": "hummingbird", "z0": 1.0}),
+}
+
+
+@pytest.mark.parametrize("model", PYTHONFMU3_CASES)
+def test_pythonfmu3_build_alone_is_its_fmi2_twin(pythonfmu3_paths, model):
+    """FMPy's simulate_fmu (its FMI 3 co-simulation loop against its FMI 2 one), 0.2 s
+    with the same inputs: every output of the pythonfmu FMI 2.0 build, bit for bit
+    (measured identical: the same Python class and kernels)."""
+    three, two = _pythonfmu3(pythonfmu3_paths, model)
+    table, start = PYTHONFMU3_CASES[model]
+    kw = dict(stop_time=0.2, output_interval=1e-3, start_values=start)
+    if table is not None:
+        kw["input"] = table()
+    ours, twin = simulate_fmu(str(three), **kw), simulate_fmu(str(two), **kw)
+    assert ours.dtype.names == twin.dtype.names and len(ours) == len(twin) == 201
+    for name in ours.dtype.names:
+        assert np.array_equal(ours[name], twin[name]), name
+    moving = [n for n in ours.dtype.names if n != "time" and np.ptp(ours[n]) > 0]
+    assert moving, "the case moves no output"
+
+
+def _gust(tmp_path, name, edit):
+    toml = tmp_path / f"{name}.toml"
+    # the gust on x from 0.1 s (gust.toml's starts at 2 s)
+    toml.write_text(edit(GUST.read_text().replace("gust_onset_x = 2.0",
+                                                   "gust_onset_x = 0.1", 1)))
+    result = run(toml, stop_time=0.5)
+    assert result.error is None, result.error
+    assert len(result.rows) == 501
+    versions = {n: read_model_description(str(c.fmu)).fmiVersion
+                for n, c in load(toml).components.items()}
+    return result.rows, versions
+
+
+def test_gust_circle_through_our_master_with_the_fmi3_wind(pythonfmu3_paths, fmi3_fmu_dir,
+                                                           fmu_dir, tmp_path,
+                                                           monkeypatch):
+    """scenarios/vehicle/gust.toml (the circle in wind) with ``fmus = "fmi3"``: every
+    component FMI 3.0 (the Wind pythonfmu3's), 0.5 s through our master, gives the
+    rows of the same run with the Wind from the pythonfmu FMI 2.0 build (the others
+    FMI 3.0); and the mixed run, every other component the pythonfmu FMI 2.0 build and
+    the Wind pythonfmu3's FMI 3.0 one, the rows of the all-pythonfmu run: both
+    pythonfmu runtimes instantiated in one process, bit for bit."""
+    wind3, wind2 = _pythonfmu3(pythonfmu3_paths, "Wind")
+    monkeypatch.setitem(scenario_module.FMU_BUILDS, "fmi3", fmi3_fmu_dir)
+    monkeypatch.setitem(scenario_module.FMU_BUILDS, "python", fmu_dir)
+    fmi3 = lambda text: text.replace(  # noqa: E731
+        'algorithm = "gauss-seidel"', 'algorithm = "gauss-seidel"\nfmus = "fmi3"', 1)
+    wind = lambda path: lambda text: text.replace(  # noqa: E731
+        'fmu = "Wind.fmu"', f'fmu = "{path.as_posix()}"', 1)
+    ours, v_ours = _gust(tmp_path, "fmi3", fmi3)
+    twin, v_twin = _gust(tmp_path, "fmi3_wind2", lambda text: wind(wind2)(fmi3(text)))
+    mixed, v_mixed = _gust(tmp_path, "mixed", wind(wind3))
+    python, v_python = _gust(tmp_path, "python", lambda text: text)
+    assert set(v_ours.values()) == {"3.0"} and len(v_ours) == 6
+    assert v_twin["wind"] == "2.0" and v_mixed["wind"] == "3.0"
+    assert sorted(v_mixed.values()) == ["2.0"] * 5 + ["3.0"]
+    assert set(v_python.values()) == {"2.0"}
+    # MIL-F-8785C's rise 3/2 (1 - cos(pi (t - 0.1) / 0.5)) at 0.5 s: 2.7135254915624...
+    assert ours["wind.wind_x"][0] == 0
+    assert abs(ours["wind.wind_x"][-1] - 1.5 * (1 - math.cos(math.pi * 0.8))) < 1e-12
+    for name in twin.dtype.names:
+        assert np.array_equal(ours[name], twin[name]), name
+        assert np.array_equal(mixed[name], python[name]), name
