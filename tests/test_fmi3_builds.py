@@ -481,3 +481,25 @@ def test_gust_circle_through_our_master_with_the_fmi3_wind(pythonfmu3_paths, fmi
     for name in twin.dtype.names:
         assert np.array_equal(ours[name], twin[name]), name
         assert np.array_equal(mixed[name], python[name]), name
+
+
+def test_pythonfmu3_build_refuses_what_its_fmi2_twin_refuses(pythonfmu3_paths):
+    """A wind kind that does not exist and a ladder of no levels: exit initialization
+    fails in both builds with the same messages (the reasons, then each runtime's
+    line about the Python exception)."""
+    values = {"kind": "storm", "ladder_steps_x": 0}
+    messages = []
+    for path in _pythonfmu3(pythonfmu3_paths, "Wind"):
+        s = slave(path, "refusing")
+        try:
+            s.setup(0.0)
+            s.set(values)
+            s.enter_initialization()
+            with pytest.raises(FMUError) as info:
+                s.exit_initialization()
+        finally:
+            s.free()
+        messages.append([text for _, text in info.value.messages])
+    three, two = messages
+    assert any("kind='storm' must be one of" in m for m in two), two
+    assert three == two
