@@ -89,15 +89,16 @@ def test_the_study_modules_import_no_circle():
     assert circles == []
 
 
-def test_functions_of_the_study_and_command_line_are_under_80_lines():
+def test_every_product_function_is_under_80_lines():
+    """Every function of the product's packages (not the tests' nor the bench's)."""
     import ast
-    files = [ROOT / "orchestrator" / "cli.py"] + [
-        ROOT / "studies" / f"{m}.py" for m in ("campaign", "study", "tune", "tune_command",
-                                               "dask_runs", "paper_report",
-                                               "equal_budget", "paper_costs")]
-    long = [(f.name, n.name, n.end_lineno - n.lineno + 1) for f in files
+    files = [ROOT / "build_fmus.py"] + [
+        f for package in ("astftsmc", "fmus", "orchestrator", "studies")
+        for f in sorted((ROOT / package).rglob("*.py"))]
+    long = [(str(f.relative_to(ROOT)), n.name, n.end_lineno - n.lineno + 1) for f in files
             for n in ast.walk(ast.parse(f.read_text()))
-            if isinstance(n, ast.FunctionDef) and n.end_lineno - n.lineno + 1 >= 80]
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and n.end_lineno - n.lineno + 1 >= 80]
     assert long == []
 
 
