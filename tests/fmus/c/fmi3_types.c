@@ -256,38 +256,6 @@ fmi3Status fmi3Reset(fmi3Instance c) { start((Instance *)c); return fmi3OK; }
 #define FMI3_HAS_TYPES       /* every type: this file's own getters and setters */
 #define FMI3_HAS_SCHEDULED
 #include "fmi3_unsupported.h"
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *a, fmi3Boolean *b,
-                                    fmi3Boolean *d, fmi3Boolean *e, fmi3Boolean *f,
-                                    fmi3Float64 *g) {
-    (void)c; (void)a; (void)b; (void)d; (void)e; (void)f; (void)g; return fmi3Error;
-}
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3Error; }
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean nosp, fmi3Boolean *a,
-                                       fmi3Boolean *b) {
-    (void)c; (void)nosp; (void)a; (void)b; return fmi3Error;
-}
-fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 t) { (void)c; (void)t; return fmi3Error; }
-fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
-    (void)c; (void)x; (void)n; return fmi3Error;
-}
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 d[], size_t n) {
-    (void)c; (void)d; (void)n; return fmi3Error;
-}
-fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 e[], size_t n) {
-    (void)c; (void)e; (void)n; return fmi3Error;
-}
-fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
-    (void)c; (void)x; (void)n; return fmi3Error;
-}
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
-    (void)c; (void)x; (void)n; return fmi3Error;
-}
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
-    (void)c; *n = 0; return fmi3OK;
-}
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
-    (void)c; *n = 0; return fmi3OK;
-}
 fmi3Status fmi3EnterStepMode(fmi3Instance c) { (void)c; return fmi3OK; }
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                     const fmi3Int32 order[], fmi3Float64 v[], size_t nv) {

@@ -3,7 +3,9 @@
  * intervals and shifts, scheduled execution): each refuses with fmi3Error. Included
  * once, after fmi3Functions.h, by me3.c, fmi3.c and fmi3_types.c. An FMU that has some
  * of them defines, before the include, FMI3_HAS_TYPES (every type but Float64, Int32,
- * Boolean and String, and Binary) or FMI3_HAS_SCHEDULED (the scheduled-execution pair). */
+ * Boolean and String, and Binary), FMI3_HAS_SCHEDULED (the scheduled-execution pair)
+ * or FMI3_HAS_MODEL_EXCHANGE (the model-exchange functions: continuous states, event
+ * indicators, discrete-state updates). */
 #ifndef FMI3_HAS_TYPES
 #define UNSUPPORTED_GET(TYPE, NAME) \
     fmi3Status fmi3Get##NAME(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, \
@@ -123,5 +125,39 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String name, fmi3String token
     (void)name; (void)token; (void)res; (void)visible; (void)logging; (void)env; (void)log;
     (void)clock; (void)lock; (void)unlock;
     return NULL;
+}
+#endif
+#ifndef FMI3_HAS_MODEL_EXCHANGE
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *a, fmi3Boolean *b,
+                                    fmi3Boolean *d, fmi3Boolean *e, fmi3Boolean *f,
+                                    fmi3Float64 *g) {
+    (void)c; (void)a; (void)b; (void)d; (void)e; (void)f; (void)g; return fmi3Error;
+}
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { (void)c; return fmi3Error; }
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean nosp, fmi3Boolean *a,
+                                       fmi3Boolean *b) {
+    (void)c; (void)nosp; (void)a; (void)b; return fmi3Error;
+}
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 t) { (void)c; (void)t; return fmi3Error; }
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
+    (void)c; (void)x; (void)n; return fmi3Error;
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 d[], size_t n) {
+    (void)c; (void)d; (void)n; return fmi3Error;
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 e[], size_t n) {
+    (void)c; (void)e; (void)n; return fmi3Error;
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+    (void)c; (void)x; (void)n; return fmi3Error;
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+    (void)c; (void)x; (void)n; return fmi3Error;
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
+    (void)c; *n = 0; return fmi3OK;
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
+    (void)c; *n = 0; return fmi3OK;
 }
 #endif

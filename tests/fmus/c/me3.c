@@ -110,6 +110,7 @@ fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n
                          const fmi3String v[], size_t nv) {
     (void)c; (void)vr; (void)nvr; (void)v; (void)nv; return fmi3Error;
 }
+#define FMI3_HAS_MODEL_EXCHANGE   /* its own: it is a model-exchange FMU */
 #include "fmi3_unsupported.h"
 
 /* -- model exchange ----------------------------------------------------------------- */
