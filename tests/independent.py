@@ -193,8 +193,8 @@ def refusal(path, values, name="refusing"):
     """The FMUError with which exitInitializationMode refuses ``values``."""
     import pytest
 
-    from orchestrator.slave import FMUError, Slave
-    s = Slave(path, name)
+    from orchestrator.slave import FMUError, slave
+    s = slave(path, name)              # FMI 2.0 or 3.0, by the FMU's version
     try:
         s.setup(0.0)
         s.set(values)

@@ -21,12 +21,11 @@ from fmus import pythonfmu3_build
 from fmus.build import FMUS, THIRD_PARTY_FMUS, vehicle_extra_problem
 from fmus.model_description import FMI3_TYPES
 from fmus.native import NATIVE_MODELS
-from independent import fmpy_cli, input_table, memoized, orchestrator_cli
+from independent import fmpy_cli, input_table, memoized, orchestrator_cli, refusal
 from orchestrator import scenario as scenario_module
 from orchestrator import ssp
 from orchestrator.api import run
 from orchestrator.scenario import load
-from orchestrator.slave import FMUError, slave
 from test_native_fmus import _scenario_with, _standalone_cases
 
 REPO = Path(__file__).resolve().parent.parent
@@ -186,18 +185,8 @@ def test_fmi3_fmu_refuses_what_its_fmi2_twin_refuses(fmi3_paths, fmi2_paths):
     """A parameter the law cannot take: fmi3ExitInitializationMode fails with the FMI
     2.0 build's messages (which are the pythonfmu FMU's)."""
     values = {"rho1": 2.0, "Jxx": -1.0}
-    messages = []
-    for path in (fmi3_paths["ASTFTSMC"], fmi2_paths["ASTFTSMC"]):
-        s = slave(path, "refusing")
-        try:
-            s.setup(0.0)
-            s.set(values)
-            s.enter_initialization()
-            with pytest.raises(FMUError) as info:
-                s.exit_initialization()
-        finally:
-            s.free()
-        messages.append([text for _, text in info.value.messages])
+    messages = [[text for _, text in refusal(path, values).messages]
+                for path in (fmi3_paths["ASTFTSMC"], fmi2_paths["ASTFTSMC"])]
     assert messages[0] == messages[1] and any("rho1=2.0" in m for m in messages[0])
 
 
@@ -488,18 +477,8 @@ def test_pythonfmu3_build_refuses_what_its_fmi2_twin_refuses(pythonfmu3_paths):
     fails in both builds with the same messages (the reasons, then each runtime's
     line about the Python exception)."""
     values = {"kind": "storm", "ladder_steps_x": 0}
-    messages = []
-    for path in _pythonfmu3(pythonfmu3_paths, "Wind"):
-        s = slave(path, "refusing")
-        try:
-            s.setup(0.0)
-            s.set(values)
-            s.enter_initialization()
-            with pytest.raises(FMUError) as info:
-                s.exit_initialization()
-        finally:
-            s.free()
-        messages.append([text for _, text in info.value.messages])
+    messages = [[text for _, text in refusal(path, values).messages]
+                for path in _pythonfmu3(pythonfmu3_paths, "Wind")]
     three, two = messages
     assert any("kind='storm' must be one of" in m for m in two), two
     assert three == two
