@@ -169,10 +169,20 @@ def _strings(value, where, key):
 
 
 def _name(name, where):
-    if not name or "." in name or "->" in name or name != name.strip():
+    if (not name or "." in name or "->" in name or name != name.strip()
+            or not name.isprintable()):
         raise ScenarioError(f"{where}: component name {name!r} must be non-empty, "
-                            "without '.', '->' or surrounding spaces")
+                            "without '.', '->', surrounding spaces or control characters")
     return name
+
+
+def _label(label, source):
+    """A [variants.NAME]'s name: it goes into one-line messages, result file names
+    and --variant, so no control characters and no surrounding spaces."""
+    if not label or label != label.strip() or not label.isprintable():
+        raise ScenarioError(f"{source}: [variants]: variant name {label!r} must be "
+                            "non-empty, without surrounding spaces or control characters")
+    return label
 
 
 def _parameters(value, where):
@@ -413,8 +423,9 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
 
     connections = _connections(data.get("connections", []), source, components,
                                descriptions)
-    variants = {label: _variant(label, spec, f"{source}: [variants.{label}]", path.parent,
-                                fmu_dir, components, descriptions, experiment.order)
+    variants = {_label(label, source): _variant(
+                    label, spec, f"{source}: [variants.{label}]", path.parent, fmu_dir,
+                    components, descriptions, experiment.order)
                 for label, spec in _table(data.get("variants", {}), f"{source}:",
                                           "[variants]").items()}
 

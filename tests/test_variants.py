@@ -225,3 +225,18 @@ def test_a_broken_variant_in_an_ssp_is_named(fmu_dir, tmp_path, edit, message):
     with pytest.raises(ScenarioError) as info:
         ssp.load(ssd)
     assert message in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("label", ["\n", " ASTSMC", "", "a\tb"])
+def test_a_variant_name_with_control_characters_or_spaces_is_refused_in_one_line(
+        tmp_path, label):
+    """A variant's name goes into one-line messages, result file names and
+    --variant: a newline (which the loader fuzz found: it split a refusal over two
+    lines), a tab, surrounding spaces or nothing are refused, the name quoted."""
+    escaped = label.replace("\n", "\\n").replace("\t", "\\t")
+    path = case2_with(tmp_path, f'\n[variants."{escaped}"]\ncomponent = "controller"\n')
+    with pytest.raises(ScenarioError) as info:
+        load(path)
+    message = str(info.value)
+    assert "\n" not in message and f"variant name {label!r}" in message, message
+    assert message.startswith(f"{path}: [variants]: ")
