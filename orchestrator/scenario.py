@@ -176,6 +176,12 @@ def _name(name, where):
     return name
 
 
+def _key(name):
+    """A TOML key as a message shows it: as written, or quoted when it holds a
+    character (a newline) that would break the message's one line."""
+    return name if name.isprintable() else repr(name)
+
+
 def _label(label, source):
     """A [variants.NAME]'s name: it goes into one-line messages, result file names
     and --variant, so no control characters and no surrounding spaces."""
@@ -410,7 +416,7 @@ def load(path, fmu_dir=DEFAULT_FMU_DIR) -> System:
     for name_, spec in _table(data.get("components", {}), f"{source}:",
                               "[components]").items():
         components[name_], descriptions[name_] = _component(
-            name_, spec, f"{source}: [components.{name_}]", path.parent, fmu_dir)
+            name_, spec, f"{source}: [components.{_key(name_)}]", path.parent, fmu_dir)
     if not components:
         raise ScenarioError(f"{source}: no [components.*]")
     times = {**default_experiment(descriptions, components, experiment_where,
@@ -650,10 +656,10 @@ def _several_components(label, spec, where, folder, fmu_dir, components, descrip
     incoming, in_descriptions = {}, {}
     for name, sub in _table(spec.get("components", {}), where, "components").items():
         if name in components and name not in remove:
-            raise ScenarioError(f"{where}.components.{name}: the scenario already has a "
-                                f"component {name!r}: add it to remove to replace it")
+            raise ScenarioError(f"{where}.components.{_key(name)}: the scenario already "
+                                f"has a component {name!r}: add it to remove to replace it")
         incoming[name], in_descriptions[name] = _component(
-            name, sub, f"{where}.components.{name}", folder, fmu_dir)
+            name, sub, f"{where}.components.{_key(name)}", folder, fmu_dir)
     if not remove and not incoming and "connections" not in spec:
         raise ScenarioError(f"{where} changes nothing: give remove, components or "
                             "connections")

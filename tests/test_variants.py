@@ -240,3 +240,15 @@ def test_a_variant_name_with_control_characters_or_spaces_is_refused_in_one_line
     message = str(info.value)
     assert "\n" not in message and f"variant name {label!r}" in message, message
     assert message.startswith(f"{path}: [variants]: ")
+
+
+def test_a_component_name_with_a_newline_is_refused_in_one_line(tmp_path):
+    """The loaders' fuzz found [components."\\n"] refused over two lines: the
+    name is quoted where the message shows the table."""
+    path = case2_with(tmp_path, '\n[components."\\n"]\nfmu = "Disturbance.fmu"\n')
+    with pytest.raises(ScenarioError) as info:
+        load(path)
+    message = str(info.value)
+    assert message == (f"{path}: [components.'\\n']: component name '\\n' must be "
+                       "non-empty, without '.', '->', surrounding spaces or control "
+                       "characters"), message
